@@ -1,0 +1,1 @@
+"""Evaluation: time traces, metrics, bag I/O, figures and the report."""

@@ -1,0 +1,335 @@
+"""The one table of every ROS parameter, with validation and params-file loading.
+
+Each node's parameters are declared from this table (descriptor, range, unit); a parameter set
+is validated here, including cross-checks between parameters; the offline runner loads the
+same ROS params YAML files through :func:`load_params`; and the README's parameter table is
+generated from it (:func:`markdown_table`). ``generate_parameter_library`` would do this job on
+a full ROS install; it is not installable from PyPI, so this module plays its role.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+import math
+import os
+from typing import Any, Union
+
+import yaml
+
+ParamValue = Union[bool, int, float, str, list]
+
+NODE_PLANT = 'plant_sim'
+NODE_OBSERVER = 'disturbance_observer'
+NODE_CONTROLLER = 'force_controller'
+NODE_RECORDER = 'bag_recorder'
+
+
+class ParameterError(ValueError):
+    """A parameter value was rejected; the message names the parameter, value and limit."""
+
+    def __init__(self, name: str, value: Any, reason: str) -> None:
+        super().__init__(f'{name} = {value!r} rejected: {reason}')
+        self.name = name
+        self.value = value
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: type (from the default), unit, physical range and description.
+
+    ``low``/``high`` are inclusive unless ``low_open`` (then the value must be > low).
+    ``read_only`` marks structural values (rates, topic layout) fixed after start-up.
+    """
+
+    name: str
+    default: ParamValue
+    unit: str
+    description: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    read_only: bool = False
+    choices: tuple[str, ...] = ()
+
+    @property
+    def kind(self) -> type:
+        """Python type of the value (float arrays are ``list``)."""
+        return type(self.default)
+
+    def check(self, value: Any) -> ParamValue:
+        """Return ``value`` if it fits this parameter, else raise :class:`ParameterError`."""
+        kind = self.kind
+        if kind is float:
+            if isinstance(value, bool) or not isinstance(value, float):
+                raise ParameterError(self.name, value,
+                                     f'expects a double ({self.unit or "-"}); '
+                                     f'write it with a decimal point, e.g. {float(value)!r}'
+                                     if isinstance(value, int) and not isinstance(value, bool)
+                                     else f'expects a double ({self.unit or "-"})')
+            self._check_range(value)
+        elif kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ParameterError(self.name, value, 'expects an integer')
+            self._check_range(value)
+        elif kind is bool:
+            if not isinstance(value, bool):
+                raise ParameterError(self.name, value, 'expects true or false')
+        elif kind is str:
+            if not isinstance(value, str):
+                raise ParameterError(self.name, value, 'expects a string')
+            if self.choices and value not in self.choices:
+                raise ParameterError(self.name, value,
+                                     f'must be one of {", ".join(self.choices)}')
+        else:
+            if not isinstance(value, (list, tuple)) or not all(
+                    isinstance(v, float) and not isinstance(v, bool) for v in value):
+                raise ParameterError(self.name, value, 'expects a list of doubles')
+            value = list(value)
+            for v in value:
+                self._check_range(v)
+        return value
+
+    def _check_range(self, value: float) -> None:
+        if not math.isfinite(value):
+            raise ParameterError(self.name, value, 'must be finite')
+        if self.low is not None:
+            if self.low_open and not value > self.low:
+                raise ParameterError(self.name, value, f'must be > {self.low} {self.unit}'.rstrip())
+            if not self.low_open and value < self.low:
+                raise ParameterError(self.name, value,
+                                     f'must be >= {self.low} {self.unit}'.rstrip())
+        if self.high is not None and value > self.high:
+            raise ParameterError(self.name, value, f'must be <= {self.high} {self.unit}'.rstrip())
+
+
+def _p(name: str, default: ParamValue, unit: str, description: str, **kw: Any) -> ParamSpec:
+    return ParamSpec(name, default, unit, description, **kw)
+
+
+# Representative P-615 NanoCube-class stage: k = 1e5 N/m, 356 Hz unloaded, damping ratio 0.05.
+# These are representative values, not identified ones: identify your own stage.
+_MASS = 0.02
+_STIFFNESS = 1.0e5
+_DAMPING = 2.0 * 0.05 * math.sqrt(_MASS * _STIFFNESS)
+
+SHARED: tuple[ParamSpec, ...] = (
+    _p('control_rate', 10000.0, 'Hz', 'Control (and lockstep simulation) rate', low=1.0,
+       high=100000.0, read_only=True),
+    _p('model.mass', _MASS, 'kg', 'Identified effective moving mass m', low=0.0, low_open=True),
+    _p('model.damping', _DAMPING, 'N s/m', 'Identified viscous damping c', low=0.0),
+    _p('model.stiffness', _STIFFNESS, 'N/m', 'Identified stiffness k (also T/k -> H^-1)',
+       low=0.0, low_open=True),
+)
+
+HYSTERESIS_KEYS = ('hysteresis.thresholds', 'hysteresis.weights', 'hysteresis.offset',
+                   'hysteresis.envelope_rate', 'hysteresis.envelope_center')
+
+
+def _hysteresis_specs(role: str) -> tuple[ParamSpec, ...]:
+    from piezo_force_control.hysteresis import representative_model, to_params
+    defaults = to_params(representative_model())
+    return (
+        _p('hysteresis.thresholds', [float(v) for v in defaults['hysteresis.thresholds']], 'V',
+           f'{role} play-operator thresholds r_i (r_0 = 0, increasing)', low=0.0),
+        _p('hysteresis.weights', [float(v) for v in defaults['hysteresis.weights']], 'm/V',
+           f'{role} play-operator weights p_i (p_0 > 0, p_i >= 0)', low=0.0),
+        _p('hysteresis.offset', float(defaults['hysteresis.offset']), 'm',
+           f'{role} output offset q'),
+        _p('hysteresis.envelope_rate', float(defaults['hysteresis.envelope_rate']), '1/V',
+           f'{role} envelope gamma(v) = c + tanh(a (v - c)) / a: rate a (0 = classical PI)'),
+        _p('hysteresis.envelope_center', float(defaults['hysteresis.envelope_center']), 'V',
+           f'{role} envelope centre c'),
+    )
+
+
+AMPLIFIER: tuple[ParamSpec, ...] = (
+    _p('voltage_min', -20.0, 'V', 'Lowest amplifier output'),
+    _p('voltage_max', 120.0, 'V', 'Highest amplifier output'),
+)
+
+PLANT: tuple[ParamSpec, ...] = (
+    _p('lockstep', True, '', 'Advance one period only when the command for it has arrived '
+       '(publishes /clock); false: integrate on a wall-clock timer', read_only=True),
+    _p('substeps', 10, '', 'Integration sub-steps per control period', low=1, high=1000,
+       read_only=True),
+    _p('seed', 0, '', 'Seed of the sensor-noise generator', low=0, read_only=True),
+    _p('axis', 'z', '', 'Axis of the WrenchStamped force that carries the contact force',
+       choices=('x', 'y', 'z'), read_only=True),
+    _p('frame_id', 'piezo_tip', '', 'frame_id of the force header', read_only=True),
+    _p('initial_voltage', -20.0, 'V', 'Voltage held before the start', read_only=True),
+    _p('deviation.mass', 0.0, '', 'True mass = model.mass * (1 + this)', low=-0.9),
+    _p('deviation.damping', 0.0, '', 'True damping = model.damping * (1 + this)', low=-1.0),
+    _p('deviation.stiffness', 0.0, '', 'True stiffness = model.stiffness * (1 + this)', low=-0.9),
+    _p('environment.stiffness', 2000.0, 'N/m', 'Object stiffness k_e', low=0.0, low_open=True),
+    _p('environment.damping', 1.0, 'N s/m', 'Object damping c_e', low=0.0),
+    _p('environment.mass', 0.0, 'kg', 'Object mass m_e moving with the tip in contact', low=0.0),
+    _p('environment.contact_position', 20e-6, 'm', 'Displacement at which the tip touches'),
+    _p('disturbance.amplitude', 0.0, 'N', 'Harmonic input disturbance amplitude', low=0.0),
+    _p('disturbance.relative_amplitude', 0.0, '',
+       'Extra amplitude as a fraction of the steady control input that holds '
+       'disturbance.reference_force', low=0.0),
+    _p('disturbance.reference_force', 0.05, 'N',
+       'Force whose steady control input sizes disturbance.relative_amplitude', low=0.0),
+    _p('disturbance.frequency', 0.0, 'Hz', 'Harmonic input disturbance frequency', low=0.0),
+    _p('disturbance.phase', 0.0, 'rad', 'Harmonic input disturbance phase'),
+    _p('sensor.force_noise', 0.0, 'N', 'Force-sensor white noise (standard deviation)', low=0.0),
+    _p('sensor.force_bias', 0.0, 'N', 'Force-sensor offset'),
+)
+
+OBSERVER: tuple[ParamSpec, ...] = (
+    _p('observer_gain', 8000.0, '1/s', 'Disturbance-observer bandwidth L (eq. 33)',
+       low=0.0, low_open=True),
+)
+
+CONTROLLER: tuple[ParamSpec, ...] = (
+    _p('mode', 'proposed', '', 'Control law', choices=('proposed', 'impedance', 'pi')),
+    _p('force_setpoint', 0.05, 'N', 'Desired force F_d until a force_setpoint message arrives'),
+    _p('desired_mass', 0.01, 'kg', 'Desired impedance mass M_c (eq. 19)', low=0.0,
+       low_open=True),
+    _p('desired_damping', 8.0, 'N s/m', 'Desired impedance damping C_c (eq. 19)', low=0.0,
+       low_open=True),
+    _p('sliding_gain', 6000.0, '1/s', 'Sliding-surface gain eta1 (eq. 34)', low=0.0),
+    _p('switching_gain', 0.02, 'N', 'Switching gain eta2 (eq. 34)', low=0.0),
+    _p('boundary_layer', 1e-5, 'N s', 'Boundary layer eps of sat(S/eps) (Remark 2)',
+       low=0.0, low_open=True),
+    _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
+    _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
+    _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),
+)
+
+NODES: dict[str, tuple[ParamSpec, ...]] = {}
+
+
+def _build_nodes() -> None:
+    NODES[NODE_PLANT] = SHARED + AMPLIFIER + PLANT + _hysteresis_specs('True stage')
+    NODES[NODE_OBSERVER] = SHARED + OBSERVER
+    NODES[NODE_CONTROLLER] = (SHARED + AMPLIFIER + CONTROLLER
+                              + _hysteresis_specs('Identified (compensation)'))
+
+
+def specs(node: str) -> dict[str, ParamSpec]:
+    """Return the parameter table of ``node`` by name."""
+    if not NODES:
+        _build_nodes()
+    try:
+        return {spec.name: spec for spec in NODES[node]}
+    except KeyError:
+        raise KeyError(f'no parameter table for node {node!r}; known: {", ".join(NODES)}')
+
+
+def defaults(node: str) -> dict[str, ParamValue]:
+    """Return ``{name: default}`` for ``node``."""
+    return {name: spec.default for name, spec in specs(node).items()}
+
+
+def cross_check(node: str, values: Mapping[str, Any]) -> None:
+    """Raise :class:`ParameterError` if a complete value set is inconsistent."""
+    rate = values.get('control_rate')
+    if 'voltage_min' in values and not values['voltage_min'] < values['voltage_max']:
+        raise ParameterError('voltage_min', values['voltage_min'],
+                             f'must be below voltage_max = {values["voltage_max"]} V')
+    if node == NODE_OBSERVER:
+        limit = 2.0 * rate
+        if not values['observer_gain'] < limit:
+            raise ParameterError('observer_gain', values['observer_gain'],
+                                 f'the discrete observer diverges for L >= 2 * control_rate '
+                                 f'= {limit:g} 1/s')
+    if node == NODE_CONTROLLER:
+        linear_rate = values['sliding_gain'] + values['switching_gain'] / values['boundary_layer']
+        limit = 2.0 * rate
+        if not linear_rate < limit:
+            raise ParameterError('sliding_gain', values['sliding_gain'],
+                                 f'sliding_gain + switching_gain / boundary_layer = '
+                                 f'{linear_rate:g} 1/s must stay below 2 * control_rate = '
+                                 f'{limit:g} 1/s or the sliding loop diverges')
+    if any(key in values for key in HYSTERESIS_KEYS):
+        from piezo_force_control.hysteresis import from_params
+        try:
+            from_params(values)
+        except ValueError as error:
+            raise ParameterError('hysteresis', values.get('hysteresis.weights'), str(error))
+
+
+def validate(node: str, values: Mapping[str, Any]) -> dict[str, ParamValue]:
+    """Check every value of a complete set and the cross-checks; return the checked set."""
+    table = specs(node)
+    unknown = set(values) - set(table)
+    if unknown:
+        name = sorted(unknown)[0]
+        raise ParameterError(name, values[name], f'is not a parameter of {node}')
+    checked = {name: table[name].check(value) for name, value in values.items()}
+    cross_check(node, checked)
+    return checked
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def read_params_file(path: str | os.PathLike, node: str) -> dict[str, Any]:
+    """Return the flat parameters a ROS params file gives ``node``.
+
+    Sections ``/**``, ``node``, ``/node`` and ``/<namespace>/node`` apply, in file order,
+    later ones winning, as the ROS 2 params-file rules do for a node in any namespace.
+    """
+    with open(path, encoding='utf-8') as stream:
+        tree = yaml.safe_load(stream) or {}
+    if not isinstance(tree, Mapping):
+        raise ValueError(f'{path}: a params file maps node names to ros__parameters')
+    values: dict[str, Any] = {}
+    for section, body in tree.items():
+        if not isinstance(body, Mapping) or 'ros__parameters' not in body:
+            raise ValueError(f'{path}: section {section!r} has no ros__parameters')
+        name = str(section)
+        if name in ('/**', node, '/' + node) or name.endswith('/' + node) or name == '**':
+            values.update(_flatten(body['ros__parameters']))
+    return values
+
+
+def load_params(node: str, files: Iterable[str | os.PathLike] = (),
+                overrides: Mapping[str, Any] | None = None) -> dict[str, ParamValue]:
+    """Return the validated parameter set of ``node``: defaults, then files, then overrides.
+
+    Values are as strict as ROS: an integer for a double parameter is rejected, as
+    ``--params-file`` does it.
+    """
+    values = defaults(node)
+    table = specs(node)
+    for path in files:
+        for name, value in read_params_file(path, node).items():
+            if name not in table:
+                raise ParameterError(name, value, f'in {path} is not a parameter of {node}')
+            values[name] = value
+    values.update(overrides or {})
+    return validate(node, values)
+
+
+def markdown_table() -> str:
+    """Return the README's parameter table (every node) as Markdown."""
+    if not NODES:
+        _build_nodes()
+    lines = ['| node | parameter | default | unit | range | description |',
+             '| --- | --- | --- | --- | --- | --- |']
+    for node, table in NODES.items():
+        for spec in table:
+            default = spec.default
+            if isinstance(default, list):
+                default = f'[{len(default)} values]'
+            low = '' if spec.low is None else (('(' if spec.low_open else '[') + f'{spec.low:g}')
+            high = '' if spec.high is None else f'{spec.high:g}]'
+            bounds = f'{low or "(-inf"}, {high or "inf)"}' if (low or high) else ''
+            if spec.choices:
+                bounds = ' \\| '.join(spec.choices)
+            flag = ' (read-only)' if spec.read_only else ''
+            lines.append(f'| {node} | `{spec.name}` | {default!r} | {spec.unit} | {bounds} '
+                         f'| {spec.description}{flag} |')
+    return '\n'.join(lines)

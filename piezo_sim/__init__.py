@@ -1,0 +1,1 @@
+"""Stand-in for the hardware: the piezo stage, its environment and disturbance sources."""

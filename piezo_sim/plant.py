@@ -1,0 +1,333 @@
+"""Simulated piezo stage in contact with an unknown environment (paper eq. 30).
+
+``m x'' + c x' + k x = k H(v) - F_e + d(t)`` with H a generalized Prandtl-Ishlinskii
+hysteresis, and an environment ``F_e = m_e x'' + c_e x' + k_e (x - x_c)`` that pushes back only
+while the tip touches it (``x > x_c`` and ``F_e >= 0``; no adhesion).
+
+The amplifier voltage is held over each control period (zero-order hold). Inside the period the
+linear dynamics are integrated exactly (matrix exponential) over ``substeps`` sub-steps, with the
+contact mode and the disturbance re-evaluated at each sub-step (the disturbance at the sub-step's
+midpoint). Sensor noise comes from a seeded generator, so a run is deterministic for a seed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+from scipy.linalg import expm
+
+from piezo_force_control.hysteresis import from_params as hysteresis_from_params
+from piezo_force_control.hysteresis import HysteresisCompensator, PrandtlIshlinskii
+from piezo_force_control.model import ActuatorModel
+
+
+@dataclass(frozen=True)
+class Environment:
+    """Mass-spring-damper object under the tip (paper eq. 21), unknown to the controller.
+
+    Parameters
+    ----------
+    stiffness : float
+        k_e (N/m), > 0.
+    damping : float
+        c_e (N s/m), >= 0.
+    mass : float
+        m_e (kg), >= 0: the part of the object that moves with the tip while in contact.
+    contact_position : float
+        x_c (m): actuator displacement at which the tip touches the object.
+    """
+
+    stiffness: float = 2000.0
+    damping: float = 1.0
+    mass: float = 0.0
+    contact_position: float = 20e-6
+
+    def __post_init__(self) -> None:
+        for name in ('stiffness', 'damping', 'mass', 'contact_position'):
+            value = getattr(self, name)
+            if not math.isfinite(value) or (name != 'contact_position' and value < 0.0):
+                raise ValueError(f'environment.{name} = {value!r} must be finite and >= 0')
+        if self.stiffness == 0.0:
+            raise ValueError('environment.stiffness = 0.0 must be > 0 (N/m)')
+
+    def penetration_for(self, force: float) -> float:
+        """Return the static displacement x (m) at which the object pushes back ``force`` (N)."""
+        return self.contact_position + force / self.stiffness
+
+
+@dataclass(frozen=True)
+class HarmonicDisturbance:
+    """Additive input disturbance ``d(t) = A sin(2 pi f t + phi)`` (N).
+
+    Parameters
+    ----------
+    amplitude : float
+        A (N), >= 0; 0 disables it.
+    frequency : float
+        f (Hz), >= 0.
+    phase : float
+        phi (rad).
+    """
+
+    amplitude: float = 0.0
+    frequency: float = 0.0
+    phase: float = 0.0
+
+    def __call__(self, time: float) -> float:
+        """Return d(t) (N) at ``time`` (s)."""
+        if self.amplitude == 0.0:
+            return 0.0
+        return self.amplitude * math.sin(2.0 * math.pi * self.frequency * time + self.phase)
+
+
+def steady_control_input(model: ActuatorModel, environment: Environment, force: float) -> float:
+    """Return the effort T (N) that holds ``force`` (N) on the object at rest.
+
+    From eq. 32 at rest without disturbance: ``T = k x + F_e`` with ``x = x_c + F_e / k_e``.
+    The paper's harmonic disturbance is sized as a fraction of this value.
+    """
+    return model.stiffness * environment.penetration_for(force) + force
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything that defines one simulated stage.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        Nominal (identified) m, c, k; the simulated stage uses ``model * (1 + deviation)``.
+    hysteresis : PrandtlIshlinskii
+        The stage's true hysteresis H (V -> m).
+    environment : Environment
+        The object under the tip.
+    deviation : tuple[float, float, float]
+        Fractional deviation of the true mass, damping and stiffness from ``model``.
+    disturbance : HarmonicDisturbance
+        Additive input disturbance.
+    force_noise : float
+        Standard deviation of white force-sensor noise (N).
+    force_bias : float
+        Constant force-sensor offset (N).
+    voltage_min, voltage_max : float
+        Amplifier output range (V); commands are clipped to it.
+    period : float
+        Control period (s): one :meth:`PiezoPlant.step` advances this much.
+    substeps : int
+        Integration sub-steps per period, >= 1.
+    seed : int
+        Seed of the sensor-noise generator.
+    initial_voltage : float
+        Voltage held before the start (V); the stage starts at rest at ``H(initial_voltage)``.
+    """
+
+    model: ActuatorModel
+    hysteresis: PrandtlIshlinskii
+    environment: Environment = field(default_factory=Environment)
+    deviation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    disturbance: HarmonicDisturbance = field(default_factory=HarmonicDisturbance)
+    force_noise: float = 0.0
+    force_bias: float = 0.0
+    voltage_min: float = -20.0
+    voltage_max: float = 120.0
+    period: float = 1e-4
+    substeps: int = 10
+    seed: int = 0
+    initial_voltage: float = -20.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.period) and self.period > 0.0):
+            raise ValueError(f'period = {self.period!r} s must be finite and > 0')
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ValueError(f'substeps = {self.substeps!r} must be an integer >= 1')
+        if not self.voltage_min < self.voltage_max:
+            raise ValueError(f'voltage_min = {self.voltage_min} V must be below '
+                             f'voltage_max = {self.voltage_max} V')
+        if not (math.isfinite(self.force_noise) and self.force_noise >= 0.0):
+            raise ValueError(f'sensor.force_noise = {self.force_noise!r} must be >= 0 (N)')
+
+    @property
+    def true_model(self) -> ActuatorModel:
+        """The simulated stage's real m, c, k."""
+        return self.model.scaled(*self.deviation)
+
+
+class PlantSample(NamedTuple):
+    """What the stage's sensors (and the simulator's ground truth) show at one instant.
+
+    Attributes
+    ----------
+    time : float
+        Simulation time (s).
+    position : float
+        Displacement x (m).
+    velocity : float
+        Velocity x' (m/s).
+    force : float
+        Measured contact force (N): true force plus sensor bias and noise.
+    contact_force : float
+        True, noise-free contact force F_e (N).
+    disturbance : float
+        Lumped disturbance d (N) relative to the nominal model with the true hysteresis:
+        ``m x'' + c x' + k x + F_e - k H(v)``. It holds the external disturbance and the
+        parameter deviation, not the controller's hysteresis-identification residue.
+    """
+
+    time: float
+    position: float
+    velocity: float
+    force: float
+    contact_force: float
+    disturbance: float
+
+
+def _discretise(mass: float, damping: float, stiffness: float, h: float) -> tuple[float, ...]:
+    """Return (phi11, phi12, phi21, phi22, gamma1, gamma2) of ``M x'' + C x' + K x = u``."""
+    a = np.array([[0.0, 1.0, 0.0],
+                  [-stiffness / mass, -damping / mass, 1.0 / mass],
+                  [0.0, 0.0, 0.0]])
+    e = expm(a * h)
+    return (float(e[0, 0]), float(e[0, 1]), float(e[1, 0]), float(e[1, 1]),
+            float(e[0, 2]), float(e[1, 2]))
+
+
+class PiezoPlant:
+    """The simulated stage; :meth:`step` advances one control period.
+
+    Parameters
+    ----------
+    config : PlantConfig
+        Stage, environment, disturbances and integration settings.
+    """
+
+    _NOISE_BLOCK = 4096
+
+    def __init__(self, config: PlantConfig) -> None:
+        self.config = config
+        true = config.true_model
+        env = config.environment
+        h = config.period / config.substeps
+        self._free = _discretise(true.mass, true.damping, true.stiffness, h)
+        self._contact = _discretise(true.mass + env.mass, true.damping + env.damping,
+                                    true.stiffness + env.stiffness, h)
+        self._true = true
+        self._hysteresis = HysteresisCompensator(config.hysteresis, config.voltage_min,
+                                                 config.voltage_max, config.initial_voltage)
+        self.reset()
+
+    def reset(self) -> None:
+        """Return to rest at the initial voltage, time 0, and re-seed the sensor noise."""
+        cfg = self.config
+        self._rng = np.random.default_rng(cfg.seed)
+        self._noise: list[float] = []
+        self._hysteresis.reset(cfg.initial_voltage)
+        self._voltage = self._hysteresis.voltage
+        self._drive = self._hysteresis.applied_displacement
+        self.position = self._drive  # at rest: k x = k H(v0)
+        self.velocity = 0.0
+        self.steps = 0
+        if self.position > cfg.environment.contact_position:
+            raise ValueError('the stage must start out of contact: H(initial_voltage) = '
+                             f'{self.position:.3e} m is beyond environment.contact_position')
+
+    @property
+    def time(self) -> float:
+        """Simulation time (s), ``steps * period`` (no accumulated rounding)."""
+        return self.steps * self.config.period
+
+    @property
+    def voltage(self) -> float:
+        """Amplifier voltage held over the current period (V), after clipping."""
+        return self._voltage
+
+    def _in_contact(self, position: float, velocity: float) -> bool:
+        env = self.config.environment
+        return (position > env.contact_position
+                and env.damping * velocity + env.stiffness * (position - env.contact_position)
+                >= 0.0)
+
+    def contact_force(self, position: float, velocity: float, acceleration: float) -> float:
+        """Return the true contact force F_e (N) for a state."""
+        if not self._in_contact(position, velocity):
+            return 0.0
+        env = self.config.environment
+        return (env.mass * acceleration + env.damping * velocity
+                + env.stiffness * (position - env.contact_position))
+
+    def sample(self) -> PlantSample:
+        """Return the sensors and ground truth at the current time."""
+        cfg = self.config
+        true = self._true
+        env = cfg.environment
+        x, xd = self.position, self.velocity
+        external = cfg.disturbance(self.time)
+        drive = true.stiffness * self._drive
+        if self._in_contact(x, xd):
+            acceleration = (drive + external - (true.damping + env.damping) * xd
+                            - true.stiffness * x - env.stiffness * (x - env.contact_position)
+                            ) / (true.mass + env.mass)
+        else:
+            acceleration = (drive + external - true.damping * xd - true.stiffness * x) / true.mass
+        contact = self.contact_force(x, xd, acceleration)
+        nominal = cfg.model
+        disturbance = (nominal.mass * acceleration + nominal.damping * xd + nominal.stiffness * x
+                       + contact - nominal.stiffness * self._drive)
+        measured = contact + cfg.force_bias
+        if cfg.force_noise > 0.0:
+            if not self._noise:
+                self._noise = self._rng.standard_normal(self._NOISE_BLOCK).tolist()[::-1]
+            measured += cfg.force_noise * self._noise.pop()
+        return PlantSample(self.time, x, xd, measured, contact, disturbance)
+
+    def step(self, voltage: float) -> None:
+        """Hold ``voltage`` (V, clipped to the amplifier range) for one period."""
+        if not math.isfinite(voltage):
+            raise ValueError(f'voltage command {voltage!r} is not finite')
+        cfg = self.config
+        self._drive = self._hysteresis.advance(voltage)  # H(v), v clipped to the amplifier
+        self._voltage = self._hysteresis.voltage
+        drive = self._true.stiffness * self._drive
+        env = cfg.environment
+        h = cfg.period / cfg.substeps
+        t0 = self.time
+        x, xd = self.position, self.velocity
+        for i in range(cfg.substeps):
+            u = drive + cfg.disturbance(t0 + (i + 0.5) * h)
+            if self._in_contact(x, xd):
+                p11, p12, p21, p22, g1, g2 = self._contact
+                u += env.stiffness * env.contact_position
+            else:
+                p11, p12, p21, p22, g1, g2 = self._free
+            x, xd = p11 * x + p12 * xd + g1 * u, p21 * x + p22 * xd + g2 * u
+        self.position, self.velocity = x, xd
+        self.steps += 1
+
+
+def config_from_params(values: Mapping[str, Any]) -> PlantConfig:
+    """Build a :class:`PlantConfig` from the ``plant_sim`` parameter set (see params.py)."""
+    model = ActuatorModel.from_params(values)
+    environment = Environment(values['environment.stiffness'], values['environment.damping'],
+                              values['environment.mass'], values['environment.contact_position'])
+    amplitude = values['disturbance.amplitude'] + values['disturbance.relative_amplitude'] * (
+        steady_control_input(model, environment, values['disturbance.reference_force']))
+    return PlantConfig(
+        model=model,
+        hysteresis=hysteresis_from_params(values),
+        environment=environment,
+        deviation=(values['deviation.mass'], values['deviation.damping'],
+                   values['deviation.stiffness']),
+        disturbance=HarmonicDisturbance(amplitude, values['disturbance.frequency'],
+                                        values['disturbance.phase']),
+        force_noise=values['sensor.force_noise'],
+        force_bias=values['sensor.force_bias'],
+        voltage_min=values['voltage_min'],
+        voltage_max=values['voltage_max'],
+        period=1.0 / values['control_rate'],
+        substeps=values['substeps'],
+        seed=values['seed'],
+        initial_voltage=values['initial_voltage'],
+    )

@@ -1,0 +1,48 @@
+"""Build script for the piezo_force_control ament_python package."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages, setup
+
+package_name = 'piezo_force_control'
+
+
+def _files(pattern: str) -> list[str]:
+    return sorted(path for path in glob(pattern) if os.path.isfile(path))
+
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(include=['piezo_force_control', 'piezo_force_control.*',
+                                    'piezo_sim', 'piezo_sim.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', _files('launch/*.launch.py')),
+        ('share/' + package_name + '/config', _files('config/*.yaml')),
+        ('share/' + package_name + '/config/scenarios', _files('config/scenarios/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='piezo_force_control maintainers',
+    maintainer_email='maintainers@piezo-force-control.invalid',
+    description='Robust disturbance-observer force control for piezoelectric micro-positioners.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'plant_sim = piezo_sim.plant_node:main',
+            'disturbance_observer = piezo_force_control.nodes.observer_node:main',
+            'force_controller = piezo_force_control.nodes.controller_node:main',
+            'bag_recorder = piezo_force_control.nodes.recorder_node:main',
+            'bringup = piezo_sim.bringup:main',
+            'paper_scenarios = piezo_sim.paper_scenarios:main',
+            'identify_hysteresis = piezo_sim.identify:main',
+            'tune_pi = piezo_sim.tuning:main',
+            'evaluate = piezo_force_control.evaluation.cli:main',
+            'demo = piezo_sim.demo:main',
+        ],
+    },
+)
