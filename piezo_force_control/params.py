@@ -123,23 +123,23 @@ SHARED: tuple[ParamSpec, ...] = (
        low=0.0, low_open=True),
 )
 
-HYSTERESIS_KEYS = ('hysteresis.thresholds', 'hysteresis.weights', 'hysteresis.offset',
-                   'hysteresis.envelope_rate', 'hysteresis.envelope_center')
 
-
-def _hysteresis_specs(role: str) -> tuple[ParamSpec, ...]:
+def _hysteresis_specs(role: str, prefix: str = 'hysteresis',
+                      empty: bool = False) -> tuple[ParamSpec, ...]:
+    """Return the five parameters of a generalized PI model (representative defaults)."""
     from piezo_force_control.hysteresis import representative_model, to_params
-    defaults = to_params(representative_model())
+    defaults = to_params(representative_model(), prefix)
+    if empty:
+        defaults.update({f'{prefix}.thresholds': [], f'{prefix}.weights': []})
     return (
-        _p('hysteresis.thresholds', [float(v) for v in defaults['hysteresis.thresholds']], 'V',
+        _p(f'{prefix}.thresholds', defaults[f'{prefix}.thresholds'], 'V',
            f'{role} play-operator thresholds r_i (r_0 = 0, increasing)', low=0.0),
-        _p('hysteresis.weights', [float(v) for v in defaults['hysteresis.weights']], 'm/V',
+        _p(f'{prefix}.weights', defaults[f'{prefix}.weights'], 'm/V',
            f'{role} play-operator weights p_i (p_0 > 0, p_i >= 0)', low=0.0),
-        _p('hysteresis.offset', float(defaults['hysteresis.offset']), 'm',
-           f'{role} output offset q'),
-        _p('hysteresis.envelope_rate', float(defaults['hysteresis.envelope_rate']), '1/V',
+        _p(f'{prefix}.offset', defaults[f'{prefix}.offset'], 'm', f'{role} output offset q'),
+        _p(f'{prefix}.envelope_rate', defaults[f'{prefix}.envelope_rate'], '1/V',
            f'{role} envelope gamma(v) = c + tanh(a (v - c)) / a: rate a (0 = classical PI)'),
-        _p('hysteresis.envelope_center', float(defaults['hysteresis.envelope_center']), 'V',
+        _p(f'{prefix}.envelope_center', defaults[f'{prefix}.envelope_center'], 'V',
            f'{role} envelope centre c'),
     )
 
@@ -203,7 +203,9 @@ NODES: dict[str, tuple[ParamSpec, ...]] = {}
 
 
 def _build_nodes() -> None:
-    NODES[NODE_PLANT] = SHARED + AMPLIFIER + PLANT + _hysteresis_specs('True stage')
+    NODES[NODE_PLANT] = (SHARED + AMPLIFIER + PLANT + _hysteresis_specs('True stage')
+                         + _hysteresis_specs('Ground truth only: the controller\'s identified',
+                                             'reference_hysteresis', empty=True))
     NODES[NODE_OBSERVER] = SHARED + OBSERVER
     NODES[NODE_CONTROLLER] = (SHARED + AMPLIFIER + CONTROLLER
                               + _hysteresis_specs('Identified (compensation)'))
@@ -244,12 +246,15 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
                                  f'sliding_gain + switching_gain / boundary_layer = '
                                  f'{linear_rate:g} 1/s must stay below 2 * control_rate = '
                                  f'{limit:g} 1/s or the sliding loop diverges')
-    if any(key in values for key in HYSTERESIS_KEYS):
-        from piezo_force_control.hysteresis import from_params
+    from piezo_force_control.hysteresis import from_params
+    for prefix in ('hysteresis', 'reference_hysteresis'):
+        weights = values.get(prefix + '.weights')
+        if weights is None or (prefix != 'hysteresis' and not weights):
+            continue
         try:
-            from_params(values)
+            from_params(values, prefix)
         except ValueError as error:
-            raise ParameterError('hysteresis', values.get('hysteresis.weights'), str(error))
+            raise ParameterError(prefix + '.weights', weights, str(error))
 
 
 def validate(node: str, values: Mapping[str, Any]) -> dict[str, ParamValue]:

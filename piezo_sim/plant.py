@@ -123,6 +123,9 @@ class PlantConfig:
         Seed of the sensor-noise generator.
     initial_voltage : float
         Voltage held before the start (V); the stage starts at rest at ``H(initial_voltage)``.
+    reference_hysteresis : PrandtlIshlinskii or None
+        The controller's identified hysteresis, used only for the ground-truth disturbance
+        (see :class:`PlantSample`); None: use the true hysteresis.
     """
 
     model: ActuatorModel
@@ -138,6 +141,7 @@ class PlantConfig:
     substeps: int = 10
     seed: int = 0
     initial_voltage: float = -20.0
+    reference_hysteresis: PrandtlIshlinskii | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.period) and self.period > 0.0):
@@ -172,9 +176,11 @@ class PlantSample(NamedTuple):
     contact_force : float
         True, noise-free contact force F_e (N).
     disturbance : float
-        Lumped disturbance d (N) relative to the nominal model with the true hysteresis:
-        ``m x'' + c x' + k x + F_e - k H(v)``. It holds the external disturbance and the
-        parameter deviation, not the controller's hysteresis-identification residue.
+        Lumped disturbance d (N) that the observer should see: ``m x'' + c x' + k x + F_e - T``
+        with the nominal m, c, k and ``T = k H_ref(v)``, the effort the controller believes it
+        applied (``H_ref``: the controller's identified hysteresis, or the true one when the
+        plant is not told it). It holds the external disturbance, the parameter deviation and
+        the hysteresis-identification residue.
     """
 
     time: float
@@ -217,6 +223,9 @@ class PiezoPlant:
         self._true = true
         self._hysteresis = HysteresisCompensator(config.hysteresis, config.voltage_min,
                                                  config.voltage_max, config.initial_voltage)
+        self._reference = (None if config.reference_hysteresis is None else HysteresisCompensator(
+            config.reference_hysteresis, config.voltage_min, config.voltage_max,
+            config.initial_voltage))
         self.reset()
 
     def reset(self) -> None:
@@ -227,6 +236,8 @@ class PiezoPlant:
         self._hysteresis.reset(cfg.initial_voltage)
         self._voltage = self._hysteresis.voltage
         self._drive = self._hysteresis.applied_displacement
+        if self._reference is not None:
+            self._reference.reset(cfg.initial_voltage)
         self.position = self._drive  # at rest: k x = k H(v0)
         self.velocity = 0.0
         self.steps = 0
@@ -274,8 +285,10 @@ class PiezoPlant:
             acceleration = (drive + external - true.damping * xd - true.stiffness * x) / true.mass
         contact = self.contact_force(x, xd, acceleration)
         nominal = cfg.model
+        believed = self._drive if self._reference is None else (
+            self._reference.applied_displacement)
         disturbance = (nominal.mass * acceleration + nominal.damping * xd + nominal.stiffness * x
-                       + contact - nominal.stiffness * self._drive)
+                       + contact - nominal.stiffness * believed)
         measured = contact + cfg.force_bias
         if cfg.force_noise > 0.0:
             if not self._noise:
@@ -290,6 +303,8 @@ class PiezoPlant:
         cfg = self.config
         self._drive = self._hysteresis.advance(voltage)  # H(v), v clipped to the amplifier
         self._voltage = self._hysteresis.voltage
+        if self._reference is not None:
+            self._reference.advance(self._voltage)
         drive = self._true.stiffness * self._drive
         env = cfg.environment
         h = cfg.period / cfg.substeps
@@ -305,6 +320,11 @@ class PiezoPlant:
             x, xd = p11 * x + p12 * xd + g1 * u, p21 * x + p22 * xd + g2 * u
         self.position, self.velocity = x, xd
         self.steps += 1
+
+
+REFERENCE_PREFIX = 'reference_hysteresis'
+"""Parameter prefix of the controller's identified hysteresis, known to the plant only for
+the ground-truth disturbance."""
 
 
 def config_from_params(values: Mapping[str, Any]) -> PlantConfig:
@@ -330,4 +350,6 @@ def config_from_params(values: Mapping[str, Any]) -> PlantConfig:
         substeps=values['substeps'],
         seed=values['seed'],
         initial_voltage=values['initial_voltage'],
+        reference_hysteresis=(hysteresis_from_params(values, REFERENCE_PREFIX)
+                              if values[REFERENCE_PREFIX + '.weights'] else None),
     )

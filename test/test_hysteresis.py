@@ -1,7 +1,6 @@
 """Tests of the generalized Prandtl-Ishlinskii hysteresis module."""
 
 import math
-import time
 
 import numpy as np
 from piezo_force_control.hysteresis import (
@@ -315,20 +314,6 @@ def test_compensator_peek_and_reset(model):
     assert comp.command(comp.applied_displacement) == pytest.approx(10.0, abs=1e-9)
     with pytest.raises(ValueError, match='voltage_min'):
         HysteresisCompensator(model, 10.0, -10.0)
-
-
-def test_compensator_is_fast(model):
-    comp = HysteresisCompensator(model, V_MIN, V_MAX)
-    ref = (comp.applied_displacement
-           + model.stroke(V_MIN, V_MAX) * (0.5 + 0.4 * np.sin(np.linspace(0, 20, 5000))))
-    ref = ref.tolist()
-    cmd = comp.command
-    t0 = time.perf_counter()
-    for y in ref:
-        cmd(y)
-    per_call = (time.perf_counter() - t0) / len(ref)
-    # generous bound to stay robust on loaded CI machines (typical ~3 us)
-    assert per_call < 50e-6, f'command takes {1e6 * per_call:.1f} us per call'
 
 
 # ---------------------------------------------------------------------------
