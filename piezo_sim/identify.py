@@ -78,9 +78,11 @@ def main(argv: list[str] | None = None) -> int:
 
 def write_params(model: PrandtlIshlinskii, report: FitReport, out: str) -> None:
     """Write the model for force_controller (and, as ground-truth reference, plant_sim)."""
-    block = {key.split('.', 1)[1]: value for key, value in to_params(model).items()}
-    doc = {params.NODE_CONTROLLER: {'ros__parameters': {'hysteresis': block}},
-           params.NODE_PLANT: {'ros__parameters': {REFERENCE_PREFIX: dict(block)}}}
+    def block() -> dict:  # a fresh copy per section: no YAML anchors, which ROS cannot read
+        return {key.split('.', 1)[1]: value for key, value in to_params(model).items()}
+
+    doc = {params.NODE_CONTROLLER: {'ros__parameters': {'hysteresis': block()}},
+           params.NODE_PLANT: {'ros__parameters': {REFERENCE_PREFIX: block()}}}
     body = yaml.safe_dump(doc, default_flow_style=None, sort_keys=False)
     with open(out, 'w', encoding='utf-8') as stream:
         stream.write('# Written by `identify_hysteresis` (piezo_sim/identify.py) from a simulated '
