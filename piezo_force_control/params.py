@@ -280,8 +280,12 @@ def _flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     return flat
 
 
-def read_params_file(path: str | os.PathLike, node: str) -> dict[str, Any]:
-    """Return the flat parameters a ROS params file gives ``node``.
+def _is_wildcard(section: str) -> bool:
+    return section in ('/**', '**')
+
+
+def read_params_file(path: str | os.PathLike, node: str) -> list[tuple[str, dict[str, Any]]]:
+    """Return ``[(section, flat parameters)]`` of the sections of a params file for ``node``.
 
     Sections ``/**``, ``node``, ``/node`` and ``/<namespace>/node`` apply, in file order,
     later ones winning, as the ROS 2 params-file rules do for a node in any namespace.
@@ -290,14 +294,14 @@ def read_params_file(path: str | os.PathLike, node: str) -> dict[str, Any]:
         tree = yaml.safe_load(stream) or {}
     if not isinstance(tree, Mapping):
         raise ValueError(f'{path}: a params file maps node names to ros__parameters')
-    values: dict[str, Any] = {}
+    sections = []
     for section, body in tree.items():
         if not isinstance(body, Mapping) or 'ros__parameters' not in body:
             raise ValueError(f'{path}: section {section!r} has no ros__parameters')
         name = str(section)
-        if name in ('/**', node, '/' + node) or name.endswith('/' + node) or name == '**':
-            values.update(_flatten(body['ros__parameters']))
-    return values
+        if _is_wildcard(name) or name in (node, '/' + node) or name.endswith('/' + node):
+            sections.append((name, _flatten(body['ros__parameters'] or {})))
+    return sections
 
 
 def load_params(node: str, files: Iterable[str | os.PathLike] = (),
@@ -305,15 +309,20 @@ def load_params(node: str, files: Iterable[str | os.PathLike] = (),
     """Return the validated parameter set of ``node``: defaults, then files, then overrides.
 
     Values are as strict as ROS: an integer for a double parameter is rejected, as
-    ``--params-file`` does it.
+    ``--params-file`` does it. A name in a ``/**`` section that ``node`` does not have is
+    meant for another node and skipped; in a section for ``node`` itself it is an error (a
+    typo that ROS would silently ignore).
     """
     values = defaults(node)
     table = specs(node)
     for path in files:
-        for name, value in read_params_file(path, node).items():
-            if name not in table:
-                raise ParameterError(name, value, f'in {path} is not a parameter of {node}')
-            values[name] = value
+        for section, flat in read_params_file(path, node):
+            for name, value in flat.items():
+                if name in table:
+                    values[name] = value
+                elif not _is_wildcard(section):
+                    raise ParameterError(name, value, f'in {path} section {section} is not a '
+                                         f'parameter of {node}')
     values.update(overrides or {})
     return validate(node, values)
 

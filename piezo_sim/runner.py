@@ -88,7 +88,7 @@ def simulate(system: System, duration: float) -> Trace:
     setpoint = system.setpoint
     steps = int(round(duration / period))
     rows = np.empty((steps, 10))
-    effort = 0.0
+    effort = controller.last_effort or 0.0  # continue a run that was paused (mode switch)
     for k in range(steps):
         sample = plant.sample()
         measurement = Measurement(sample.position, sample.velocity, sample.force)
