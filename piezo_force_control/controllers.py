@@ -1,4 +1,5 @@
-"""Force control laws: robust impedance (paper eqs. 34-36), impedance only, and a PI baseline.
+"""
+Force control laws: robust impedance (paper eqs. 34-36), impedance only, and a PI baseline.
 
 Every law maps one sample to a control effort T (N) of the hysteresis-compensated plant
 ``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32). :class:`ForceController` chains the
@@ -40,7 +41,8 @@ class ForceLaw(Protocol):
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
              previous_effort: float, dt: float) -> float:
-        """Return the commanded effort T (N) for this sample.
+        """
+        Return the commanded effort T (N) for this sample.
 
         ``previous_effort`` is the effort really applied over the last period (after any
         clamp) and ``dt`` the time since the last sample (s); both are ignored on the first
@@ -52,7 +54,8 @@ class ForceLaw(Protocol):
 
 
 class ImpedanceLaw:
-    """Desired impedance for an unknown environment (paper eqs. 17-20).
+    """
+    Desired impedance for an unknown environment (paper eqs. 17-20).
 
     ``T' = c x' + k x + F_e + m u`` with ``u = (F_d - F_e - C_c x') / M_c`` turns the
     disturbance-free plant into ``M_c x'' + C_c x' = F_d - F_e``, so that
@@ -70,7 +73,11 @@ class ImpedanceLaw:
         M_c (kg), > 0.
     desired_damping : float
         C_c (N s/m), > 0.
+
     """
+
+    GAINS = ('desired_mass', 'desired_damping')
+    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
 
     def __init__(self, model: ActuatorModel, desired_mass: float, desired_damping: float) -> None:
         self.model = model
@@ -98,7 +105,8 @@ class ImpedanceLaw:
 
 
 class RobustImpedanceController:
-    """Observer-based robust impedance force control (paper eqs. 34-36, sat instead of sgn).
+    """
+    Observer-based robust impedance force control (paper eqs. 34-36, sat instead of sgn).
 
     ::
 
@@ -126,7 +134,11 @@ class RobustImpedanceController:
         eta2 (N), >= 0.
     boundary_layer : float
         eps (N s), > 0, the width of the saturation's linear zone.
+
     """
+
+    GAINS = ('sliding_gain', 'switching_gain', 'boundary_layer')
+    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
 
     def __init__(self, impedance: ImpedanceLaw, sliding_gain: float, switching_gain: float,
                  boundary_layer: float) -> None:
@@ -173,7 +185,8 @@ def sliding_stability_limit(period: float) -> float:
 
 
 class PIForceController:
-    """Proportional-integral force control with back-calculation anti-windup (the baseline).
+    """
+    Proportional-integral force control with back-calculation anti-windup (the baseline).
 
     ::
 
@@ -190,7 +203,11 @@ class PIForceController:
         Kp (-), Ki (1/s), Kb (1/s); all >= 0.
     output_min, output_max : float
         Output clamp on T (N).
+
     """
+
+    GAINS = ('proportional_gain', 'integral_gain', 'antiwindup_gain', 'output_min', 'output_max')
+    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
 
     def __init__(self, proportional_gain: float, integral_gain: float,
                  antiwindup_gain: float, output_min: float = -math.inf,
@@ -229,7 +246,8 @@ class PIForceController:
 
 @dataclass(frozen=True)
 class Command:
-    """What the controller sends to the amplifier for one period.
+    """
+    What the controller sends to the amplifier for one period.
 
     Attributes
     ----------
@@ -239,6 +257,7 @@ class Command:
         Amplifier voltage v (V).
     clamped : bool
         True when the voltage hit an amplifier limit.
+
     """
 
     effort: float
@@ -247,7 +266,8 @@ class Command:
 
 
 class ForceController:
-    """The selected force law followed by hysteresis compensation ``v = H^-1(T / k)``.
+    """
+    The selected force law followed by hysteresis compensation ``v = H^-1(T / k)``.
 
     Parameters
     ----------
@@ -259,6 +279,7 @@ class ForceController:
         Inverse hysteresis with the amplifier's voltage limits.
     mode : str
         Initial mode.
+
     """
 
     def __init__(self, model: ActuatorModel, laws: dict[str, ForceLaw],
@@ -289,6 +310,35 @@ class ForceController:
         }
         return cls(model, laws, compensator, values['mode'])
 
+    def apply_params(self, values: Mapping[str, Any]) -> None:
+        """
+        Take a new (validated) parameter set at run time, keeping the loop's state.
+
+        Gains and the model change in place and act from the next step; a new hysteresis
+        model or voltage range replaces the compensator, restarted at the voltage last sent.
+        """
+        model = ActuatorModel.from_params(values)
+        impedance = self.laws['impedance']
+        robust = self.laws['proposed']
+        pi = self.laws['pi']
+        assert isinstance(impedance, ImpedanceLaw)
+        assert isinstance(robust, RobustImpedanceController)
+        assert isinstance(pi, PIForceController)
+        fresh = ForceController.from_params(values)  # validates everything before any change
+        self.model = impedance.model = model
+        for law, new in ((impedance, fresh.laws['impedance']), (robust, fresh.laws['proposed']),
+                         (pi, fresh.laws['pi'])):
+            law.__dict__.update({key: value for key, value in vars(new).items()
+                                 if key in law.GAINS})
+        robust.impedance = impedance
+        hysteresis = hysteresis_from_params(values)
+        old = self.compensator
+        if (hysteresis != old.model or values['voltage_min'] != old.voltage_min
+                or values['voltage_max'] != old.voltage_max):
+            fresh.compensator.reset(old.voltage)
+            self.compensator = fresh.compensator
+        self.mode = values['mode']
+
     @staticmethod
     def _check_mode(mode: str) -> str:
         if mode not in MODES:
@@ -309,7 +359,7 @@ class ForceController:
 
     @property
     def law(self) -> ForceLaw:
-        """The active control law."""
+        """Return the active control law."""
         return self.laws[self._mode]
 
     def reset(self) -> None:

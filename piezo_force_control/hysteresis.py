@@ -1,4 +1,5 @@
-"""Generalized Prandtl-Ishlinskii hysteresis model of a piezoelectric stage.
+"""
+Generalized Prandtl-Ishlinskii hysteresis model of a piezoelectric stage.
 
 The model maps the amplifier output voltage ``v`` (V) to the actuator
 displacement ``y`` (m).  It is the composition of a static, strictly
@@ -38,6 +39,7 @@ representative_model
 All quantities are SI: voltages in V, displacements in m, weights in m/V.
 The module is ROS-free; only numpy, scipy (identification) and PyYAML
 (file I/O) are needed.
+
 """
 
 from __future__ import annotations
@@ -79,7 +81,8 @@ _CHUNK_ROWS = 32768
 # ---------------------------------------------------------------------------
 
 def play(u: ArrayLike, r: ArrayLike, z: ArrayLike) -> float | np.ndarray:
-    """Advance the backlash (play) operator by one input sample.
+    """
+    Advance the backlash (play) operator by one input sample.
 
     The play operator ``F_r`` with threshold ``r >= 0`` has the output
     (state) ``z`` that follows the input ``u`` only when ``u`` leaves the
@@ -112,6 +115,7 @@ def play(u: ArrayLike, r: ArrayLike, z: ArrayLike) -> float | np.ndarray:
     0.5
     >>> play(0.2, 0.5, 0.0)   # inside the band: holds
     0.0
+
     """
     if np.ndim(u) == 0 and np.ndim(r) == 0 and np.ndim(z) == 0:
         uf, rf, zf = float(u), float(r), float(z)  # type: ignore[arg-type]
@@ -122,7 +126,8 @@ def play(u: ArrayLike, r: ArrayLike, z: ArrayLike) -> float | np.ndarray:
 
 
 def _play_bank(u: np.ndarray, r: np.ndarray, z0: np.ndarray) -> np.ndarray:
-    """Run a bank of play operators over a whole input history.
+    """
+    Run a bank of play operators over a whole input history.
 
     Each step ``z[k] = clip(z[k-1], u[k] - r, u[k] + r)`` is a clamp map;
     compositions of clamp maps are clamp maps, ``clip(clip(z, a1, b1), a2,
@@ -144,6 +149,7 @@ def _play_bank(u: np.ndarray, r: np.ndarray, z0: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray, shape (N, n)
         Operator outputs after each input sample.
+
     """
     n_samples = u.shape[0]
     out = np.empty((n_samples, r.shape[0]))
@@ -174,7 +180,8 @@ def _play_bank(u: np.ndarray, r: np.ndarray, z0: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class TanhEnvelope:
-    r"""Strictly increasing envelope (input) function of the generalized PI model.
+    r"""
+    Strictly increasing envelope (input) function of the generalized PI model.
 
     .. math::
 
@@ -192,6 +199,7 @@ class TanhEnvelope:
         Envelope rate ``a`` in 1/V, finite.  ``0`` disables the envelope.
     center : float
         Envelope center ``c`` in V, finite.
+
     """
 
     rate: float = 0.0
@@ -210,7 +218,8 @@ class TanhEnvelope:
             object.__setattr__(self, name, fval)
 
     def __call__(self, v: ArrayLike) -> float | np.ndarray:
-        """Evaluate ``u = gamma(v)``.
+        """
+        Evaluate ``u = gamma(v)``.
 
         Parameters
         ----------
@@ -221,6 +230,7 @@ class TanhEnvelope:
         -------
         float or numpy.ndarray
             ``gamma(v)`` in V (gamma-space); float for scalar input.
+
         """
         a, c = self.rate, self.center
         if np.ndim(v) == 0:
@@ -232,7 +242,8 @@ class TanhEnvelope:
         return c + np.tanh(a * (arr - c)) / a
 
     def derivative(self, v: ArrayLike) -> float | np.ndarray:
-        """Evaluate the slope ``gamma'(v) = sech^2(a (v - c))`` (dimensionless).
+        """
+        Evaluate the slope ``gamma'(v) = sech^2(a (v - c))`` (dimensionless).
 
         Parameters
         ----------
@@ -243,6 +254,7 @@ class TanhEnvelope:
         -------
         float or numpy.ndarray
             ``d gamma / d v`` in (0, 1]; float for scalar input.
+
         """
         a, c = self.rate, self.center
         if np.ndim(v) == 0:
@@ -253,7 +265,8 @@ class TanhEnvelope:
         return 1.0 / np.cosh(a * (arr - c)) ** 2
 
     def inverse(self, u: ArrayLike) -> float | np.ndarray:
-        r"""Evaluate the analytic inverse ``v = gamma^-1(u)``.
+        r"""
+        Evaluate the analytic inverse ``v = gamma^-1(u)``.
 
         .. math::
 
@@ -276,6 +289,7 @@ class TanhEnvelope:
         -------
         float or numpy.ndarray
             Voltage(s) in V; float for scalar input.
+
         """
         a, c = self.rate, self.center
         if np.ndim(u) == 0:
@@ -358,7 +372,8 @@ def _check_range(v_min: float, v_max: float) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class PrandtlIshlinskii:
-    r"""Generalized Prandtl-Ishlinskii model from voltage (V) to displacement (m).
+    r"""
+    Generalized Prandtl-Ishlinskii model from voltage (V) to displacement (m).
 
     .. math::
 
@@ -389,6 +404,7 @@ class PrandtlIshlinskii:
         If a field is non-finite, the lengths differ, the thresholds are not
         strictly increasing from 0, ``p_0 <= 0``, a weight is negative or
         ``|a| r_n >= 1``.  The message names the field and the value.
+
     """
 
     thresholds: tuple[float, ...]
@@ -443,12 +459,13 @@ class PrandtlIshlinskii:
 
     @property
     def n_operators(self) -> int:
-        """Number of play operators ``n + 1`` (including the linear one)."""
+        """Return the number of play operators ``n + 1`` (including the linear one)."""
         return len(self.thresholds)
 
     @property
     def inverse_thresholds(self) -> np.ndarray:
-        r"""Thresholds of Kuhnen's inverse PI operator (m).
+        r"""
+        Thresholds of Kuhnen's inverse PI operator (m).
 
         .. math:: \hat r_i = \sum_{j \le i} p_j (r_i - r_j)
         """
@@ -456,7 +473,8 @@ class PrandtlIshlinskii:
 
     @property
     def inverse_weights(self) -> np.ndarray:
-        r"""Weights of Kuhnen's inverse PI operator (V/m).
+        r"""
+        Weights of Kuhnen's inverse PI operator (V/m).
 
         .. math::
 
@@ -468,7 +486,8 @@ class PrandtlIshlinskii:
     # -- state --------------------------------------------------------------
 
     def initial_state(self, v0: float = 0.0) -> np.ndarray:
-        """Return the demagnetised play states at the input voltage ``v0``.
+        """
+        Return the demagnetised play states at the input voltage ``v0``.
 
         All plays equal ``gamma(v0)`` (V); the model output is then
         ``q + gamma(v0) * sum_i p_i``.
@@ -482,6 +501,7 @@ class PrandtlIshlinskii:
         -------
         numpy.ndarray, shape (n_operators,)
             Play states in V (gamma-space).
+
         """
         u0 = self.envelope(_as_finite_float('v0', v0))
         return np.full(self.n_operators, u0)
@@ -492,7 +512,8 @@ class PrandtlIshlinskii:
         return self.offset + float(np.dot(self._p, z))
 
     def inverse_state(self, state: ArrayLike) -> np.ndarray:
-        r"""Map forward play states to the states of the inverse model.
+        r"""
+        Map forward play states to the states of the inverse model.
 
         For a state reachable from a demagnetised start the play outputs
         are 1-Lipschitz in the threshold, ``|z_i - z_j| <= |r_i - r_j|``,
@@ -517,6 +538,7 @@ class PrandtlIshlinskii:
         -------
         numpy.ndarray, shape (n_operators,)
             Inverse play states ``zhat_i`` in m (offset-free).
+
         """
         z = _as_state('state', state, self.n_operators)
         pz = self._p * z
@@ -527,7 +549,8 @@ class PrandtlIshlinskii:
 
     def evaluate(self, v_history: ArrayLike,
                  state: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Simulate the displacement for a voltage history.
+        """
+        Simulate the displacement for a voltage history.
 
         Parameters
         ----------
@@ -543,6 +566,7 @@ class PrandtlIshlinskii:
             Displacement in m after each sample.
         state : numpy.ndarray, shape (n_operators,)
             Play states after the last sample (pass back to continue).
+
         """
         v = _as_history('v_history', v_history)
         if state is None:
@@ -571,7 +595,8 @@ class PrandtlIshlinskii:
 
     def _loop_states(self, v_min: float, v_max: float
                      ) -> tuple[float, float, np.ndarray, np.ndarray]:
-        """Return ``(u_min, u_max, z_top, z_bottom)`` of the periodic major loop.
+        """
+        Return ``(u_min, u_max, z_top, z_bottom)`` of the periodic major loop.
 
         Starting demagnetised at ``v_min`` and sweeping to ``v_max``, the
         plays reach ``z_top = max(u_max - r, u_min)``; sweeping back down
@@ -587,7 +612,8 @@ class PrandtlIshlinskii:
 
     def major_loop(self, v_min: float, v_max: float,
                    n_points: int = 201) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return the ascending and descending branches of the major loop.
+        """
+        Return the ascending and descending branches of the major loop.
 
         The major loop is the periodic loop of a full sweep between
         ``v_min`` and ``v_max`` after a demagnetised start at ``v_min``.
@@ -607,6 +633,7 @@ class PrandtlIshlinskii:
             Voltage grid in V (increasing).
         y_ascending, y_descending : numpy.ndarray, shape (n_points,)
             Displacement in m on the ascending / descending branch.
+
         """
         if int(n_points) < 2:
             raise ValueError(f'n_points = {n_points!r} must be >= 2')
@@ -618,7 +645,8 @@ class PrandtlIshlinskii:
         return v, asc, desc
 
     def stroke(self, v_min: float, v_max: float) -> float:
-        r"""Return the displacement range (m) of the major loop over ``[v_min, v_max]``.
+        r"""
+        Return the displacement range (m) of the major loop over ``[v_min, v_max]``.
 
         .. math::
 
@@ -635,12 +663,14 @@ class PrandtlIshlinskii:
         -------
         float
             ``y(v_max) - y(v_min)`` on the periodic major loop, in m.
+
         """
         _, _, z_top, z_bot = self._loop_states(v_min, v_max)
         return float(np.dot(self._p, z_top - z_bot))
 
     def max_loop_width(self, v_min: float, v_max: float) -> float:
-        r"""Return the maximum vertical width (m) of the major loop.
+        r"""
+        Return the maximum vertical width (m) of the major loop.
 
         .. math::
 
@@ -662,6 +692,7 @@ class PrandtlIshlinskii:
         float
             Maximum hysteresis width in m; divide by :meth:`stroke` for the
             relative width.
+
         """
         u_lo, u_hi, z_top, z_bot = self._loop_states(v_min, v_max)
         cand = np.concatenate(([u_lo, u_hi], z_top - self._r, z_bot + self._r))
@@ -670,7 +701,8 @@ class PrandtlIshlinskii:
         return float(np.max(width))
 
     def slope_bounds(self, v_min: float, v_max: float) -> tuple[float, float]:
-        r"""Return lower and upper bounds (m/V) of the local gain ``dy/dv``.
+        r"""
+        Return lower and upper bounds (m/V) of the local gain ``dy/dv``.
 
         On any branch ``dy/dv = gamma'(v) sum_{i in active} p_i`` where the
         active set always contains ``i = 0`` and only operators with
@@ -691,6 +723,7 @@ class PrandtlIshlinskii:
         -------
         tuple of float
             ``(k_min, k_max)`` in m/V.
+
         """
         lo, hi = _check_range(v_min, v_max)
         env = self.envelope
@@ -708,7 +741,8 @@ class PrandtlIshlinskii:
 
 @dataclass(frozen=True)
 class InversePrandtlIshlinskii:
-    r"""Analytic inverse of a generalized PI model, displacement (m) to voltage (V).
+    r"""
+    Analytic inverse of a generalized PI model, displacement (m) to voltage (V).
 
     .. math::
 
@@ -730,6 +764,7 @@ class InversePrandtlIshlinskii:
         Offset ``q`` (m) of the forward model.
     envelope : TanhEnvelope
         Envelope of the forward model (its inverse is applied last).
+
     """
 
     thresholds: tuple[float, ...]
@@ -764,11 +799,12 @@ class InversePrandtlIshlinskii:
 
     @property
     def n_operators(self) -> int:
-        """Number of play operators."""
+        """Return the number of play operators."""
         return len(self.thresholds)
 
     def initial_state(self, y0: float) -> np.ndarray:
-        """Return the demagnetised inverse states at displacement ``y0`` (m).
+        """
+        Return the demagnetised inverse states at displacement ``y0`` (m).
 
         All plays equal ``y0 - q``; this matches the forward state
         :meth:`PrandtlIshlinskii.initial_state` at the voltage producing
@@ -778,7 +814,8 @@ class InversePrandtlIshlinskii:
 
     def evaluate(self, y_history: ArrayLike,
                  state: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Compute the voltage history that produces a displacement history.
+        """
+        Compute the voltage history that produces a displacement history.
 
         Parameters
         ----------
@@ -797,6 +834,7 @@ class InversePrandtlIshlinskii:
             :meth:`TanhEnvelope.inverse`.
         state : numpy.ndarray, shape (n_operators,)
             Inverse play states after the last sample.
+
         """
         y = _as_history('y_history', y_history)
         if state is None:
@@ -830,7 +868,8 @@ class CompensationResult(NamedTuple):
 
 
 class HysteresisCompensator:
-    r"""Stateful inverse-hysteresis feedforward for a control loop.
+    r"""
+    Stateful inverse-hysteresis feedforward for a control loop.
 
     Holds the play states ``z`` of the forward model, the single source of
     truth.  Each :meth:`command` call
@@ -855,6 +894,7 @@ class HysteresisCompensator:
     initial_voltage : float, optional
         Voltage (V) of the demagnetised initial state; default
         ``voltage_min``.
+
     """
 
     def __init__(self, model: PrandtlIshlinskii, voltage_min: float, voltage_max: float,
@@ -914,7 +954,8 @@ class HysteresisCompensator:
     # -- state handling -----------------------------------------------------
 
     def reset(self, v0: float | None = None) -> None:
-        """Reset to the demagnetised state at ``v0`` (V, default initial voltage).
+        """
+        Reset to the demagnetised state at ``v0`` (V, default initial voltage).
 
         ``v0`` is clamped to the voltage limits; :attr:`voltage`,
         :attr:`applied_displacement` and :attr:`clamped` are updated.
@@ -928,7 +969,8 @@ class HysteresisCompensator:
         self.clamped = False
 
     def set_state(self, state: ArrayLike) -> None:
-        """Overwrite the forward play states (V, gamma-space), e.g. to resynchronise.
+        """
+        Overwrite the forward play states (V, gamma-space), e.g. to resynchronise.
 
         The state must be reachable from a demagnetised start for the
         inverse-state relation to hold.
@@ -940,7 +982,8 @@ class HysteresisCompensator:
         self.voltage = float(self._model.envelope.inverse(u))
 
     def advance(self, voltage_V: float) -> float:
-        """Advance the forward state with an externally applied voltage.
+        """
+        Advance the forward state with an externally applied voltage.
 
         Parameters
         ----------
@@ -951,6 +994,7 @@ class HysteresisCompensator:
         -------
         float
             Model displacement in m after the step.
+
         """
         v = float(voltage_V)
         if not v - v == 0.0:
@@ -1017,7 +1061,8 @@ class HysteresisCompensator:
         return c + math.atanh(x) / a
 
     def command(self, displacement_m: float) -> float:
-        """Return the voltage for a desired displacement and commit the step.
+        """
+        Return the voltage for a desired displacement and commit the step.
 
         Computes ``v = H^-1(y)`` from the current state, clamps it to
         ``[voltage_min, voltage_max]``, advances the forward state with the
@@ -1039,6 +1084,7 @@ class HysteresisCompensator:
         ------
         ValueError
             If ``displacement_m`` is not finite (the state is unchanged).
+
         """
         y = float(displacement_m)
         if not y - y == 0.0:
@@ -1057,7 +1103,8 @@ class HysteresisCompensator:
         return v
 
     def peek_detailed(self, displacement_m: float) -> CompensationResult:
-        """Compute what :meth:`command` would do without changing the state.
+        """
+        Compute what :meth:`command` would do without changing the state.
 
         Parameters
         ----------
@@ -1068,6 +1115,7 @@ class HysteresisCompensator:
         -------
         CompensationResult
             ``(voltage [V], applied_displacement [m], clamped)``.
+
         """
         y = float(displacement_m)
         if not y - y == 0.0:
@@ -1088,7 +1136,8 @@ class HysteresisCompensator:
 
 @dataclass(frozen=True)
 class FitReport:
-    """Quality of an identified model on its identification data.
+    """
+    Quality of an identified model on its identification data.
 
     Attributes
     ----------
@@ -1104,6 +1153,7 @@ class FitReport:
         ``100 * max_error_m / stroke_m`` (%).
     n_samples : int
         Number of samples used.
+
     """
 
     rms_error_m: float
@@ -1116,7 +1166,8 @@ class FitReport:
 
 def _nnls_fit(u: np.ndarray, y: np.ndarray, r: np.ndarray,
               p0_min: float) -> tuple[np.ndarray, float, float]:
-    """Fit weights (NNLS, ``p_0 >= p0_min``) and a free offset for fixed ``u``.
+    """
+    Fit weights (NNLS, ``p_0 >= p0_min``) and a free offset for fixed ``u``.
 
     The offset is eliminated by centring the regressors (exact for a free
     intercept): ``y - mean(y) = (Z - mean(Z)) p``.
@@ -1124,6 +1175,7 @@ def _nnls_fit(u: np.ndarray, y: np.ndarray, r: np.ndarray,
     Returns
     -------
     weights, offset, sum of squared residuals
+
     """
     from scipy.optimize import nnls
 
@@ -1144,7 +1196,8 @@ def _nnls_fit(u: np.ndarray, y: np.ndarray, r: np.ndarray,
 def identify(voltage: ArrayLike, displacement: ArrayLike, n_operators: int = 10,
              max_threshold: float | None = None,
              fit_envelope: bool = True) -> tuple[PrandtlIshlinskii, FitReport]:
-    r"""Identify a generalized PI model from measured voltage/displacement data.
+    r"""
+    Identify a generalized PI model from measured voltage/displacement data.
 
     The stage is assumed demagnetised at ``voltage[0]`` when the record
     starts.  Thresholds are fixed on the grid
@@ -1191,6 +1244,7 @@ def identify(voltage: ArrayLike, displacement: ArrayLike, n_operators: int = 10,
     ValueError
         On non-finite, mismatched, too short or constant input data, or
         invalid ``n_operators`` / ``max_threshold``.
+
     """
     from scipy.optimize import minimize
 
@@ -1267,7 +1321,8 @@ def identify(voltage: ArrayLike, displacement: ArrayLike, n_operators: int = 10,
 # ---------------------------------------------------------------------------
 
 def to_params(model: PrandtlIshlinskii, prefix: str = PARAM_PREFIX) -> dict[str, Any]:
-    """Convert a model to flat ROS 2 parameters.
+    """
+    Convert a model to flat ROS 2 parameters.
 
     Parameters
     ----------
@@ -1281,6 +1336,7 @@ def to_params(model: PrandtlIshlinskii, prefix: str = PARAM_PREFIX) -> dict[str,
     dict
         ``{prefix + '.thresholds': [V], '.weights': [m/V], '.offset': m,
         '.envelope_rate': 1/V, '.envelope_center': V}`` with Python floats.
+
     """
     return {
         f'{prefix}.thresholds': [float(x) for x in model.thresholds],
@@ -1292,7 +1348,8 @@ def to_params(model: PrandtlIshlinskii, prefix: str = PARAM_PREFIX) -> dict[str,
 
 
 def from_params(params: Mapping[str, Any], prefix: str = PARAM_PREFIX) -> PrandtlIshlinskii:
-    """Build a model from flat ROS 2 parameters (see :func:`to_params`).
+    """
+    Build a model from flat ROS 2 parameters (see :func:`to_params`).
 
     ``offset``, ``envelope_rate`` and ``envelope_center`` default to 0 when
     absent; ``thresholds`` and ``weights`` are required.
@@ -1302,6 +1359,7 @@ def from_params(params: Mapping[str, Any], prefix: str = PARAM_PREFIX) -> Prandt
     ValueError
         If a required key is missing or a value is invalid (the message
         names the parameter).
+
     """
     def get(key: str, default: Any = None) -> Any:
         name = f'{prefix}.{key}'
@@ -1322,7 +1380,8 @@ def from_params(params: Mapping[str, Any], prefix: str = PARAM_PREFIX) -> Prandt
 
 def save_yaml(model: PrandtlIshlinskii, path: str | os.PathLike[str],
               node_name: str = '/**') -> None:
-    """Write a model as a ROS 2 parameter file.
+    """
+    Write a model as a ROS 2 parameter file.
 
     Layout::
 
@@ -1356,7 +1415,8 @@ def _find_blocks(node: Any, found: list[Mapping[str, Any]]) -> None:
 
 
 def load_yaml(path: str | os.PathLike[str], node_name: str | None = None) -> PrandtlIshlinskii:
-    """Read a model from a YAML file.
+    """
+    Read a model from a YAML file.
 
     Accepts a ROS 2 parameter file (``{node: {ros__parameters: {hysteresis:
     {...}}}}``), any nesting containing a ``hysteresis`` block, or flat
@@ -1376,6 +1436,7 @@ def load_yaml(path: str | os.PathLike[str], node_name: str | None = None) -> Pra
     ValueError
         If no (or an ambiguous) ``hysteresis`` block is found, or values are
         invalid.
+
     """
     import yaml
 
@@ -1413,7 +1474,8 @@ def load_yaml(path: str | os.PathLike[str], node_name: str | None = None) -> Pra
 # ---------------------------------------------------------------------------
 
 def representative_model() -> PrandtlIshlinskii:
-    """Return a representative P-615 NanoCube-class hysteresis model.
+    """
+    Return a representative P-615 NanoCube-class hysteresis model.
 
     These are representative, not identified, values chosen to reproduce
     the data-sheet class of behaviour of a P-615 NanoCube-type stage:

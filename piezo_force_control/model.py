@@ -9,7 +9,8 @@ from typing import Any, NamedTuple
 
 
 class Measurement(NamedTuple):
-    """One sample of the actuator's sensors.
+    """
+    One sample of the actuator's sensors.
 
     Attributes
     ----------
@@ -19,6 +20,7 @@ class Measurement(NamedTuple):
         Actuator velocity x' (m/s).
     force : float
         Measured contact force F_e (N), positive when the tip pushes on the object.
+
     """
 
     position: float
@@ -33,7 +35,8 @@ class Measurement(NamedTuple):
 
 @dataclass(frozen=True)
 class ActuatorModel:
-    """Second-order actuator model ``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32).
+    """
+    Second-order actuator model ``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32).
 
     Parameters
     ----------
@@ -44,6 +47,7 @@ class ActuatorModel:
     stiffness : float
         Stiffness k (N/m), > 0. It also converts the control effort T (N) into the
         hysteresis-compensated displacement request T / k (m), paper eq. 31.
+
     """
 
     mass: float

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import math
-
 from collections.abc import Mapping
+import math
 from typing import Any
 
 from piezo_force_control.model import ActuatorModel, Measurement
 
 
 def observer_stability_limit(period: float) -> float:
-    """Return the largest observer gain L (1/s) the discrete observer tolerates.
+    """
+    Return the largest observer gain L (1/s) the discrete observer tolerates.
 
     The forward-Euler observer below gives ``d_hat[k+1] = (1 - L dt) d_hat[k] + L dt d[k]``,
     stable for ``0 < L dt < 2`` and free of sign-alternating ringing for ``L dt <= 1``.
@@ -20,7 +20,8 @@ def observer_stability_limit(period: float) -> float:
 
 
 class DisturbanceObserver:
-    """Estimate the lumped disturbance d of ``m x'' + c x' + k x = T - F_e + d``.
+    """
+    Estimate the lumped disturbance d of ``m x'' + c x' + k x = T - F_e + d``.
 
     Paper eq. 33 with ``p1 = L m x'`` (no acceleration measurement)::
 
@@ -40,6 +41,7 @@ class DisturbanceObserver:
         Identified m (kg), c (N s/m), k (N/m).
     gain : float
         Observer gain L (1/s), > 0.
+
     """
 
     def __init__(self, model: ActuatorModel, gain: float) -> None:
@@ -51,6 +53,12 @@ class DisturbanceObserver:
     def from_params(cls, values: Mapping[str, Any]) -> DisturbanceObserver:
         """Build from the ``disturbance_observer`` parameter set (see :mod:`.params`)."""
         return cls(ActuatorModel.from_params(values), float(values['observer_gain']))
+
+    def apply_params(self, values: Mapping[str, Any]) -> None:
+        """Take a new parameter set at run time; the estimate stays continuous."""
+        fresh = DisturbanceObserver.from_params(values)  # validates before any change
+        self.model = fresh.model
+        self.gain = fresh.gain
 
     @property
     def gain(self) -> float:
@@ -73,7 +81,8 @@ class DisturbanceObserver:
         self.estimate = 0.0
 
     def step(self, measurement: Measurement, previous_effort: float, dt: float) -> float:
-        """Advance one control period and return ``d_hat`` (N) at this sample.
+        """
+        Advance one control period and return ``d_hat`` (N) at this sample.
 
         Parameters
         ----------
@@ -84,6 +93,7 @@ class DisturbanceObserver:
             (ignored on the first step after reset).
         dt : float
             Time since the previous sample (s), > 0 (ignored on the first step).
+
         """
         model = self.model
         gain = self._gain

@@ -1,4 +1,5 @@
-"""The one table of every ROS parameter, with validation and params-file loading.
+"""
+The one table of every ROS parameter, with validation and params-file loading.
 
 Each node's parameters are declared from this table (descriptor, range, unit); a parameter set
 is validated here, including cross-checks between parameters; the offline runner loads the
@@ -37,7 +38,8 @@ class ParameterError(ValueError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: type (from the default), unit, physical range and description.
+    """
+    One parameter: type (from the default), unit, physical range and description.
 
     ``low``/``high`` are inclusive unless ``low_open`` (then the value must be > low).
     ``read_only`` marks structural values (rates, topic layout) fixed after start-up.
@@ -62,12 +64,10 @@ class ParamSpec:
         """Return ``value`` if it fits this parameter, else raise :class:`ParameterError`."""
         kind = self.kind
         if kind is float:
-            if isinstance(value, bool) or not isinstance(value, float):
-                raise ParameterError(self.name, value,
-                                     f'expects a double ({self.unit or "-"}); '
-                                     f'write it with a decimal point, e.g. {float(value)!r}'
-                                     if isinstance(value, int) and not isinstance(value, bool)
-                                     else f'expects a double ({self.unit or "-"})')
+            if isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)  # `ros2 param set node gain 3` sends an integer
+            if not isinstance(value, float):
+                raise ParameterError(self.name, value, f'expects a double ({self.unit or "-"})')
             self._check_range(value)
         elif kind is int:
             if isinstance(value, bool) or not isinstance(value, int):
@@ -84,9 +84,9 @@ class ParamSpec:
                                      f'must be one of {", ".join(self.choices)}')
         else:
             if not isinstance(value, (list, tuple)) or not all(
-                    isinstance(v, float) and not isinstance(v, bool) for v in value):
+                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
                 raise ParameterError(self.name, value, 'expects a list of doubles')
-            value = list(value)
+            value = [float(v) for v in value]
             for v in value:
                 self._check_range(v)
         return value
@@ -96,7 +96,8 @@ class ParamSpec:
             raise ParameterError(self.name, value, 'must be finite')
         if self.low is not None:
             if self.low_open and not value > self.low:
-                raise ParameterError(self.name, value, f'must be > {self.low} {self.unit}'.rstrip())
+                raise ParameterError(self.name, value,
+                                     f'must be > {self.low} {self.unit}'.rstrip())
             if not self.low_open and value < self.low:
                 raise ParameterError(self.name, value,
                                      f'must be >= {self.low} {self.unit}'.rstrip())
@@ -117,6 +118,11 @@ _DAMPING = 2.0 * 0.05 * math.sqrt(_MASS * _STIFFNESS)
 SHARED: tuple[ParamSpec, ...] = (
     _p('control_rate', 10000.0, 'Hz', 'Control (and lockstep simulation) rate', low=1.0,
        high=100000.0, read_only=True),
+    _p('lockstep', True, '', 'Lockstep simulation: the plant advances one period only when the '
+       'command for it has arrived and publishes /clock; false: real time, nodes act on what '
+       'arrives', read_only=True),
+    _p('axis', 'z', '', 'Axis of the `force` WrenchStamped that carries the contact force',
+       choices=('x', 'y', 'z'), read_only=True),
     _p('model.mass', _MASS, 'kg', 'Identified effective moving mass m', low=0.0, low_open=True),
     _p('model.damping', _DAMPING, 'N s/m', 'Identified viscous damping c', low=0.0),
     _p('model.stiffness', _STIFFNESS, 'N/m', 'Identified stiffness k (also T/k -> H^-1)',
@@ -150,15 +156,20 @@ AMPLIFIER: tuple[ParamSpec, ...] = (
 )
 
 PLANT: tuple[ParamSpec, ...] = (
-    _p('lockstep', True, '', 'Advance one period only when the command for it has arrived '
-       '(publishes /clock); false: integrate on a wall-clock timer', read_only=True),
     _p('substeps', 10, '', 'Integration sub-steps per control period', low=1, high=1000,
        read_only=True),
     _p('seed', 0, '', 'Seed of the sensor-noise generator', low=0, read_only=True),
-    _p('axis', 'z', '', 'Axis of the WrenchStamped force that carries the contact force',
-       choices=('x', 'y', 'z'), read_only=True),
     _p('frame_id', 'piezo_tip', '', 'frame_id of the force header', read_only=True),
     _p('initial_voltage', -20.0, 'V', 'Voltage held before the start', read_only=True),
+    _p('end_time', 0.0, 's', 'Sim time at which the lockstep run stops (0: never)', low=0.0),
+    _p('startup_subscribers', 2, '', 'Subscribers each sensor topic needs before lockstep '
+       'starts', low=0, high=100, read_only=True),
+    _p('resend_timeout', 1.0, 's', 'Wall time without a command after which the plant sends '
+       'the current step again (lockstep)', low=0.0, low_open=True),
+    _p('wait_for_recorder', False, '', 'Lockstep waits for bag_recorder to keep up',
+       read_only=True),
+    _p('recorder_window', 200, '', 'Steps the recorder may lag behind (wait_for_recorder)',
+       low=1, high=100000),
     _p('deviation.mass', 0.0, '', 'True mass = model.mass * (1 + this)', low=-0.9),
     _p('deviation.damping', 0.0, '', 'True damping = model.damping * (1 + this)', low=-1.0),
     _p('deviation.stiffness', 0.0, '', 'True stiffness = model.stiffness * (1 + this)', low=-0.9),
@@ -285,7 +296,8 @@ def _is_wildcard(section: str) -> bool:
 
 
 def read_params_file(path: str | os.PathLike, node: str) -> list[tuple[str, dict[str, Any]]]:
-    """Return ``[(section, flat parameters)]`` of the sections of a params file for ``node``.
+    """
+    Return ``[(section, flat parameters)]`` of the sections of a params file for ``node``.
 
     Sections ``/**``, ``node``, ``/node`` and ``/<namespace>/node`` apply, in file order,
     later ones winning, as the ROS 2 params-file rules do for a node in any namespace.
@@ -306,12 +318,12 @@ def read_params_file(path: str | os.PathLike, node: str) -> list[tuple[str, dict
 
 def load_params(node: str, files: Iterable[str | os.PathLike] = (),
                 overrides: Mapping[str, Any] | None = None) -> dict[str, ParamValue]:
-    """Return the validated parameter set of ``node``: defaults, then files, then overrides.
+    """
+    Return the validated parameter set of ``node``: defaults, then files, then overrides.
 
-    Values are as strict as ROS: an integer for a double parameter is rejected, as
-    ``--params-file`` does it. A name in a ``/**`` section that ``node`` does not have is
-    meant for another node and skipped; in a section for ``node`` itself it is an error (a
-    typo that ROS would silently ignore).
+    An integer for a double parameter is taken as that double, as the nodes do it. A name in
+    a ``/**`` section that ``node`` does not have is meant for another node and skipped; in a
+    section for ``node`` itself it is an error (a typo that ROS would silently ignore).
     """
     values = defaults(node)
     table = specs(node)

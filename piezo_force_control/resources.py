@@ -10,7 +10,8 @@ PACKAGE = 'piezo_force_control'
 
 
 def share_dir() -> Path:
-    """Return the package's share directory.
+    """
+    Return the package's share directory.
 
     A source checkout (``config/`` beside the Python package) wins, so that tests and
     development use the files being edited; then the ament index (``colcon build`` or

@@ -1,4 +1,5 @@
-"""Identify the controller's hysteresis model from simulated stage data (``identify_hysteresis``).
+"""
+Identify the controller's hysteresis model from simulated stage data (``identify_hysteresis``).
 
 The procedure a user runs on a rig, here on the simulated stage: with the tip away from any
 object, drive the amplifier with a slow sine of decaying amplitude over the full voltage range,
@@ -16,12 +17,11 @@ from dataclasses import replace
 import math
 
 import numpy as np
-import yaml
-
 from piezo_force_control import params
 from piezo_force_control.hysteresis import FitReport, identify, PrandtlIshlinskii, to_params
 from piezo_force_control.resources import config_path
 from piezo_sim.plant import config_from_params, Environment, PiezoPlant, REFERENCE_PREFIX
+import yaml
 
 
 def excitation(duration: float, rate: float, voltage_min: float, voltage_max: float,

@@ -1,4 +1,5 @@
-"""Run the paper's scenarios offline with every controller and print the table.
+"""
+Run the paper's scenarios offline with every controller and print the table.
 
 ``paper_scenarios`` runs nominal, 20 % parameter deviation and 1 Hz / 20 Hz harmonic input
 disturbances (5 % of the steady control input), each with the proposed robust controller, the

@@ -1,4 +1,5 @@
-"""Simulated piezo stage in contact with an unknown environment (paper eq. 30).
+"""
+Simulated piezo stage in contact with an unknown environment (paper eq. 30).
 
 ``m x'' + c x' + k x = k H(v) - F_e + d(t)`` with H a generalized Prandtl-Ishlinskii
 hysteresis, and an environment ``F_e = m_e x'' + c_e x' + k_e (x - x_c)`` that pushes back only
@@ -18,16 +19,16 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.linalg import expm
-
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator, PrandtlIshlinskii
 from piezo_force_control.model import ActuatorModel
+from scipy.linalg import expm
 
 
 @dataclass(frozen=True)
 class Environment:
-    """Mass-spring-damper object under the tip (paper eq. 21), unknown to the controller.
+    """
+    Mass-spring-damper object under the tip (paper eq. 21), unknown to the controller.
 
     Parameters
     ----------
@@ -39,6 +40,7 @@ class Environment:
         m_e (kg), >= 0: the part of the object that moves with the tip while in contact.
     contact_position : float
         x_c (m): actuator displacement at which the tip touches the object.
+
     """
 
     stiffness: float = 2000.0
@@ -61,7 +63,8 @@ class Environment:
 
 @dataclass(frozen=True)
 class HarmonicDisturbance:
-    """Additive input disturbance ``d(t) = A sin(2 pi f t + phi)`` (N).
+    """
+    Additive input disturbance ``d(t) = A sin(2 pi f t + phi)`` (N).
 
     Parameters
     ----------
@@ -71,6 +74,7 @@ class HarmonicDisturbance:
         f (Hz), >= 0.
     phase : float
         phi (rad).
+
     """
 
     amplitude: float = 0.0
@@ -85,7 +89,8 @@ class HarmonicDisturbance:
 
 
 def steady_control_input(model: ActuatorModel, environment: Environment, force: float) -> float:
-    """Return the effort T (N) that holds ``force`` (N) on the object at rest.
+    """
+    Return the effort T (N) that holds ``force`` (N) on the object at rest.
 
     From eq. 32 at rest without disturbance: ``T = k x + F_e`` with ``x = x_c + F_e / k_e``.
     The paper's harmonic disturbance is sized as a fraction of this value.
@@ -95,7 +100,8 @@ def steady_control_input(model: ActuatorModel, environment: Environment, force: 
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Everything that defines one simulated stage.
+    """
+    Everything that defines one simulated stage.
 
     Parameters
     ----------
@@ -126,6 +132,7 @@ class PlantConfig:
     reference_hysteresis : PrandtlIshlinskii or None
         The controller's identified hysteresis, used only for the ground-truth disturbance
         (see :class:`PlantSample`); None: use the true hysteresis.
+
     """
 
     model: ActuatorModel
@@ -156,12 +163,13 @@ class PlantConfig:
 
     @property
     def true_model(self) -> ActuatorModel:
-        """The simulated stage's real m, c, k."""
+        """Return the simulated stage's real m, c, k."""
         return self.model.scaled(*self.deviation)
 
 
 class PlantSample(NamedTuple):
-    """What the stage's sensors (and the simulator's ground truth) show at one instant.
+    """
+    What the stage's sensors (and the simulator's ground truth) show at one instant.
 
     Attributes
     ----------
@@ -181,6 +189,7 @@ class PlantSample(NamedTuple):
         applied (``H_ref``: the controller's identified hysteresis, or the true one when the
         plant is not told it). It holds the external disturbance, the parameter deviation and
         the hysteresis-identification residue.
+
     """
 
     time: float
@@ -202,12 +211,14 @@ def _discretise(mass: float, damping: float, stiffness: float, h: float) -> tupl
 
 
 class PiezoPlant:
-    """The simulated stage; :meth:`step` advances one control period.
+    """
+    The simulated stage; :meth:`step` advances one control period.
 
     Parameters
     ----------
     config : PlantConfig
         Stage, environment, disturbances and integration settings.
+
     """
 
     _NOISE_BLOCK = 4096
@@ -247,7 +258,7 @@ class PiezoPlant:
 
     @property
     def time(self) -> float:
-        """Simulation time (s), ``steps * period`` (no accumulated rounding)."""
+        """Return the simulated time in seconds: ``steps * period``, free of rounding drift."""
         return self.steps * self.config.period
 
     @property
@@ -323,7 +334,8 @@ class PiezoPlant:
 
 
 REFERENCE_PREFIX = 'reference_hysteresis'
-"""Parameter prefix of the controller's identified hysteresis, known to the plant only for
+"""
+Parameter prefix of the controller's identified hysteresis, known to the plant only for
 the ground-truth disturbance."""
 
 

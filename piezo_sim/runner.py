@@ -1,4 +1,5 @@
-"""Offline closed loop: the same step objects the ROS nodes use, wired in one process.
+"""
+Offline closed loop: the same step objects the ROS nodes use, wired in one process.
 
 One control period k (the lockstep order of the ROS nodes, see ``plant_node``):
 

@@ -1,4 +1,5 @@
-"""Reproducible tuning of the PI force-control baseline (``tune_pi`` console script).
+"""
+Reproducible tuning of the PI force-control baseline (``tune_pi`` console script).
 
 So that the comparison with the proposed controller is fair, the PI gains are not picked by
 hand. The procedure:
@@ -50,7 +51,7 @@ class Candidate:
 
     @property
     def admissible(self) -> bool:
-        """True when the margins and the overshoot limit hold."""
+        """Return True when the margins and the overshoot limit hold."""
         return (self.gain_margin >= MIN_GAIN_MARGIN
                 and self.phase_margin_deg >= MIN_PHASE_MARGIN_DEG
                 and self.overshoot_pct <= MAX_OVERSHOOT_PCT and math.isfinite(self.iae))

@@ -3,8 +3,6 @@
 import math
 
 import numpy as np
-import pytest
-
 from piezo_force_control import params
 from piezo_force_control.controllers import (ForceController, ImpedanceLaw, PIForceController,
                                              RobustImpedanceController, sat)
@@ -12,12 +10,13 @@ from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.hysteresis import representative_model, to_params
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_sim.runner import load_system_params, run_scenario, simulate, System
+import pytest
 
 F_D = 0.05
 
 
 def _exact_hysteresis() -> dict:
-    """Overrides giving the controller the stage's true hysteresis (no residue)."""
+    """Return overrides that give the controller the true hysteresis (no residue)."""
     true = to_params(representative_model())
     return {params.NODE_CONTROLLER: dict(true),
             params.NODE_PLANT: {'reference_hysteresis.weights': [],
@@ -39,7 +38,8 @@ def test_proposed_settles_on_the_setpoint_without_steady_state_error(scenario):
 
 
 def test_impedance_only_shows_the_steady_state_error_deviation_predicts():
-    """Without observer, k, c, m all 20 % high give F_e = r mu F_d / (1 - r + r mu).
+    """
+    Without observer, k, c, m all 20 % high give F_e = r mu F_d / (1 - r + r mu).
 
     At rest ``k_t x + F_e = r T`` with ``r = k_t / k = 1.2`` and ``T = k x + F_e +
     (m / M_c)(F_d - F_e)``; the k x terms cancel, leaving the formula with ``mu = m / M_c``.
@@ -104,8 +104,8 @@ def test_pi_back_calculation_bounds_the_integrator_while_clamped():
         effort = pi.step(sample, 10.0, 0.0, effort, 1e-4)
     assert effort == 1.0
     # Equilibrium of I' = Ki e + Kb (T_sat - T_cmd): T_cmd - T_sat = Ki e / Kb.
-    assert pi.proportional_gain * 10.0 + pi.integral - 1.0 == pytest.approx(1000.0 * 10 / 500,
-                                                                              rel=1e-3)
+    excess = pi.proportional_gain * 10.0 + pi.integral - 1.0
+    assert excess == pytest.approx(1000.0 * 10 / 500, rel=1e-3)
     pi_no_aw = PIForceController(1.0, 1000.0, 0.0, output_min=0.0, output_max=1.0)
     for _ in range(20000):
         pi_no_aw.step(sample, 10.0, 0.0, 1.0, 1e-4)

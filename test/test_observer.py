@@ -3,12 +3,11 @@
 import math
 
 import numpy as np
-import pytest
-
 from piezo_force_control.hysteresis import representative_model
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.observer import DisturbanceObserver, observer_stability_limit
 from piezo_sim.plant import Environment, HarmonicDisturbance, PiezoPlant, PlantConfig
+import pytest
 
 MODEL = ActuatorModel(0.02, 2.0 * 0.05 * math.sqrt(0.02 * 1e5), 1e5)
 PERIOD = 1e-4

@@ -2,10 +2,9 @@
 
 import math
 
-import pytest
-
 from piezo_force_control import params
 from piezo_force_control.params import ParameterError
+import pytest
 
 
 @pytest.mark.parametrize('node', [params.NODE_PLANT, params.NODE_OBSERVER,
@@ -20,7 +19,6 @@ def test_defaults_are_valid_and_every_parameter_says_its_meaning(node):
     ('observer_gain', -5.0, 'must be > 0'),
     ('observer_gain', math.nan, 'finite'),
     ('observer_gain', math.inf, 'finite'),
-    ('observer_gain', 3, 'double'),
     ('observer_gain', 'fast', 'double'),
 ])
 def test_bad_values_are_rejected_with_name_value_and_limit(name, value, words):
@@ -31,10 +29,12 @@ def test_bad_values_are_rejected_with_name_value_and_limit(name, value, words):
     assert name in str(info.value) and repr(value) in str(info.value)
 
 
-def test_integer_for_a_double_gets_a_hint():
+def test_integer_for_a_double_is_taken_as_that_double():
     values = dict(params.defaults(params.NODE_OBSERVER), observer_gain=3)
-    with pytest.raises(ParameterError, match=r'3\.0'):
-        params.validate(params.NODE_OBSERVER, values)
+    checked = params.validate(params.NODE_OBSERVER, values)
+    assert checked['observer_gain'] == 3.0 and isinstance(checked['observer_gain'], float)
+    with pytest.raises(ParameterError, match='expects a double'):
+        params.validate(params.NODE_OBSERVER, dict(values, observer_gain=True))
 
 
 def test_observer_gain_beyond_the_discrete_stability_limit_is_rejected():

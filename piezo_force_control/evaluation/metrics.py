@@ -10,7 +10,8 @@ import numpy as np
 from piezo_force_control.evaluation.trace import Trace
 
 STEADY_WINDOW = (1.0, 2.0)
-"""Default window (s) "after the transient": the second second of a 2 s run, which holds a
+"""
+Default window (s) "after the transient": the second second of a 2 s run, which holds a
 whole period of the 1 Hz disturbance and twenty of the 20 Hz one."""
 
 SETTLING_BAND = 0.02
@@ -19,7 +20,8 @@ SETTLING_BAND = 0.02
 
 @dataclass(frozen=True)
 class Metrics:
-    """The paper-comparison figures of one run (NaN where the data do not allow one).
+    """
+    The paper-comparison figures of one run (NaN where the data do not allow one).
 
     Attributes
     ----------
@@ -35,6 +37,7 @@ class Metrics:
         RMS of d_hat - d (N) in the steady window; NaN without ground truth.
     peak_voltage_V : float
         Largest amplifier voltage command (V).
+
     """
 
     rms_force_error_N: float
@@ -66,7 +69,8 @@ def settling_time(time: np.ndarray, error: np.ndarray, band: float) -> float:
 
 def compute_metrics(trace: Trace, window: tuple[float, float] = STEADY_WINDOW,
                     band: float = SETTLING_BAND) -> Metrics:
-    """Return the :class:`Metrics` of a run.
+    """
+    Return the :class:`Metrics` of a run.
 
     The force is the true contact force where the trace has it (simulation) and the measured
     force otherwise. The settling band is ``band * |F_d|`` around the final setpoint.

@@ -13,7 +13,8 @@ SIGNALS = ('setpoint', 'force', 'contact_force', 'position', 'velocity', 'distur
 
 @dataclass
 class Trace:
-    """Time series of one run, all sampled at ``time`` (s).
+    """
+    Time series of one run, all sampled at ``time`` (s).
 
     Attributes
     ----------
@@ -37,6 +38,7 @@ class Trace:
         Amplifier voltage command (V).
     meta : dict
         Free-form facts about the run (scenario, controller, source).
+
     """
 
     time: np.ndarray

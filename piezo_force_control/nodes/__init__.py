@@ -1,0 +1,1 @@
+"""Thin rclpy adapters around the core: messages in, ``step`` of a core object, messages out."""

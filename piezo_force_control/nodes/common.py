@@ -1,0 +1,173 @@
+"""What every node of the package shares: QoS, parameter binding, message helpers, main()."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+import sys
+from typing import Any
+
+from piezo_force_control import params, topics
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.CONTROL_DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+"""Per-step control topics: reliable, so that lockstep never loses a step."""
+
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""The setpoint: its last value reaches late joiners."""
+
+
+def qos(topic: topics.Topic) -> QoSProfile:
+    """Return the QoS profile of a topic of :mod:`piezo_force_control.topics`."""
+    return LATCHED_QOS if topic.latched else CONTROL_QOS
+
+
+_TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+          bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING,
+          list: ParameterType.PARAMETER_DOUBLE_ARRAY}
+_BIG = sys.float_info.max
+
+
+def descriptor(spec: params.ParamSpec) -> ParameterDescriptor:
+    """Return the ROS descriptor of a parameter: type, unit in the description, range."""
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    choices = f' One of: {", ".join(spec.choices)}.' if spec.choices else ''
+    desc = ParameterDescriptor(name=spec.name, type=_TYPES[spec.kind],
+                               description=f'{spec.description}{unit}.{choices}',
+                               read_only=spec.read_only)
+    if spec.low is not None or spec.high is not None:
+        low = -_BIG if spec.low is None else spec.low
+        high = _BIG if spec.high is None else spec.high
+        if spec.kind is float:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                            to_value=float(high))]
+        elif spec.kind is int:
+            desc.integer_range = [IntegerRange(
+                from_value=int(max(low, -2**63)), to_value=int(min(high, 2**63 - 1)))]
+        if spec.low_open:
+            desc.additional_constraints = f'must be > {spec.low:g}'
+    return desc
+
+
+def _as_double(parameter: Parameter) -> Parameter:
+    """Return an INTEGER parameter as the DOUBLE of the same value."""
+    return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+
+
+class ParameterBinding:
+    """
+    Declare a node's parameters from the table and keep them validated and applied.
+
+    Every parameter of ``params.specs(node_name)`` is declared with its descriptor. A set
+    (``ros2 param set``, a parameter-service call, a params file) is checked as a whole:
+    the candidate values, current values with the change, must pass
+    :func:`piezo_force_control.params.validate` including the cross-checks, or the set is
+    rejected with the reason and nothing changes. An integer sent to a double parameter
+    (what ``ros2 param set node gain 3`` sends) is taken as that double. ``on_change`` is
+    called with the complete new value set after a successful set.
+
+    Parameters
+    ----------
+    node : Node
+        The node.
+    node_name : str
+        Name of its parameter table in :mod:`piezo_force_control.params`.
+    on_change : callable, optional
+        ``on_change(values, changed_names)`` after every accepted set.
+
+    """
+
+    def __init__(self, node: Node, node_name: str,
+                 on_change: Callable[[dict[str, Any], set[str]], None] | None = None) -> None:
+        self._node = node
+        self._table = params.specs(node_name)
+        self._node_name = node_name
+        self._on_change = on_change
+        self._coerce_overrides()
+        declared = node.declare_parameters('', [
+            (name, Parameter.Type.DOUBLE_ARRAY if spec.kind is list and not spec.default
+             else spec.default, descriptor(spec))
+            for name, spec in self._table.items()])
+        values = {p.name: (list(p.value or ()) if self._table[p.name].kind is list else p.value)
+                  for p in declared}
+        self.values: dict[str, Any] = params.validate(node_name, values)
+        node.add_pre_set_parameters_callback(self._coerce)
+        node.add_on_set_parameters_callback(self._check)
+        node.add_post_set_parameters_callback(self._commit)
+
+    def _coerce_overrides(self) -> None:
+        # A params file with `gain: 3` for a double would make declare_parameters raise.
+        overrides = getattr(self._node, '_parameter_overrides', {})
+        for name, value in list(overrides.items()):
+            spec = self._table.get(name)
+            if spec is not None and spec.kind is float and value.type_ == Parameter.Type.INTEGER:
+                overrides[name] = _as_double(value)
+
+    def _coerce(self, parameters: list[Parameter]) -> list[Parameter]:
+        return [_as_double(p) if p.name in self._table and self._table[p.name].kind is float
+                and p.type_ == Parameter.Type.INTEGER else p for p in parameters]
+
+    def _candidate(self, parameters: Iterable[Parameter]) -> dict[str, Any]:
+        candidate = dict(self.values)
+        for parameter in parameters:
+            value = parameter.value
+            candidate[parameter.name] = list(value) if isinstance(value, (list, tuple)) or (
+                self._table.get(parameter.name) is not None
+                and self._table[parameter.name].kind is list) else value
+        return candidate
+
+    def _check(self, parameters: list[Parameter]) -> SetParametersResult:
+        if not hasattr(self, 'values'):  # during declaration: checked as a whole afterwards
+            return SetParametersResult(successful=True)
+        try:
+            params.validate(self._node_name, self._candidate(parameters))
+        except ValueError as error:
+            self._node.get_logger().warning(f'parameter set rejected: {error}')
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _commit(self, parameters: list[Parameter]) -> None:
+        if not hasattr(self, 'values'):
+            return
+        self.values = params.validate(self._node_name, self._candidate(parameters))
+        if self._on_change is not None:
+            self._on_change(self.values, {p.name for p in parameters})
+
+
+def float_message(value: float) -> Any:
+    """Return a ``std_msgs/Float64`` holding ``value``."""
+    from std_msgs.msg import Float64
+    return Float64(data=float(value))
+
+
+def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """
+    Create, spin and destroy a node, as ros2/examples nodes do; return an exit code.
+
+    SIGINT and SIGTERM end the spin cleanly (rclpy's signal handler shuts the context down).
+    A ``ValueError`` from bad parameters at start-up is logged and gives exit code 2.
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as error:
+        print(f'[FATAL] {error}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
