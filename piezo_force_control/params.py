@@ -161,7 +161,13 @@ PLANT: tuple[ParamSpec, ...] = (
     _p('seed', 0, '', 'Seed of the sensor-noise generator', low=0, read_only=True),
     _p('frame_id', 'piezo_tip', '', 'frame_id of the force header', read_only=True),
     _p('initial_voltage', -20.0, 'V', 'Voltage held before the start', read_only=True),
+    _p('clock_decimation', 10, '', 'Lockstep publishes /clock every this many steps (and at '
+       'the end); 1: every step', low=1, high=100000, read_only=True),
     _p('end_time', 0.0, 's', 'Sim time at which the lockstep run stops (0: never)', low=0.0),
+    _p('exit_at_end', False, '', 'Leave the process (exit code 0) when end_time is reached',
+       read_only=True),
+    _p('startup_timeout', 0.0, 's', 'Exit with code 3 if lockstep has not started after this '
+       'wall time (0: wait forever)', low=0.0, read_only=True),
     _p('startup_subscribers', 2, '', 'Subscribers each sensor topic needs before lockstep '
        'starts', low=0, high=100, read_only=True),
     _p('resend_timeout', 1.0, 's', 'Wall time without a command after which the plant sends '

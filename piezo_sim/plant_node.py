@@ -64,6 +64,7 @@ class PlantNode(Node):
         self.period_ns = int(round(1e9 / values['control_rate']))
         self.axis = values['axis']
         self.frame_id = values['frame_id']
+        self.clock_decimation = values['clock_decimation']
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK.name, qos(topics.CLOCK))
         self._pubs = {topic.name: self.create_publisher(
@@ -81,6 +82,8 @@ class PlantNode(Node):
         self._sent_at = 0.0
         self._recorded_time = -1.0
         self._ticks: list[float] = []
+        self._born = time.monotonic()
+        self.exit_code = 0
         if values['wait_for_recorder']:
             self.create_subscription(Float64, RECORDED_TIME, self._on_recorded,
                                      qos(topics.POSITION))
@@ -121,6 +124,11 @@ class PlantNode(Node):
                 self._started = True
                 self.get_logger().info('all nodes connected: lockstep starts')
                 self._advance()
+            elif 0.0 < self.parameters.values['startup_timeout'] < time.monotonic() - self._born:
+                self.get_logger().error('the other nodes did not connect within '
+                                        'startup_timeout: giving up')
+                self.exit_code = 3
+                raise SystemExit(3)
             return
         if self._awaiting:
             overdue = time.monotonic() - self._sent_at > self.parameters.values['resend_timeout']
@@ -151,8 +159,10 @@ class PlantNode(Node):
         end = self.parameters.values['end_time']
         if end > 0.0 and self._time_ns() >= int(round(end * 1e9)):
             self._finished = True
-            self._clock_pub.publish(ClockMsg(clock=_stamp(self._time_ns())))
             self.get_logger().info(f'end_time {end:g} s reached after {self.plant.steps} steps')
+            self._clock_pub.publish(ClockMsg(clock=_stamp(self._time_ns())))
+            if self.parameters.values['exit_at_end']:
+                raise SystemExit(0)
             return
         if not self._recorder_ok():
             return  # _on_recorded or _poll resumes
@@ -186,11 +196,14 @@ class PlantNode(Node):
 
     def _publish(self, sample: PlantSample, stamp_ns: int | None = None) -> None:
         stamp = _stamp(self._time_ns() if stamp_ns is None else stamp_ns)
-        if self.lockstep:
+        if self.lockstep and self.plant.steps % self.clock_decimation == 0:
             self._clock_pub.publish(ClockMsg(clock=stamp))
         pubs = self._pubs
-        pubs[topics.SIM_DISTURBANCE.name].publish(Float64(data=sample.disturbance))
-        pubs[topics.SIM_CONTACT_FORCE.name].publish(Float64(data=sample.contact_force))
+        for topic, value in ((topics.SIM_DISTURBANCE, sample.disturbance),
+                             (topics.SIM_CONTACT_FORCE, sample.contact_force)):
+            publisher = pubs[topic.name]
+            if publisher.get_subscription_count():  # ground truth costs nothing unrecorded
+                publisher.publish(Float64(data=value))
         pubs[topics.POSITION.name].publish(Float64(data=sample.position))
         pubs[topics.VELOCITY.name].publish(Float64(data=sample.velocity))
         msg = self._force_msg

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+import os
 import sys
 from typing import Any
 
@@ -10,7 +11,8 @@ from piezo_force_control import params, topics
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -149,6 +151,23 @@ def float_message(value: float) -> Any:
     return Float64(data=float(value))
 
 
+def make_executor() -> Executor:
+    """
+    Return the executor the nodes spin in.
+
+    rclpy's C++ ``EventsExecutor`` (``rclpy.experimental``, in Jazzy's rclpy 7.1) dispatches a
+    message for a fraction of the Python ``SingleThreadedExecutor``'s cost, which is what
+    bounds the lockstep rate; ``PIEZO_EXECUTOR=single`` selects the classic one.
+    """
+    if os.environ.get('PIEZO_EXECUTOR', 'events') != 'single':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except ImportError:
+            pass
+    return SingleThreadedExecutor()
+
+
 def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """
     Create, spin and destroy a node, as ros2/examples nodes do; return an exit code.
@@ -160,13 +179,27 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
     node = None
     try:
         node = factory()
-        rclpy.spin(node)
+        executor = make_executor()
+        executor.add_node(node)
+        # spin_once with a timeout, not spin(): EventsExecutor.spin() does not return on
+        # SIGINT in Jazzy's rclpy 7.1, the loop below does.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if rclpy.ok():
+            raise  # a real failure, not a publish racing the shutdown
     except ValueError as error:
         print(f'[FATAL] {error}', file=sys.stderr)
         return 2
+    except SystemExit as stop:  # a node that ends the run itself (plant_sim at end_time)
+        return int(stop.code or 0)
     finally:
+        if os.environ.get('PIEZO_CPU_REPORT'):
+            import time
+            print(f'[cpu] {node.get_name() if node else "?"}: {time.process_time():.2f} s',
+                  file=sys.stderr)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

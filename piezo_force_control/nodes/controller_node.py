@@ -95,8 +95,10 @@ class ForceControllerNode(Node):
         self._send(command)
 
     def _send(self, command: Command) -> None:
-        self._effort.publish(float_message(command.effort))
+        # The voltage first: it is what the plant waits for. The observer needs the effort only
+        # for its next step, and waits for it (sync.py).
         self._voltage.publish(float_message(command.voltage))
+        self._effort.publish(float_message(command.effort))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,207 @@
+"""
+Start the simulated system as separate processes, run it for a sim duration, stop it.
+
+``bringup`` is the package's stand-in for ``ros2 launch`` where launch is not installed (see
+``launch/force_control.launch.py`` for ROS installs). It starts ``plant_sim``,
+``disturbance_observer``, ``force_controller`` (and ``bag_recorder`` with ``--bag``) as
+their own processes with the params files of a scenario, waits until lockstep runs, follows
+``/clock`` to ``--duration`` seconds of sim time, then stops every node with SIGINT. The exit
+code is non-zero if a node died or failed to stop.
+
+The plant ends the run itself: with ``exit_at_end`` it leaves when ``end_time`` is reached
+(exit code 0) or when the nodes do not connect within ``startup_timeout`` (exit code 3).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from piezo_force_control import params
+from piezo_force_control.controllers import MODES
+from piezo_sim.runner import params_files, SCENARIOS
+
+NODES = {
+    params.NODE_PLANT: 'piezo_sim.plant_node',
+    params.NODE_OBSERVER: 'piezo_force_control.nodes.observer_node',
+    params.NODE_CONTROLLER: 'piezo_force_control.nodes.controller_node',
+    params.NODE_RECORDER: 'piezo_force_control.nodes.recorder_node',
+}
+"""Module of each node; the console script of the same name runs the same ``main``."""
+
+
+@dataclass
+class Result:
+    """What a bringup run did."""
+
+    returncodes: dict[str, int | None] = field(default_factory=dict)
+    sim_time: float = 0.0
+    wall_time: float = 0.0
+    error: str = ''
+
+    @property
+    def ok(self) -> bool:
+        """Return True when the run reached its end and every node stopped cleanly."""
+        return not self.error and all(code == 0 for code in self.returncodes.values())
+
+
+def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> list[str]:
+    """Return the command line that starts ``node`` with params files and ``-p`` arguments."""
+    command = [sys.executable, '-m', NODES[node], '--ros-args']
+    for path in files:
+        command += ['--params-file', str(path)]
+    for assignment in extra:
+        command += ['-p', assignment]
+    return command
+
+
+def run(scenario: str = 'nominal', mode: str = 'proposed', duration: float = 2.0,
+        extra_files: Sequence[str] = (), bag: str | None = None,
+        log_dir: str | None = None, startup_timeout: float = 60.0,
+        run_timeout: float | None = None, progress: bool = False,
+        overrides: dict[str, Sequence[str]] | None = None) -> Result:
+    """
+    Run the system once; see the module docstring.
+
+    Parameters
+    ----------
+    scenario, mode : str
+        Paper scenario id and control law.
+    duration : float
+        Sim time to run (s).
+    extra_files : sequence of str
+        Params files loaded after the scenario's.
+    bag : str, optional
+        Record a bag there (needs ``bag_recorder``).
+    log_dir : str, optional
+        Where each node's output goes (``<node>.log``); default: inherited streams.
+    startup_timeout, run_timeout : float
+        Wall-time limits (s) for lockstep to start and for the whole run.
+    progress : bool
+        Print progress to stderr.
+    overrides : dict, optional
+        ``{node: ['name:=value', ...]}`` extra ``-p`` arguments per node.
+
+    """
+    files = params_files(scenario, extra_files)
+    common = ['use_sim_time:=true']
+    per_node = {
+        params.NODE_PLANT: [f'end_time:={float(duration)!r}', 'exit_at_end:=true',
+                            f'startup_timeout:={float(startup_timeout)!r}'],
+        params.NODE_OBSERVER: [],
+        params.NODE_CONTROLLER: [f'mode:={mode}'],
+    }
+    if bag is not None:
+        per_node[params.NODE_RECORDER] = [f'bag_path:={bag}']
+        per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'startup_subscribers:=3']
+    for node, assignments in (overrides or {}).items():
+        per_node.setdefault(node, []).extend(assignments)
+    order = [n for n in (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,
+                         params.NODE_PLANT) if n in per_node]
+    result = Result()
+    procs: dict[str, subprocess.Popen] = {}
+    logs = []
+    start = time.monotonic()
+    try:
+        for node in order:
+            out = None
+            if log_dir is not None:
+                Path(log_dir).mkdir(parents=True, exist_ok=True)
+                out = open(Path(log_dir) / f'{node}.log', 'w', encoding='utf-8')
+                logs.append(out)
+            procs[node] = subprocess.Popen(
+                node_command(node, files, common + per_node[node]), stdout=out,
+                stderr=subprocess.STDOUT if out else None, env=os.environ.copy())
+        plant = procs[params.NODE_PLANT]
+        while plant.poll() is None:
+            time.sleep(0.05)
+            dead = {n: p.returncode for n, p in procs.items()
+                    if n != params.NODE_PLANT and p.poll() is not None}
+            if dead:
+                result.error = f'node(s) died: {dead}'
+                break
+            if run_timeout is not None and time.monotonic() - start > run_timeout:
+                result.error = f'run did not finish within {run_timeout:g} s'
+                break
+        if plant.returncode == 3:
+            result.error = f'the nodes did not connect within {startup_timeout:g} s'
+        elif plant.returncode not in (None, 0):
+            result.error = f'plant_sim exited with {plant.returncode}'
+        elif plant.returncode == 0:
+            result.sim_time = float(duration)
+        if progress:
+            print(f'  {scenario} / {mode}: {result.sim_time:g} s of sim time in '
+                  f'{time.monotonic() - start:.1f} s', file=sys.stderr)
+    finally:
+        result.wall_time = time.monotonic() - start
+        result.returncodes = stop(procs)
+        for out in logs:
+            out.close()
+    return result
+
+
+def stop(procs: dict[str, subprocess.Popen], timeout: float = 15.0) -> dict[str, int | None]:
+    """
+    Stop the nodes with SIGINT, the recorder last; SIGKILL what hangs; return exit codes.
+
+    A process killed after ``timeout`` seconds reports -9 even if it then exits with 0.
+    """
+    codes: dict[str, int | None] = {}
+    others = [name for name in procs if name != params.NODE_RECORDER]
+    last = [name for name in procs if name == params.NODE_RECORDER]
+    for group in (others, last):
+        for name in group:
+            if procs[name].poll() is None:
+                procs[name].send_signal(signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for name in group:
+            try:
+                codes[name] = procs[name].wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                procs[name].kill()
+                procs[name].wait()
+                codes[name] = -9
+    return codes
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point of ``bringup``."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--scenario', default='nominal', choices=SCENARIOS)
+    parser.add_argument('--mode', default='proposed', choices=MODES)
+    parser.add_argument('--duration', type=float, default=2.0, help='sim time to run (s)')
+    parser.add_argument('--params', action='append', default=[], metavar='FILE',
+                        help='extra ROS params file, loaded last (repeatable)')
+    parser.add_argument('--set', action='append', default=[], metavar='NODE:NAME:=VALUE',
+                        help='one parameter of one node, e.g. plant_sim:seed:=3 (repeatable)')
+    parser.add_argument('--bag', metavar='PATH', help='record a bag at PATH (bag_recorder)')
+    parser.add_argument('--log-dir', metavar='DIR', help="write each node's output there")
+    parser.add_argument('--timeout', type=float, default=None,
+                        help='wall-time limit of the whole run (s)')
+    args = parser.parse_args(argv)
+    if args.bag and os.path.exists(args.bag):
+        parser.error(f'--bag {args.bag} exists; choose a new path')
+    overrides: dict[str, list[str]] = {}
+    for item in args.set:
+        node, _, assignment = item.partition(':')
+        if node not in NODES or ':=' not in assignment:
+            parser.error(f'--set {item}: expected NODE:NAME:=VALUE with NODE one of '
+                         f'{", ".join(NODES)}')
+        overrides.setdefault(node, []).append(assignment)
+    result = run(args.scenario, args.mode, args.duration, args.params, args.bag, args.log_dir,
+                 run_timeout=args.timeout, progress=True, overrides=overrides)
+    print(f'{args.scenario} / {args.mode}: {result.sim_time:.4f} s of sim time in '
+          f'{result.wall_time:.1f} s wall; exit codes {result.returncodes}'
+          + (f'; ERROR: {result.error}' if result.error else ''), file=sys.stderr)
+    return 0 if result.ok else 1
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
