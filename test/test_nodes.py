@@ -1,8 +1,6 @@
 """The three nodes as separate processes over real DDS on loopback (lockstep)."""
 
 from concurrent.futures import ThreadPoolExecutor
-import threading
-import time
 
 import numpy as np
 from piezo_force_control import params
@@ -10,54 +8,10 @@ from piezo_sim import bringup
 from piezo_sim.runner import run_scenario
 import pytest
 
-rclpy = pytest.importorskip('rclpy')
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from geometry_msgs.msg import WrenchStamped  # noqa: E402,I100
-from std_msgs.msg import Float64  # noqa: E402
+pytest.importorskip('rclpy')
+from ros_helpers import Probe  # noqa: E402
 
-from piezo_force_control.nodes.common import CONTROL_QOS  # noqa: E402,I100
-
-
-class Probe:
-    """A node in the test process recording what the system publishes."""
-
-    def __init__(self, topics=('voltage_command', 'sim/contact_force')):
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node('test_probe', context=self.context)
-        self.data = {name: [] for name in topics}
-        for name in topics:
-            self.node.create_subscription(Float64, name,
-                                          lambda msg, name=name: self.data[name].append(msg.data),
-                                          CONTROL_QOS)
-        # Subscribers on the sensors too, so that the plant (startup_subscribers 3) waits for us.
-        self.node.create_subscription(WrenchStamped, 'force', lambda msg: None, CONTROL_QOS)
-        for name in ('position', 'velocity'):
-            if name not in self.data:
-                self.node.create_subscription(Float64, name, lambda msg: None, CONTROL_QOS)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._stop = False
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while not self._stop and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def wait_for(self, name, count, timeout=10.0):
-        deadline = time.monotonic() + timeout
-        while len(self.data[name]) < count and time.monotonic() < deadline:
-            time.sleep(0.05)
-        return np.array(self.data[name])
-
-    def close(self):
-        self._stop = True
-        self._thread.join()
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.context.try_shutdown()
+pytestmark = pytest.mark.ros
 
 
 @pytest.fixture
