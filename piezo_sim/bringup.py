@@ -26,6 +26,7 @@ import time
 
 from piezo_force_control import params
 from piezo_force_control.controllers import MODES
+from piezo_force_control.resources import config_path
 from piezo_sim.runner import params_files, SCENARIOS
 
 NODES = {
@@ -66,7 +67,7 @@ def run(scenario: str = 'nominal', mode: str = 'proposed', duration: float = 2.0
         extra_files: Sequence[str] = (), bag: str | None = None,
         log_dir: str | None = None, startup_timeout: float = 60.0,
         run_timeout: float | None = None, progress: bool = False,
-        overrides: dict[str, Sequence[str]] | None = None) -> Result:
+        overrides: dict[str, Sequence[str]] | None = None, realtime: bool = False) -> Result:
     """
     Run the system once; see the module docstring.
 
@@ -88,10 +89,14 @@ def run(scenario: str = 'nominal', mode: str = 'proposed', duration: float = 2.0
         Print progress to stderr.
     overrides : dict, optional
         ``{node: ['name:=value', ...]}`` extra ``-p`` arguments per node.
+    realtime : bool
+        Real-time mode (``config/realtime.yaml``: 1 kHz wall-clock loop, no sim time).
 
     """
+    if realtime:
+        extra_files = [str(config_path('realtime.yaml')), *extra_files]
     files = params_files(scenario, extra_files)
-    common = ['use_sim_time:=true']
+    common = ['use_sim_time:=false' if realtime else 'use_sim_time:=true']
     per_node = {
         params.NODE_PLANT: [f'end_time:={float(duration)!r}', 'exit_at_end:=true',
                             f'startup_timeout:={float(startup_timeout)!r}'],
@@ -183,6 +188,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='one parameter of one node, e.g. plant_sim:seed:=3 (repeatable)')
     parser.add_argument('--bag', metavar='PATH', help='record a bag at PATH (bag_recorder)')
     parser.add_argument('--log-dir', metavar='DIR', help="write each node's output there")
+    parser.add_argument('--realtime', action='store_true',
+                        help='real-time mode (config/realtime.yaml: 1 kHz, no lockstep)')
     parser.add_argument('--timeout', type=float, default=None,
                         help='wall-time limit of the whole run (s)')
     args = parser.parse_args(argv)
@@ -196,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
                          f'{", ".join(NODES)}')
         overrides.setdefault(node, []).append(assignment)
     result = run(args.scenario, args.mode, args.duration, args.params, args.bag, args.log_dir,
-                 run_timeout=args.timeout, progress=True, overrides=overrides)
+                 run_timeout=args.timeout, progress=True, overrides=overrides,
+                 realtime=args.realtime)
     print(f'{args.scenario} / {args.mode}: {result.sim_time:.4f} s of sim time in '
           f'{result.wall_time:.1f} s wall; exit codes {result.returncodes}'
           + (f'; ERROR: {result.error}' if result.error else ''), file=sys.stderr)

@@ -25,8 +25,8 @@ integrating twice. With ``wait_for_recorder`` it also waits until ``bag_recorder
 ``end_time`` it publishes a last ``/clock`` and stops.
 
 Real time (``lockstep: false``): a wall-clock timer at ``control_rate`` advances the stage one
-period per tick with the newest voltage; the achieved rate and period jitter are logged when
-the node stops.
+period per tick with the newest voltage; the achieved rate and period jitter are logged at
+``end_time``.
 """
 
 from __future__ import annotations
@@ -127,8 +127,7 @@ class PlantNode(Node):
             elif 0.0 < self.parameters.values['startup_timeout'] < time.monotonic() - self._born:
                 self.get_logger().error('the other nodes did not connect within '
                                         'startup_timeout: giving up')
-                self.exit_code = 3
-                raise SystemExit(3)
+                self.finish(3)
             return
         if self._awaiting:
             overdue = time.monotonic() - self._sent_at > self.parameters.values['resend_timeout']
@@ -162,12 +161,17 @@ class PlantNode(Node):
             self.get_logger().info(f'end_time {end:g} s reached after {self.plant.steps} steps')
             self._clock_pub.publish(ClockMsg(clock=_stamp(self._time_ns())))
             if self.parameters.values['exit_at_end']:
-                raise SystemExit(0)
+                self.finish(0)
             return
         if not self._recorder_ok():
             return  # _on_recorded or _poll resumes
         self._awaiting = True
         self._publish(self.plant.sample())
+
+    def finish(self, code: int) -> None:
+        """End the process with exit code ``code`` (after the current callback)."""
+        self.exit_code = code
+        self.context.try_shutdown()
 
     # -- real time -------------------------------------------------------------------------
 
@@ -176,6 +180,12 @@ class PlantNode(Node):
         if self._started:
             self.plant.step(self._voltage)
         self._started = True
+        end = self.parameters.values['end_time']
+        if end > 0.0 and self._time_ns() >= int(round(end * 1e9)):
+            self.get_logger().info(self.timing_report())
+            if self.parameters.values['exit_at_end']:
+                self.finish(0)
+            return
         self._publish(self.plant.sample(), self.get_clock().now().nanoseconds)
 
     def timing_report(self) -> str:
@@ -215,16 +225,7 @@ class PlantNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the ``plant_sim`` node."""
-    node: list[PlantNode] = []
-
-    def factory() -> PlantNode:
-        node.append(PlantNode())
-        return node[0]
-
-    code = spin_node(factory, args)
-    if node and not node[0].lockstep:
-        print(node[0].timing_report())
-    return code
+    return spin_node(PlantNode, args)
 
 
 if __name__ == '__main__':

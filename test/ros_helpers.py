@@ -66,4 +66,3 @@ class Probe:
             time.sleep(0.01)
         assert future.done(), 'no answer from the parameter service'
         return future.result()
-

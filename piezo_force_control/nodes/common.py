@@ -173,7 +173,8 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
     Create, spin and destroy a node, as ros2/examples nodes do; return an exit code.
 
     SIGINT and SIGTERM end the spin cleanly (rclpy's signal handler shuts the context down).
-    A ``ValueError`` from bad parameters at start-up is logged and gives exit code 2.
+    A ``ValueError`` from bad parameters at start-up is logged and gives exit code 2. A node
+    may end the process itself by shutting its context down after setting ``exit_code``.
     """
     rclpy.init(args=args)
     node = None
@@ -185,6 +186,7 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
         # SIGINT in Jazzy's rclpy 7.1, the loop below does.
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
+        return int(getattr(node, 'exit_code', 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
@@ -193,8 +195,7 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
     except ValueError as error:
         print(f'[FATAL] {error}', file=sys.stderr)
         return 2
-    except SystemExit as stop:  # a node that ends the run itself (plant_sim at end_time)
-        return int(stop.code or 0)
+
     finally:
         if os.environ.get('PIEZO_CPU_REPORT'):
             import time
