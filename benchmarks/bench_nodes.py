@@ -1,0 +1,99 @@
+"""
+Print the node figures of the nodes issue in one run (not a test).
+
+    python benchmarks/bench_nodes.py [--steps 5000]
+
+1. raw round trip of a Float64 between two Python processes (the nodes' executor and QoS);
+2. lockstep steps per second of the 3-process loop (plant, observer, controller), and the
+   ratio of its period to the round trip (the loop has three hops per step);
+3. real-time mode at 1 kHz: achieved rate and period jitter (p50 / p99), from the plant.
+Target: >= 2,000 lockstep steps/s on this 2-core machine.
+"""
+
+import argparse
+import os
+from pathlib import Path
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+from piezo_sim import bringup
+
+ECHO = '''
+import rclpy
+from std_msgs.msg import Float64
+from piezo_force_control.nodes.common import CONTROL_QOS, make_executor
+rclpy.init()
+node = rclpy.create_node('bench_echo')
+pub = node.create_publisher(Float64, 'bench_pong', CONTROL_QOS)
+node.create_subscription(Float64, 'bench_ping', pub.publish, CONTROL_QOS)
+executor = make_executor()
+executor.add_node(node)
+try:
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=0.1)
+except KeyboardInterrupt:
+    pass
+'''
+
+
+def round_trip(n: int = 3000) -> np.ndarray:
+    """Return n round-trip times (s) of a Float64 ping-pong with another process."""
+    import rclpy
+    from piezo_force_control.nodes.common import CONTROL_QOS, make_executor
+    from std_msgs.msg import Float64
+    echo = subprocess.Popen([sys.executable, '-c', ECHO])
+    rclpy.init()
+    node = rclpy.create_node('bench_ping')
+    pub = node.create_publisher(Float64, 'bench_ping', CONTROL_QOS)
+    got = []
+    node.create_subscription(Float64, 'bench_pong', lambda m: got.append(time.perf_counter()),
+                             CONTROL_QOS)
+    executor = make_executor()
+    executor.add_node(node)
+    while pub.get_subscription_count() < 1 or node.count_publishers('bench_pong') < 1:
+        executor.spin_once(timeout_sec=0.05)
+    time.sleep(0.5)
+    times = []
+    for i in range(n + 100):
+        start = time.perf_counter()
+        pub.publish(Float64(data=float(i)))
+        while len(got) <= i:
+            executor.spin_once(timeout_sec=1.0)
+        times.append(got[i] - start)
+    echo.send_signal(2)
+    echo.wait()
+    node.destroy_node()
+    rclpy.shutdown()
+    return np.array(times[100:])
+
+
+def main() -> None:
+    """Run the three measurements and print them."""
+    parser = argparse.ArgumentParser()
+    parser.add_argument('--steps', type=int, default=5000, help='lockstep steps to time')
+    args = parser.parse_args()
+    rtt = round_trip()
+    print(f'round trip: median {np.median(rtt) * 1e6:.0f} us, p99 '
+          f'{np.percentile(rtt, 99) * 1e6:.0f} us')
+    with tempfile.TemporaryDirectory() as logs:
+        short = bringup.run('nominal', 'proposed', 0.01, log_dir=logs)
+        long = bringup.run('nominal', 'proposed', args.steps * 1e-4, log_dir=logs)
+        assert short.ok and long.ok, (short, long)
+        # The difference of two runs removes start-up (process start, discovery).
+        rate = (args.steps - 100) / (long.wall_time - short.wall_time)
+        print(f'lockstep: {rate:.0f} steps/s ({args.steps} steps; target >= 2000); '
+              f'step period / round trip = {1 / rate / np.median(rtt):.2f}')
+        real = bringup.run('nominal', 'proposed', 3.0, log_dir=logs, realtime=True)
+        assert real.ok, real
+        report = Path(logs, 'plant_sim.log').read_text()
+        line = re.search(r'real-time: .*', report)
+        print(line.group(0) if line else 'real-time: no timing report in the plant log')
+
+
+if __name__ == '__main__':
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    main()
