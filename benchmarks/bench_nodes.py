@@ -87,7 +87,7 @@ def main() -> None:
         rate = (args.steps - 100) / (long.wall_time - short.wall_time)
         print(f'lockstep: {rate:.0f} steps/s ({args.steps} steps; target >= 2000); '
               f'step period / round trip = {1 / rate / np.median(rtt):.2f}')
-        real = bringup.run('nominal', 'proposed', 3.0, log_dir=logs, realtime=True)
+        real = bringup.run('nominal', None, 3.0, log_dir=logs, realtime=True)
         assert real.ok, real
         report = Path(logs, 'plant_sim.log').read_text()
         line = re.search(r'real-time: .*', report)

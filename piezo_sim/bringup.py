@@ -63,7 +63,7 @@ def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> 
     return command
 
 
-def run(scenario: str = 'nominal', mode: str = 'proposed', duration: float = 2.0,
+def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: float = 2.0,
         extra_files: Sequence[str] = (), bag: str | None = None,
         log_dir: str | None = None, startup_timeout: float = 60.0,
         run_timeout: float | None = None, progress: bool = False,
@@ -74,7 +74,7 @@ def run(scenario: str = 'nominal', mode: str = 'proposed', duration: float = 2.0
     Parameters
     ----------
     scenario, mode : str
-        Paper scenario id and control law.
+        Paper scenario id and control law (None: what the params files say).
     duration : float
         Sim time to run (s).
     extra_files : sequence of str
@@ -101,7 +101,7 @@ def run(scenario: str = 'nominal', mode: str = 'proposed', duration: float = 2.0
         params.NODE_PLANT: [f'end_time:={float(duration)!r}', 'exit_at_end:=true',
                             f'startup_timeout:={float(startup_timeout)!r}'],
         params.NODE_OBSERVER: [],
-        params.NODE_CONTROLLER: [f'mode:={mode}'],
+        params.NODE_CONTROLLER: [] if mode is None else [f'mode:={mode}'],
     }
     if bag is not None:
         per_node[params.NODE_RECORDER] = [f'bag_path:={bag}']
@@ -180,7 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point of ``bringup``."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--scenario', default='nominal', choices=SCENARIOS)
-    parser.add_argument('--mode', default='proposed', choices=MODES)
+    parser.add_argument('--mode', default=None, choices=MODES,
+                        help='control law (default: proposed; pi with --realtime)')
     parser.add_argument('--duration', type=float, default=2.0, help='sim time to run (s)')
     parser.add_argument('--params', action='append', default=[], metavar='FILE',
                         help='extra ROS params file, loaded last (repeatable)')
@@ -202,10 +203,11 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f'--set {item}: expected NODE:NAME:=VALUE with NODE one of '
                          f'{", ".join(NODES)}')
         overrides.setdefault(node, []).append(assignment)
-    result = run(args.scenario, args.mode, args.duration, args.params, args.bag, args.log_dir,
+    mode = args.mode or (None if args.realtime else 'proposed')
+    result = run(args.scenario, mode, args.duration, args.params, args.bag, args.log_dir,
                  run_timeout=args.timeout, progress=True, overrides=overrides,
                  realtime=args.realtime)
-    print(f'{args.scenario} / {args.mode}: {result.sim_time:.4f} s of sim time in '
+    print(f'{args.scenario} / {mode or "pi"}: {result.sim_time:.4f} s of sim time in '
           f'{result.wall_time:.1f} s wall; exit codes {result.returncodes}'
           + (f'; ERROR: {result.error}' if result.error else ''), file=sys.stderr)
     return 0 if result.ok else 1

@@ -82,6 +82,31 @@ def load_system_params(scenario: str | None = None, mode: str | None = None,
             for node in (params.NODE_PLANT, params.NODE_OBSERVER, params.NODE_CONTROLLER)}
 
 
+def rate_overrides(rate: float) -> dict[str, dict[str, Any]]:
+    """Return parameter overrides that run the loop at ``rate`` (Hz) with gains scaled to it.
+
+    The discrete observer and sliding loop are stable for ``L dt < 2`` and
+    ``(eta1 + eta2 / eps) dt < 2``; the defaults use ``L dt = 0.8``, ``eta1 dt = 0.6`` and
+    ``(eta2 / eps) dt = 0.2`` at 10 kHz, and this keeps those products at any rate.
+    """
+    controller = params.defaults(params.NODE_CONTROLLER)
+    return {
+        params.NODE_PLANT: {'control_rate': rate},
+        params.NODE_OBSERVER: {'control_rate': rate, 'observer_gain': 0.8 * rate},
+        params.NODE_CONTROLLER: {'control_rate': rate, 'sliding_gain': 0.6 * rate,
+                                 'switching_gain': 0.2 * rate * controller['boundary_layer']},
+    }
+
+
+def merge_overrides(*parts: Mapping[str, Mapping[str, Any]] | None) -> dict[str, dict[str, Any]]:
+    """Return per-node overrides merged left to right."""
+    merged: dict[str, dict[str, Any]] = {}
+    for part in parts:
+        for node, values in (part or {}).items():
+            merged.setdefault(node, {}).update(values)
+    return merged
+
+
 def simulate(system: System, duration: float) -> Trace:
     """Run the closed loop for ``duration`` (s) and return every sample."""
     plant, observer, controller = system.plant, system.observer, system.controller

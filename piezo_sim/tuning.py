@@ -31,7 +31,8 @@ import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.resources import config_path
-from piezo_sim.runner import load_system_params, simulate, System
+from piezo_sim.runner import (load_system_params, merge_overrides, rate_overrides, simulate,
+                              System)
 
 MIN_GAIN_MARGIN = 2.0
 MIN_PHASE_MARGIN_DEG = 45.0
@@ -76,11 +77,11 @@ def loop_margins(kp: float, ki: float, plant_values: Mapping[str, Any]) -> tuple
     return gain_margin, phase_margin
 
 
-def evaluate(kp: float, ki: float, horizon: float) -> Candidate:
-    """Score one gain pair on the nominal scenario."""
-    values = load_system_params('nominal', 'pi', overrides={
+def evaluate(kp: float, ki: float, horizon: float, rate: float = 10000.0) -> Candidate:
+    """Score one gain pair on the nominal scenario at control rate ``rate`` (Hz)."""
+    values = load_system_params('nominal', 'pi', overrides=merge_overrides(rate_overrides(rate), {
         params.NODE_CONTROLLER: {'pi.proportional_gain': kp, 'pi.integral_gain': ki,
-                                 'pi.antiwindup_gain': antiwindup_gain(kp, ki)}})
+                                 'pi.antiwindup_gain': antiwindup_gain(kp, ki, rate)}}))
     gm, pm = loop_margins(kp, ki, values[params.NODE_PLANT])
     if gm < MIN_GAIN_MARGIN or pm < MIN_PHASE_MARGIN_DEG:
         return Candidate(kp, ki, gm, pm, math.inf, math.inf)
@@ -98,15 +99,15 @@ def antiwindup_gain(kp: float, ki: float, rate: float = 10000.0) -> float:
 
 
 def tune(horizon: float = 0.3, points: int = 9, refinements: int = 2,
-         verbose: bool = False) -> Candidate:
-    """Run the grid search and return the best admissible candidate."""
+         verbose: bool = False, rate: float = 10000.0) -> Candidate:
+    """Run the grid search at control rate ``rate`` (Hz); return the best admissible gains."""
     kp_range = (1e-2, 1e1)
     ki_range = (1e2, 1e5)
     best: Candidate | None = None
     for level in range(refinements + 1):
         for kp in np.geomspace(*kp_range, points):
             for ki in np.geomspace(*ki_range, points):
-                cand = evaluate(float(kp), float(ki), horizon)
+                cand = evaluate(float(kp), float(ki), horizon, rate)
                 if verbose:
                     print(f'  level {level}: Kp={kp:9.4g} Ki={ki:9.4g} GM={cand.gain_margin:6.2f} '
                           f'PM={cand.phase_margin_deg:6.1f} IAE={cand.iae:9.4g} '
