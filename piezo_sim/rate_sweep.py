@@ -34,8 +34,8 @@ def sweep(rates: Sequence[float] = RATES, duration: float = 2.0,
             'pi.antiwindup_gain': antiwindup_gain(best.proportional_gain, best.integral_gain,
                                                   rate)}}
         for mode in ('proposed', 'pi'):
-            trace = run_scenario(scenario, mode, duration,
-                                 overrides=merge_overrides(rate_overrides(rate), pi))
+            overrides = merge_overrides(rate_overrides(rate), pi)
+            trace = run_scenario(scenario, mode, duration, overrides=overrides)
             metrics = compute_metrics(trace)
             records.append({'rate_Hz': rate, 'controller': mode,
                              'rms_force_error_N': metrics.rms_force_error_N,
@@ -78,7 +78,8 @@ def markdown(records: Sequence[dict[str, Any]]) -> str:
              '| --- | --- | --- | --- | --- |']
     for rate in rates:
         p, q = by[rate, 'proposed'], by[rate, 'pi']
-        ratio = q['rms_force_error_N'] / p['rms_force_error_N'] if p['rms_force_error_N'] else math.inf
+        ratio = (q['rms_force_error_N'] / p['rms_force_error_N']
+                 if p['rms_force_error_N'] else math.inf)
         kp, ki = q['pi_gains']
         lines.append(f'| {rate / 1e3:g} | {p["rms_force_error_N"] * 1e3:.4g} | '
                      f'{q["rms_force_error_N"] * 1e3:.4g} | {ratio:.1f} | {kp:.3g}, {ki:.3g} |')

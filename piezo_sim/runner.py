@@ -83,7 +83,8 @@ def load_system_params(scenario: str | None = None, mode: str | None = None,
 
 
 def rate_overrides(rate: float) -> dict[str, dict[str, Any]]:
-    """Return parameter overrides that run the loop at ``rate`` (Hz) with gains scaled to it.
+    """
+    Return parameter overrides that run the loop at ``rate`` (Hz) with gains scaled to it.
 
     The discrete observer and sliding loop are stable for ``L dt < 2`` and
     ``(eta1 + eta2 / eps) dt < 2``; the defaults use ``L dt = 0.8``, ``eta1 dt = 0.6`` and
