@@ -37,10 +37,10 @@ def sweep(rates: Sequence[float] = RATES, duration: float = 2.0,
             overrides = merge_overrides(rate_overrides(rate), pi)
             trace = run_scenario(scenario, mode, duration, overrides=overrides)
             metrics = compute_metrics(trace)
-            records.append({'rate_Hz': rate, 'controller': mode,
-                             'rms_force_error_N': metrics.rms_force_error_N,
-                             'max_force_error_N': metrics.max_force_error_N,
-                             'pi_gains': (best.proportional_gain, best.integral_gain)})
+            records.append(dict(rate_Hz=rate, controller=mode,
+                                rms_force_error_N=metrics.rms_force_error_N,
+                                max_force_error_N=metrics.max_force_error_N,
+                                pi_gains=(best.proportional_gain, best.integral_gain)))
             if progress:
                 print(f'  rate sweep: {rate:7.0f} Hz {mode:8s} RMS '
                       f'{metrics.rms_force_error_N * 1e3:.4g} mN')
