@@ -105,7 +105,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     }
     if bag is not None:
         per_node[params.NODE_RECORDER] = [f'bag_path:={bag}']
-        per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'startup_subscribers:=3']
+        per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'startup_subscribers:=3',
+                                        'recorder_window:=40']
     for node, assignments in (overrides or {}).items():
         per_node.setdefault(node, []).extend(assignments)
     order = [n for n in (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,

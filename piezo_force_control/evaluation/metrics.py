@@ -67,14 +67,29 @@ def settling_time(time: np.ndarray, error: np.ndarray, band: float) -> float:
     return float(time[last + 1]) if last + 1 < time.size else math.nan
 
 
-def compute_metrics(trace: Trace, window: tuple[float, float] = STEADY_WINDOW,
+def steady_window(duration: float) -> tuple[float, float]:
+    """Return the steady window of a run of ``duration`` (s).
+
+    :data:`STEADY_WINDOW` when the run covers it, else the second half of the run (short
+    runs, e.g. in CI).
+    """
+    if duration >= STEADY_WINDOW[1] - 1e-9:
+        return STEADY_WINDOW
+    return (0.5 * duration, duration)
+
+
+def compute_metrics(trace: Trace, window: tuple[float, float] | None = None,
                     band: float = SETTLING_BAND) -> Metrics:
     """
     Return the :class:`Metrics` of a run.
 
     The force is the true contact force where the trace has it (simulation) and the measured
-    force otherwise. The settling band is ``band * |F_d|`` around the final setpoint.
+    force otherwise. The settling band is ``band * |F_d|`` around the final setpoint. The
+    window defaults to :func:`steady_window` of the trace's length.
     """
+    if window is None:
+        period = float(trace.time[1] - trace.time[0]) if len(trace) > 1 else 0.0
+        window = steady_window(float(trace.time[-1]) + period if len(trace) else 0.0)
     force = trace.contact_force
     if not np.all(np.isfinite(force)):
         force = trace.force

@@ -6,7 +6,8 @@ from collections.abc import Mapping, Sequence
 import math
 from typing import Any
 
-from piezo_force_control.evaluation.metrics import compute_metrics, Metrics, STEADY_WINDOW
+from piezo_force_control.evaluation.metrics import (compute_metrics, Metrics, STEADY_WINDOW,
+                                                   steady_window)
 from piezo_force_control.evaluation.trace import Trace
 
 COLUMNS = (
@@ -54,7 +55,7 @@ def markdown(records: Sequence[Mapping[str, Any]]) -> str:
 
 def caption(duration: float | None = None) -> str:
     """Return the sentence that says how the table's figures are measured."""
-    start, stop = STEADY_WINDOW
+    start, stop = steady_window(duration) if duration else STEADY_WINDOW
     run = f'{duration:g} s runs; ' if duration else ''
     return (f'{run}errors are F_e - F_d of the true contact force over t in [{start:g}, '
             f'{stop:g}) s (after the transient); settling: last exit from a 2 % band; '
