@@ -104,7 +104,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         params.NODE_CONTROLLER: [] if mode is None else [f'mode:={mode}'],
     }
     if bag is not None:
-        per_node[params.NODE_RECORDER] = [f'bag_path:={bag}']
+        per_node[params.NODE_RECORDER] = [f'bag_path:={bag}', f'scenario:={scenario}',
+                                          f'controller:={mode or "pi"}']
         per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'startup_subscribers:=3',
                                         'recorder_window:=40']
     for node, assignments in (overrides or {}).items():
