@@ -68,7 +68,8 @@ def settling_time(time: np.ndarray, error: np.ndarray, band: float) -> float:
 
 
 def steady_window(duration: float) -> tuple[float, float]:
-    """Return the steady window of a run of ``duration`` (s).
+    """
+    Return the steady window of a run of ``duration`` (s).
 
     :data:`STEADY_WINDOW` when the run covers it, else the second half of the run (short
     runs, e.g. in CI).

@@ -6,8 +6,8 @@ from collections.abc import Mapping, Sequence
 import math
 from typing import Any
 
-from piezo_force_control.evaluation.metrics import (compute_metrics, Metrics, STEADY_WINDOW,
-                                                   steady_window)
+from piezo_force_control.evaluation.metrics import compute_metrics, Metrics
+from piezo_force_control.evaluation.metrics import STEADY_WINDOW, steady_window
 from piezo_force_control.evaluation.trace import Trace
 
 COLUMNS = (

@@ -1,0 +1,413 @@
+"""
+rosbag2 bags of the control loop <-> :class:`~piezo_force_control.evaluation.trace.Trace`.
+
+ROS-free: ``rosbags`` reads and writes any rosbag2 storage (MCAP, sqlite3) with the ROS 2 Jazzy
+typestore, so this works on a machine without ROS.
+
+* :func:`read_trace`: a bag of the system's topics (``bag_recorder``, ``ros2 bag record``) as a
+  Trace. The time base is the ``force`` header stamps. In lockstep (every per-step topic has
+  as many messages as ``force``) the n-th message of each topic belongs to the n-th sample;
+  otherwise each topic is sampled and held onto the force stamps by its log time. A step the
+  plant sent twice (same force stamp) is kept once.
+* :func:`write_trace`: a Trace as such a bag (tests, examples, replay with ``ros2 bag play``).
+* :func:`salvage`: the readable part of an MCAP bag whose recorder was killed (no summary, no
+  metadata.yaml) as a proper bag.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+import math
+import os
+from pathlib import Path
+import re
+from typing import Any
+
+import numpy as np
+
+from piezo_force_control import topics
+from piezo_force_control.evaluation.trace import Trace
+
+AXES = ('x', 'y', 'z')
+
+_SIGNALS = (
+    ('position', topics.POSITION),
+    ('velocity', topics.VELOCITY),
+    ('contact_force', topics.SIM_CONTACT_FORCE),
+    ('disturbance', topics.SIM_DISTURBANCE),
+    ('disturbance_estimate', topics.DISTURBANCE_ESTIMATE),
+    ('effort', topics.CONTROL_EFFORT),
+    ('voltage', topics.VOLTAGE_COMMAND),
+)
+"""Trace signal and the Float64 topic it comes from (besides ``force`` and the setpoint)."""
+
+
+class BagError(ValueError):
+    """A bag cannot be read as a run of the system (the message says why)."""
+
+
+def typestore() -> Any:
+    """Return the rosbags typestore of ROS 2 Jazzy."""
+    from rosbags.typesys import get_typestore, Stores
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def topic_name(topic: topics.Topic, namespace: str = '') -> str:
+    """Return the absolute name of a system topic in ``namespace`` (global ones unchanged)."""
+    if topic.name.startswith('/'):
+        return topic.name
+    namespace = namespace.strip('/')
+    return f'/{namespace}/{topic.name}' if namespace else f'/{topic.name}'
+
+
+def _known_names() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Return (scenario names, controller names) that a bag's folder name may carry."""
+    from piezo_force_control.controllers import MODES
+    from piezo_force_control.resources import config_path
+    folder = config_path('scenarios')
+    scenarios = tuple(sorted((p.stem for p in folder.glob('*.yaml')), key=len, reverse=True)
+                      if folder.is_dir() else ())
+    return scenarios, tuple(MODES)
+
+
+def names_from_path(path: str | os.PathLike) -> dict[str, str]:
+    """
+    Return ``scenario`` / ``controller`` named in a bag's path, e.g. ``nominal_pi/``.
+
+    A name counts when it stands between separators (``_pi`` yes, ``piezo`` no); the bag's
+    folder and its parent are searched, the folder first.
+    """
+    scenarios, controllers = _known_names()
+    found: dict[str, str] = {}
+    parts = Path(path).resolve().parts[-2:][::-1]
+    for part in parts:
+        for key, names in (('scenario', scenarios), ('controller', controllers)):
+            if key in found:
+                continue
+            for name in names:
+                if re.search(rf'(?<![A-Za-z0-9]){re.escape(name)}(?![A-Za-z0-9])', part):
+                    found[key] = name
+                    break
+    return found
+
+
+def _hold(times: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Sample and hold ``values`` (logged at sorted ``times``) onto ``at``; NaN before."""
+    out = np.full(at.shape, np.nan)
+    if times.size == 0:
+        return out
+    index = np.searchsorted(times, at, side='right') - 1
+    valid = index >= 0
+    out[valid] = values[index[valid]]
+    return out
+
+
+def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
+               namespace: str = '', axis: str = 'z') -> Trace:
+    """
+    Read a bag of the system's topics as a :class:`Trace`.
+
+    Parameters
+    ----------
+    bag_path : path-like
+        The bag folder (any rosbag2 storage ``rosbags`` reads).
+    setpoint : float, optional
+        Desired force F_d (N) before the first ``force_setpoint`` message (the controller's
+        parameter ``force_setpoint``). Default: the value ``bag_recorder`` noted in the
+        bag's custom metadata; without either, samples before the first message are an
+        error.
+    namespace : str
+        Namespace the system ran in (its relative topic names are resolved in it).
+    axis : str
+        Axis of the ``force`` wrench that carries the contact force: x, y or z.
+
+    Returns
+    -------
+    Trace
+        Sampled at the ``force`` header stamps (s). A missing ground-truth topic
+        (``sim/disturbance``, ``sim/contact_force``) or any other missing topic gives NaN.
+        ``meta``: ``source`` (the path), ``scenario`` / ``controller`` from the bag's custom
+        metadata or else its folder name, ``samples_dropped`` when the plant re-sent steps.
+
+    Raises
+    ------
+    BagError
+        No ``force`` messages, or no setpoint for the first samples.
+
+    """
+    from rosbags.highlevel import AnyReader
+
+    if axis not in AXES:
+        raise ValueError(f'axis = {axis!r} must be one of {", ".join(AXES)}')
+    path = Path(bag_path)
+    wanted = {topic_name(t, namespace): t for t in topics.ALL}
+    series: dict[str, tuple[list[int], list[Any]]] = {name: ([], []) for name in wanted}
+    force_stamps: list[int] = []
+    force_name = topic_name(topics.FORCE, namespace)
+    setpoint_name = topic_name(topics.FORCE_SETPOINT, namespace)
+    custom = custom_data(path)
+    with AnyReader([path], default_typestore=typestore()) as reader:
+        connections = [c for c in reader.connections if c.topic in wanted]
+        for connection, timestamp, raw in reader.messages(connections=connections):
+            msg = reader.deserialize(raw, connection.msgtype)
+            log, values = series[connection.topic]
+            log.append(timestamp)
+            if connection.topic == force_name:
+                stamp = msg.header.stamp
+                force_stamps.append(stamp.sec * 1_000_000_000 + stamp.nanosec)
+                values.append(getattr(msg.wrench.force, axis))
+            elif connection.msgtype == 'std_msgs/msg/Float64':
+                values.append(msg.data)
+    if not force_stamps:
+        raise BagError(f'{path}: no {force_name} messages (namespace {namespace!r}?); topics: '
+                       + ', '.join(sorted(name for name, (log, _) in series.items() if log)))
+
+    # Samples in stamp order; a step the plant re-sent (same stamp) once.
+    stamps = np.asarray(force_stamps, dtype=np.int64)
+    order = np.argsort(stamps, kind='stable')
+    force = np.asarray(series[force_name][1], dtype=float)
+    n = stamps.size
+    aligned: dict[str, np.ndarray] = {}
+    for signal, topic in _SIGNALS:
+        log, values = series[topic_name(topic, namespace)]
+        if len(values) == n:
+            aligned[signal] = np.asarray(values, dtype=float)[order]
+        else:
+            aligned[signal] = _hold(np.asarray(log, dtype=np.int64),
+                                    np.asarray(values, dtype=float), stamps[order])
+    stamps, force = stamps[order], force[order]
+    keep = np.ones(n, dtype=bool)
+    keep[1:] = stamps[1:] != stamps[:-1]
+    time = stamps[keep] / 1e9
+
+    log, values = series[setpoint_name]
+    desired = _hold(np.asarray(log, dtype=np.int64), np.asarray(values, dtype=float),
+                    stamps[keep])
+    before = np.isnan(desired)
+    if setpoint is None and custom.get('force_setpoint'):
+        setpoint = float(custom['force_setpoint'])  # the controller's, noted by bag_recorder
+    if before.any():
+        if setpoint is None:
+            first = f'at t = {log[0] / 1e9:g} s' if log else 'none in the bag'
+            raise BagError(f'{path}: {int(before.sum())} samples precede the first '
+                           f'{setpoint_name} message ({first}): pass the setpoint (N) the '
+                           'controller started with (evaluate --setpoint, read_trace(setpoint=))')
+        desired[before] = setpoint
+
+    meta: dict[str, Any] = {'source': str(path)}
+    meta.update(names_from_path(path))
+    meta.update({key: custom[key] for key in ('scenario', 'controller') if custom.get(key)})
+    if (~keep).any():
+        meta['samples_dropped'] = int((~keep).sum())
+    return Trace(time=time, setpoint=desired, force=force[keep],
+                 **{signal: values[keep] for signal, values in aligned.items()}, meta=meta)
+
+
+def _qos(latched: bool) -> list[Any]:
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    infinite = QosTime(2147483647, 4294967295)
+    durability = QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE
+    return [Qos(QosHistory.KEEP_LAST, 1 if latched else topics.CONTROL_DEPTH,
+                QosReliability.RELIABLE, durability, infinite, infinite,
+                QosLiveliness.AUTOMATIC, infinite, False)]
+
+
+def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
+                namespace: str = '', axis: str = 'z', frame_id: str = 'piezo_tip',
+                topics_to_write: Iterable[topics.Topic] | None = None) -> Path:
+    """
+    Write a :class:`Trace` as a bag of the system's topics, one message per sample and topic.
+
+    Every message is logged at its sample time; ``force`` carries the measured force on
+    ``axis`` with header stamp = sample time, ``/clock`` the sample time, ``force_setpoint`` a
+    message at the first sample and at every change. Ground-truth topics whose signal is all
+    NaN are left out, as on a real stage. ``meta['scenario']`` / ``['controller']`` go into
+    the bag's custom metadata.
+
+    Parameters
+    ----------
+    trace : Trace
+        The run.
+    path : path-like
+        New bag folder (must not exist).
+    storage : str
+        ``mcap`` or ``sqlite3``.
+    namespace, axis, frame_id : str
+        As the system would publish them.
+    topics_to_write : iterable of Topic, optional
+        Only these topics (default: every one of ``topics.ALL``).
+
+    Returns
+    -------
+    Path
+        The bag folder.
+
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+    if storage not in plugins:
+        raise ValueError(f'storage = {storage!r} must be one of {", ".join(plugins)}')
+    if axis not in AXES:
+        raise ValueError(f'axis = {axis!r} must be one of {", ".join(AXES)}')
+    store = typestore()
+    types = store.types
+    Float64, Time = types['std_msgs/msg/Float64'], types['builtin_interfaces/msg/Time']
+    Header, Vector3 = types['std_msgs/msg/Header'], types['geometry_msgs/msg/Vector3']
+    Wrench, WrenchStamped = types['geometry_msgs/msg/Wrench'], types[
+        'geometry_msgs/msg/WrenchStamped']
+    Clock = types['rosgraph_msgs/msg/Clock']
+    chosen = list(topics.ALL if topics_to_write is None else topics_to_write)
+    stamps = np.rint(np.asarray(trace.time) * 1e9).astype(np.int64)
+    signals = dict(_SIGNALS)
+    by_topic = {topic: name for name, topic in signals.items()}
+    out = Path(path)
+    writer = Writer(out, version=9, storage_plugin=plugins[storage])
+    for key in ('scenario', 'controller'):
+        if trace.meta.get(key):
+            writer.set_custom_data(key, str(trace.meta[key]))
+    writer.open()
+    try:
+        connections = {}
+        for topic in chosen:
+            signal = by_topic.get(topic)
+            if signal is not None and not np.isfinite(getattr(trace, signal)).any():
+                continue
+            connections[topic] = writer.add_connection(
+                topic_name(topic, namespace), topic.type, typestore=store,
+                offered_qos_profiles=_qos(topic.latched))
+        serialize = store.serialize_cdr
+        last_setpoint = math.nan
+        for i, stamp in enumerate(stamps.tolist()):
+            sec, nanosec = divmod(stamp, 1_000_000_000)
+            t = Time(sec=sec, nanosec=nanosec)
+            if topics.CLOCK in connections:
+                writer.write(connections[topics.CLOCK], stamp,
+                             serialize(Clock(clock=t), Clock.__msgtype__))
+            for topic, connection in connections.items():
+                if topic is topics.CLOCK:
+                    continue
+                if topic is topics.FORCE:
+                    xyz = {'x': 0.0, 'y': 0.0, 'z': 0.0, axis: float(trace.force[i])}
+                    msg = WrenchStamped(
+                        header=Header(stamp=t, frame_id=frame_id),
+                        wrench=Wrench(force=Vector3(**xyz), torque=Vector3(x=0.0, y=0.0, z=0.0)))
+                elif topic is topics.FORCE_SETPOINT:
+                    value = float(trace.setpoint[i])
+                    if value == last_setpoint:
+                        continue
+                    last_setpoint = value
+                    msg = Float64(data=value)
+                else:
+                    msg = Float64(data=float(getattr(trace, by_topic[topic])[i]))
+                writer.write(connection, stamp, serialize(msg, topic.type))
+    except BaseException:
+        writer.close()
+        raise
+    writer.close()
+    return out
+
+
+def _mcap_file(path: Path) -> Path:
+    if path.is_file():
+        return path
+    files = sorted(path.glob('*.mcap'))
+    if not files:
+        raise BagError(f'{path}: no .mcap file to salvage')
+    return files[0]
+
+
+def salvage(source: str | os.PathLike, destination: str | os.PathLike,
+            storage: str = 'mcap') -> int:
+    """
+    Rewrite the readable part of an unclosed MCAP bag (recorder killed) as a closed bag.
+
+    The ``mcap`` stream reader reads the file from the start up to the first incomplete
+    record; every complete chunk's messages are kept (``bag_recorder`` closes a chunk every
+    ``flush_period``). Types come from the schema records, definitions and hashes from the
+    ROS 2 Jazzy typestore.
+
+    Parameters
+    ----------
+    source : path-like
+        The bag folder or its ``.mcap`` file.
+    destination : path-like
+        New bag folder.
+    storage : str
+        Storage of the new bag: ``mcap`` or ``sqlite3``.
+
+    Returns
+    -------
+    int
+        Number of messages recovered.
+
+    """
+    from mcap.exceptions import McapError
+    from mcap.stream_reader import StreamReader
+    from mcap.records import Channel, Message, Schema
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+    store = typestore()
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    messages: list[tuple[int, int, bytes]] = []
+    with open(_mcap_file(Path(source)), 'rb') as stream:
+        try:
+            for record in StreamReader(stream, skip_magic=False).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = (record.topic, schemas.get(record.schema_id, ''))
+                elif isinstance(record, Message):
+                    messages.append((record.log_time, record.channel_id, record.data))
+        except (McapError, EOFError, ValueError):
+            pass  # the end of what the killed recorder had flushed
+    writer = Writer(Path(destination), version=9, storage_plugin=plugins[storage])
+    writer.open()
+    connections: dict[int, Any] = {}
+    try:
+        for channel_id, (topic, msgtype) in channels.items():
+            if msgtype in store.fielddefs:
+                connections[channel_id] = writer.add_connection(topic, msgtype, typestore=store)
+        messages.sort(key=lambda m: m[0])
+        count = 0
+        for log_time, channel_id, data in messages:
+            if channel_id in connections:
+                writer.write(connections[channel_id], log_time, data)
+                count += 1
+    finally:
+        writer.close()
+    return count
+
+
+def custom_data(path: str | os.PathLike) -> dict[str, str]:
+    """Return the ``custom_data`` of a bag's metadata.yaml (empty if none)."""
+    import yaml
+    try:
+        with open(Path(path) / 'metadata.yaml', encoding='utf-8') as stream:
+            info = (yaml.safe_load(stream) or {}).get('rosbag2_bagfile_information', {})
+    except OSError:
+        return {}
+    return {str(k): str(v) for k, v in (info.get('custom_data') or {}).items()}
+
+
+def is_closed_bag(path: str | os.PathLike) -> bool:
+    """Return True when ``path`` is a bag folder with its metadata.yaml (a closed bag)."""
+    return (Path(path) / 'metadata.yaml').is_file()
+
+
+def bag_topics(path: str | os.PathLike) -> dict[str, int]:
+    """Return ``{topic: message count}`` of a closed bag."""
+    from rosbags.highlevel import AnyReader
+    with AnyReader([Path(path)], default_typestore=typestore()) as reader:
+        counts: dict[str, int] = {}
+        for connection in reader.connections:
+            counts[connection.topic] = counts.get(connection.topic, 0) + connection.msgcount
+        return counts
+
+
+__all__: Sequence[str] = ('AXES', 'BagError', 'bag_topics', 'custom_data', 'is_closed_bag',
+                          'names_from_path',
+                          'read_trace', 'salvage', 'topic_name', 'typestore', 'write_trace')

@@ -1,0 +1,181 @@
+"""
+The main job: every paper scenario with every controller through the ROS nodes, and a report.
+
+``demo`` runs, in order:
+
+1. the offline table (:mod:`piezo_sim.paper_scenarios`), the reference;
+2. each scenario with each controller through ``plant_sim``, ``disturbance_observer`` and
+   ``force_controller`` as separate processes in lockstep, recorded by ``bag_recorder``
+   (one bag per run, under ``<out>/bags/``);
+3. ``evaluate`` on those bags (metrics and the paper-style figures);
+4. the control-rate sweep (:mod:`piezo_sim.rate_sweep`, offline);
+
+and writes ``<out>/index.md`` with the tables and figures, after checking that the numbers
+from the bags equal the offline ones. A second run replaces ``<out>`` entirely.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+import datetime
+import json
+import math
+import os
+from pathlib import Path
+import platform
+import shutil
+import sys
+import time
+from typing import Any
+
+from piezo_force_control.controllers import MODES
+from piezo_force_control.evaluation import table
+from piezo_force_control.evaluation.cli import evaluate
+from piezo_sim import bringup, rate_sweep
+from piezo_sim.paper_scenarios import run_all
+from piezo_sim.runner import SCENARIOS
+
+COMPARED = ('rms_force_error_N', 'max_force_error_N', 'mean_force_error_N', 'settling_time_s',
+            'overshoot_pct', 'rms_disturbance_error_N', 'peak_voltage_V')
+"""Metrics that must agree between the bags and the offline runner."""
+
+
+def _say(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def agreement(ros: Sequence[dict[str, Any]], offline: Sequence[dict[str, Any]]) -> float:
+    """
+    Return the largest relative difference of :data:`COMPARED` between matching runs.
+
+    Differences below 1e-12 in absolute value count as equal (numbers that are zero up to
+    rounding).
+    """
+    reference = {(r['scenario'], r['controller']): r for r in offline}
+    worst = 0.0
+    for record in ros:
+        other = reference[record['scenario'], record['controller']]
+        for key in COMPARED:
+            a, b = record[key], other[key]
+            if a is None or b is None:
+                if (a is None) != (b is None):
+                    return math.inf
+                continue
+            if abs(a - b) > 1e-12:
+                worst = max(worst, abs(a - b) / max(abs(b), 1e-12))
+    return worst
+
+
+def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[Path],
+                 sweep: list[dict] | None, runs: list[dict], duration: float,
+                 worst: float) -> Path:
+    """Write ``<out>/index.md`` and return its path."""
+    lines = [
+        '# piezo_force_control: paper scenarios through the ROS nodes', '',
+        f'Made by `demo` on {datetime.datetime.now().isoformat(timespec="seconds")} '
+        f'({platform.node()}, Python {platform.python_version()}).', '',
+        'Each run: `plant_sim`, `disturbance_observer` and `force_controller` as separate '
+        f'processes in lockstep over DDS for {duration:g} s of sim time at 10 kHz, recorded '
+        'by `bag_recorder` (MCAP, one bag per run in `bags/`), then read back by `evaluate`.',
+        '', '## Table (from the bags)', '', table.markdown(ros), '', table.caption(duration),
+        '',
+        ('The same runs through the offline runner give the same numbers: largest relative '
+         f'difference {worst:.1e} over every metric of every run.' if worst < 1e-6 else
+         f'**The bags and the offline runner disagree** (largest relative difference '
+         f'{worst:.3g}); see `offline.json` and `metrics.json`.'), '',
+    ]
+    compare = [p for p in figures if p.name.startswith('compare_')]
+    if compare:
+        lines += ['## Comparisons (the paper\'s Figures 5-12)', '']
+        for path in compare:
+            lines += [f'![{path.stem}]({path.relative_to(out).as_posix()})', '']
+    lines += ['## Runs', '', '| scenario | controller | wall time (s) | recorded steps/s | '
+              'figure |', '| --- | --- | --- | --- | --- |']
+    singles = {p.stem: p for p in figures if not p.name.startswith('compare_')}
+    for run in runs:
+        fig = singles.get(run['name'])
+        link = f'[{run["name"]}]({fig.relative_to(out).as_posix()})' if fig else '-'
+        lines.append(f'| {run["scenario"]} | {run["controller"]} | {run["wall_s"]:.1f} | '
+                     f'{run["steps_per_s"]:.0f} | {link} |')
+    lines.append('')
+    if sweep:
+        lines += ['## Control-rate sweep (offline)', '',
+                  'RMS force error under the 20 Hz disturbance; the proposed controller with '
+                  'gains scaled to the rate, the PI baseline re-tuned at each rate.', '',
+                  rate_sweep.markdown(sweep), '', '![rate sweep](rate_sweep.png)', '']
+    path = out / 'index.md'
+    path.write_text('\n'.join(lines), encoding='utf-8')
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the main job; exit code 1 if a run failed or the numbers disagree."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0].strip())
+    parser.add_argument('--out', default='report', help='report folder (replaced)')
+    parser.add_argument('--duration', type=float, default=2.0, help='sim time per run (s)')
+    parser.add_argument('--scenario', action='append', choices=SCENARIOS,
+                        help='only this scenario (repeatable; default all four)')
+    parser.add_argument('--controller', action='append', choices=MODES,
+                        help='only this controller (repeatable; default all three)')
+    parser.add_argument('--no-sweep', action='store_true', help='skip the control-rate sweep')
+    args = parser.parse_args(argv)
+    scenarios = tuple(args.scenario or SCENARIOS)
+    controllers = tuple(args.controller or MODES)
+    out = Path(args.out).resolve()
+    if out.exists():
+        shutil.rmtree(out)
+    (out / 'bags').mkdir(parents=True)
+    start = time.monotonic()
+
+    _say(f'[1/4] offline runner: {len(scenarios) * len(controllers)} runs')
+    offline = run_all(scenarios, controllers, args.duration)
+    (out / 'offline.json').write_text(json.dumps(offline, indent=2) + '\n', encoding='utf-8')
+
+    _say(f'[2/4] ROS nodes in lockstep with bag_recorder ({args.duration:g} s sim each)')
+    runs, bags, failed = [], [], []
+    total = len(scenarios) * len(controllers)
+    for scenario in scenarios:
+        for controller in controllers:
+            name = f'{scenario}_{controller}'
+            bag = out / 'bags' / name
+            result = bringup.run(scenario, controller, args.duration, bag=str(bag),
+                                 log_dir=str(out / 'logs' / name))
+            steps = args.duration * 1e4
+            runs.append({'name': name, 'scenario': scenario, 'controller': controller,
+                         'wall_s': result.wall_time, 'steps_per_s': steps / result.wall_time})
+            status = 'ok' if result.ok else f'FAILED: {result.error or result.returncodes}'
+            _say(f'      {len(runs):2d}/{total} {scenario:17s} {controller:9s} '
+                 f'{result.wall_time:6.1f} s wall  {status}')
+            if result.ok:
+                bags.append(str(bag))
+            else:
+                failed.append(name)
+
+    _say('[3/4] evaluate the bags')
+    evaluated = evaluate(bags, str(out / 'figures'))
+    for error in evaluated['errors']:
+        _say(f'      {error}')
+    ros = evaluated['records']
+    worst = agreement(ros, offline) if ros else math.inf
+
+    sweep = None
+    if not args.no_sweep:
+        _say('[4/4] control-rate sweep (offline; re-tunes PI at each rate)')
+        sweep = rate_sweep.sweep(progress=False)
+        rate_sweep.plot(sweep, str(out / 'rate_sweep.png'))
+    report = write_report(out, offline, ros, evaluated['figures'], sweep, runs, args.duration,
+                          worst)
+    print(table.markdown(ros))
+    print(f'\nbags vs offline runner: largest relative difference {worst:.1e}')
+    print(f'report: {report}  ({time.monotonic() - start:.0f} s)')
+    if failed or evaluated['errors'] or worst > 1e-6:
+        _say(f'demo: FAILED runs {failed}, evaluation errors {len(evaluated["errors"])}, '
+             f'disagreement {worst:.3g}')
+        return 1
+    return 0
+
+
+if __name__ == '__main__':
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    raise SystemExit(main())

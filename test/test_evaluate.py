@@ -1,0 +1,245 @@
+"""``evaluate`` and the bag I/O of the evaluation package, on bags written in the test (no ROS)."""
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+from piezo_force_control import topics
+from piezo_force_control.evaluation import bag as bagio
+from piezo_force_control.evaluation import cli
+from piezo_force_control.evaluation.metrics import compute_metrics
+from piezo_force_control.evaluation.table import record
+from piezo_force_control.evaluation.trace import Trace
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+PNG = b'\x89PNG\r\n\x1a\n'
+
+# The synthetic run: 2 s at 1 kHz, F_d = 50 mN; no contact until 0.3 s, then the contact force
+# is F_d + A sin(2 pi 10 t): 10 whole periods in the steady window [1, 2) s.
+RATE = 1000
+N = 2 * RATE
+SETPOINT = 0.05
+AMPLITUDE = 2e-4
+CONTACT_AT = 0.3
+ESTIMATE_OFFSET = 3e-4
+PEAK_VOLTAGE = 42.5
+
+
+def synthetic_signals() -> dict:
+    """Return the known signals of the synthetic run (SI units)."""
+    t = np.arange(N) / RATE
+    contact = np.where(t < CONTACT_AT, 0.0, SETPOINT + AMPLITUDE * np.sin(2 * np.pi * 10 * t))
+    disturbance = 0.01 * np.sin(2 * np.pi * 1.0 * t)
+    voltage = 10.0 + 30.0 * np.sin(np.pi * t / 2.0) ** 2
+    voltage[1500] = PEAK_VOLTAGE
+    return {'time': t, 'force': contact + 1e-5 * np.cos(2 * np.pi * 50 * t),
+            'contact_force': contact, 'position': 1e-6 * t, 'velocity': np.full(N, 1e-6),
+            'disturbance': disturbance, 'disturbance_estimate': disturbance + ESTIMATE_OFFSET,
+            'effort': 0.5 * t, 'voltage': voltage}
+
+
+def write_bag(path: Path, signals: dict, ground_truth: bool = True, setpoint_at=(0.0,),
+              custom: dict | None = None, storage=StoragePlugin.MCAP, skip_every: dict = None,
+              duplicate_step: int | None = None) -> Path:
+    """Write a bag of the system's topics with rosbags alone (independent of write_trace)."""
+    types = STORE.types
+    Float64, Time = types['std_msgs/msg/Float64'], types['builtin_interfaces/msg/Time']
+    Header, Vector3 = types['std_msgs/msg/Header'], types['geometry_msgs/msg/Vector3']
+    Wrench, WrenchStamped = types['geometry_msgs/msg/Wrench'], types[
+        'geometry_msgs/msg/WrenchStamped']
+    floats = {topics.POSITION: 'position', topics.VELOCITY: 'velocity',
+              topics.DISTURBANCE_ESTIMATE: 'disturbance_estimate',
+              topics.CONTROL_EFFORT: 'effort', topics.VOLTAGE_COMMAND: 'voltage'}
+    if ground_truth:
+        floats.update({topics.SIM_DISTURBANCE: 'disturbance',
+                       topics.SIM_CONTACT_FORCE: 'contact_force'})
+    skip_every = skip_every or {}
+    writer = Writer(path, version=9, storage_plugin=storage)
+    for key, value in (custom or {}).items():
+        writer.set_custom_data(key, value)
+    writer.open()
+    force = writer.add_connection('/force', topics.FORCE.type, typestore=STORE)
+    setpoint = writer.add_connection('/force_setpoint', topics.FORCE_SETPOINT.type,
+                                     typestore=STORE)
+    connections = {topic: writer.add_connection('/' + topic.name, topic.type, typestore=STORE)
+                   for topic in floats}
+    steps = list(range(N))
+    if duplicate_step is not None:
+        steps.insert(duplicate_step, duplicate_step)
+    for k in steps:
+        ns = int(round(signals['time'][k] * 1e9))
+        for at in setpoint_at:
+            if ns == int(round(at * 1e9)):
+                writer.write(setpoint, ns, STORE.serialize_cdr(
+                    Float64(data=SETPOINT), Float64.__msgtype__))
+        stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
+        msg = WrenchStamped(header=Header(stamp=stamp, frame_id='tip'), wrench=Wrench(
+            force=Vector3(x=0.0, y=0.0, z=float(signals['force'][k])),
+            torque=Vector3(x=0.0, y=0.0, z=0.0)))
+        writer.write(force, ns, STORE.serialize_cdr(msg, WrenchStamped.__msgtype__))
+        for topic, connection in connections.items():
+            if k % skip_every.get(topic, 1):
+                continue
+            writer.write(connection, ns, STORE.serialize_cdr(
+                Float64(data=float(signals[floats[topic]][k])), Float64.__msgtype__))
+    writer.close()
+    return path
+
+
+def _record(out: Path) -> dict:
+    records = json.loads((out / 'metrics.json').read_text())
+    assert len(records) == 1
+    return records[0]
+
+
+def test_known_signals_give_known_metrics(tmp_path, capsys):
+    signals = synthetic_signals()
+    bag = write_bag(tmp_path / 'bag', signals,
+                    custom={'scenario': 'disturbance_1hz', 'controller': 'proposed'})
+    out = tmp_path / 'out'
+    assert cli.main([str(bag), '--out', str(out)]) == 0
+    rec = _record(out)
+    assert rec['bag'] == str(bag)
+    assert rec['scenario'] == 'disturbance_1hz' and rec['controller'] == 'proposed'
+    assert rec['rms_force_error_N'] == pytest.approx(AMPLITUDE / math.sqrt(2), rel=1e-9)
+    assert rec['max_force_error_N'] == pytest.approx(AMPLITUDE, rel=1e-9)
+    assert abs(rec['mean_force_error_N']) < 1e-15
+    assert rec['settling_time_s'] == pytest.approx(CONTACT_AT, abs=1e-12)
+    assert rec['overshoot_pct'] == pytest.approx(AMPLITUDE / SETPOINT * 100, rel=1e-6)
+    assert rec['rms_disturbance_error_N'] == pytest.approx(ESTIMATE_OFFSET, rel=1e-9)
+    assert rec['peak_voltage_V'] == PEAK_VOLTAGE
+    printed = capsys.readouterr().out
+    assert '| disturbance_1hz | proposed | 0.1414 | 0.2 |' in printed
+    assert str(out / 'metrics.json') in printed
+    figure = out / 'bag.png'
+    assert figure.read_bytes()[:8] == PNG and str(figure) in printed
+
+
+def test_bag_without_ground_truth_gives_none(tmp_path):
+    signals = synthetic_signals()
+    bag = write_bag(tmp_path / 'nominal_pi', signals, ground_truth=False)
+    out = tmp_path / 'out'
+    assert cli.main([str(bag), '--out', str(out)]) == 0
+    rec = _record(out)
+    assert rec['rms_disturbance_error_N'] is None
+    assert (rec['scenario'], rec['controller']) == ('nominal', 'pi')  # from the folder name
+    # Without the true contact force the measured one (with its 50 Hz ripple) is judged.
+    measured = signals['force'][1000:2000] - SETPOINT
+    assert rec['rms_force_error_N'] == pytest.approx(np.sqrt(np.mean(measured ** 2)), rel=1e-9)
+    assert (out / 'nominal_pi.png').read_bytes()[:8] == PNG
+
+
+def test_setpoint_needed_before_first_message(tmp_path):
+    signals = synthetic_signals()
+    bag = write_bag(tmp_path / 'bag', signals, setpoint_at=(1.0,))
+    with pytest.raises(bagio.BagError, match='precede the first /force_setpoint'):
+        bagio.read_trace(bag)
+    assert cli.main([str(bag), '--out', str(tmp_path / 'a')]) == 1
+    trace = bagio.read_trace(bag, setpoint=0.02)
+    assert trace.setpoint[999] == 0.02 and trace.setpoint[1000] == SETPOINT
+    assert cli.main([str(bag), '--out', str(tmp_path / 'b'), '--setpoint', '0.02']) == 0
+
+
+def test_sample_and_hold_when_not_lockstep(tmp_path):
+    signals = synthetic_signals()
+    bag = write_bag(tmp_path / 'bag', signals, skip_every={topics.VOLTAGE_COMMAND: 3},
+                    storage=StoragePlugin.SQLITE3)
+    trace = bagio.read_trace(bag)
+    held = signals['voltage'][(np.arange(N) // 3) * 3]
+    np.testing.assert_array_equal(trace.voltage, held)
+    np.testing.assert_array_equal(trace.position, signals['position'])  # by index
+
+
+def test_resent_step_is_kept_once(tmp_path):
+    signals = synthetic_signals()
+    bag = write_bag(tmp_path / 'bag', signals, duplicate_step=700)
+    trace = bagio.read_trace(bag)
+    assert len(trace) == N and trace.meta['samples_dropped'] == 1
+    np.testing.assert_array_equal(trace.time, signals['time'])
+    np.testing.assert_array_equal(trace.effort, signals['effort'])
+
+
+def _scenario_trace(scenario: str, mode: str, duration: float = 2.0) -> Trace:
+    from piezo_sim.runner import run_scenario
+    return run_scenario(scenario, mode, duration)
+
+
+def test_bag_of_a_run_gives_the_runs_metrics(tmp_path):
+    trace = _scenario_trace('disturbance_1hz', 'proposed')
+    bag = bagio.write_trace(trace, tmp_path / 'run')
+    back = bagio.read_trace(bag)
+    for name in ('setpoint', 'force', 'contact_force', 'position', 'velocity', 'disturbance',
+                 'disturbance_estimate', 'effort', 'voltage'):
+        np.testing.assert_array_equal(getattr(back, name), getattr(trace, name), err_msg=name)
+    np.testing.assert_allclose(back.time, trace.time, rtol=0, atol=1e-15)
+    direct, via_bag = compute_metrics(trace).as_record(), compute_metrics(back).as_record()
+    assert via_bag.keys() == direct.keys()
+    for key, value in direct.items():
+        assert via_bag[key] == pytest.approx(value, rel=1e-12, abs=1e-18), key
+    out = tmp_path / 'out'
+    assert cli.main([str(bag), '--out', str(out), '--no-figures']) == 0
+    rec = _record(out)
+    expected = record(trace, bag=str(bag))
+    assert rec.keys() == expected.keys()
+    for key, value in expected.items():
+        assert rec[key] == (pytest.approx(value, rel=1e-12) if isinstance(value, float)
+                            else value), key
+
+
+def test_namespace_axis_and_sqlite3_round_trip(tmp_path):
+    trace = _scenario_trace('nominal', 'pi', duration=0.05)
+    bag = bagio.write_trace(trace, tmp_path / 'run', storage='sqlite3', namespace='rig1',
+                            axis='x')
+    assert (tmp_path / 'run' / 'run.db3').is_file()
+    names = bagio.bag_topics(bag)
+    assert names['/rig1/force'] == len(trace) and names['/clock'] == len(trace)
+    assert names['/rig1/force_setpoint'] == 1
+    back = bagio.read_trace(bag, namespace='/rig1/', axis='x')
+    np.testing.assert_array_equal(back.force, trace.force)
+    with pytest.raises(bagio.BagError, match='no /force messages'):
+        bagio.read_trace(bag)
+    with pytest.raises(ValueError, match='axis'):
+        bagio.read_trace(bag, namespace='rig1', axis='w')
+    zeros = bagio.read_trace(bag, namespace='rig1', axis='z')
+    assert not zeros.force.any()
+
+
+def test_comparison_figure_per_shared_scenario(tmp_path, capsys):
+    bags = []
+    for mode in ('proposed', 'pi', 'impedance'):
+        trace = _scenario_trace('disturbance_20hz', mode, duration=0.3)
+        bags.append(str(bagio.write_trace(trace, tmp_path / 'bags' / f'run_{mode}')))
+    out = tmp_path / 'out'
+    assert cli.main(bags + ['--out', str(out)]) == 0
+    records = json.loads((out / 'metrics.json').read_text())
+    assert [r['controller'] for r in records] == ['proposed', 'pi', 'impedance']
+    assert [r['bag'] for r in records] == bags
+    for name in ('compare_disturbance_20hz.png', 'run_proposed.png', 'run_pi.png',
+                 'run_impedance.png'):
+        assert (out / name).read_bytes()[:8] == PNG, name
+    printed = capsys.readouterr().out
+    assert printed.count('| disturbance_20hz |') == 3
+
+
+def test_salvage_recovers_complete_chunks(tmp_path):
+    trace = _scenario_trace('nominal', 'proposed', duration=0.3)
+    bag = bagio.write_trace(trace, tmp_path / 'run')
+    mcap_file = bag / 'run.mcap'
+    data = mcap_file.read_bytes()
+    killed = tmp_path / 'killed'
+    killed.mkdir()
+    (killed / 'killed.mcap').write_bytes(data[: int(len(data) * 0.7)])  # no summary
+    assert not bagio.is_closed_bag(killed)
+    count = bagio.salvage(killed, tmp_path / 'salvaged')
+    total = sum(bagio.bag_topics(bag).values())
+    assert 0 < count < total
+    assert sum(bagio.bag_topics(tmp_path / 'salvaged').values()) == count
+    out = tmp_path / 'out'
+    assert cli.main([str(killed), '--out', str(out), '--no-figures']) == 0
+    rec = _record(out)
+    assert rec['bag'] == str(killed) and os.path.isdir(out / 'salvaged' / 'killed')
