@@ -49,20 +49,26 @@ SIM_DISTURBANCE = Topic('sim/disturbance', 'std_msgs/msg/Float64', 'N', 'plant_s
                         'Ground truth: lumped disturbance d the observer should see')
 SIM_CONTACT_FORCE = Topic('sim/contact_force', 'std_msgs/msg/Float64', 'N', 'plant_sim', (),
                           'Ground truth: noise-free contact force F_e')
+RECORDED_TIME = Topic('recorder/recorded_time', 'std_msgs/msg/Float64', 's', 'bag_recorder',
+                      ('plant_sim',), 'Flow control: every message of every step up to this '
+                      'sim time is in the bag (transient local, depth 1)', latched=True)
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', 's', 'plant_sim',
               ('disturbance_observer', 'force_controller', 'bag_recorder'),
               'Simulation time (lockstep mode only)')
 
 ALL = (FORCE, POSITION, VELOCITY, VOLTAGE_COMMAND, CONTROL_EFFORT, DISTURBANCE_ESTIMATE,
        FORCE_SETPOINT, SIM_DISTURBANCE, SIM_CONTACT_FORCE, CLOCK)
-"""Every topic of the system, in the README's order."""
+"""Every topic the system records, in the README's order."""
+
+DOCUMENTED = ALL + (RECORDED_TIME,)
+"""Every topic of the system, for the README's table."""
 
 
 def markdown_table() -> str:
     """Return the README's topic table."""
     lines = ['| topic | type | unit | publisher | subscribers | QoS | meaning |',
              '| --- | --- | --- | --- | --- | --- | --- |']
-    for topic in ALL:
+    for topic in DOCUMENTED:
         qos = ('reliable, transient local, depth 1' if topic.latched
                else f'reliable, volatile, depth {CONTROL_DEPTH}')
         subscribers = ', '.join(topic.subscribers) or '(recorder only)'

@@ -44,10 +44,6 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64
 
-RECORDED_TIME = 'recorder/recorded_time'
-"""Topic on which bag_recorder reports the sim time (s) it has recorded up to."""
-
-
 def _stamp(nanoseconds: int) -> TimeMsg:
     return TimeMsg(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
@@ -85,8 +81,8 @@ class PlantNode(Node):
         self._born = time.monotonic()
         self.exit_code = 0
         if values['wait_for_recorder']:
-            self.create_subscription(Float64, RECORDED_TIME, self._on_recorded,
-                                     qos(topics.POSITION))
+            self.create_subscription(Float64, topics.RECORDED_TIME.name, self._on_recorded,
+                                     qos(topics.RECORDED_TIME))
         if self.lockstep:
             self.create_timer(0.05, self._poll, clock=self._wall)
         else:

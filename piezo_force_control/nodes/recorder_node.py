@@ -118,7 +118,7 @@ from rosbags.typesys import get_typestore, Stores
 from std_msgs.msg import Float64
 
 NODE_NAME = 'bag_recorder'
-RECORDED_TIME = 'recorder/recorded_time'
+RECORDED_TIME = topics.RECORDED_TIME.name
 """Progress topic (std_msgs/Float64, s): see the module docstring for its exact meaning."""
 
 RECORDED_TIME_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
