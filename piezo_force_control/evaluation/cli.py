@@ -90,9 +90,16 @@ def evaluate(bags: Sequence[str], out: str, setpoint: float | None = None,
             if trace.meta.get('scenario'):
                 groups.setdefault(trace.meta['scenario'], []).append(trace)
         for scenario, members in groups.items():
-            if len(members) > 1:
+            # The paper's comparison is proposed vs PI; impedance-only control, when it is
+            # wrecked by a disturbance, would set the scale, so it gets a figure of its own.
+            paper = [t for t in members if t.meta.get('controller') in ('proposed', 'pi')]
+            chosen = paper if len(paper) == 2 else members
+            if len(chosen) > 1:
                 written.append(figures.plot_comparison(
-                    members, out_dir / f'compare_{_slug(scenario)}.png', scenario))
+                    chosen, out_dir / f'compare_{_slug(scenario)}.png', scenario))
+            if len(members) > len(chosen):
+                written.append(figures.plot_comparison(
+                    members, out_dir / f'compare_{_slug(scenario)}_all.png', scenario))
     metrics_path = out_dir / 'metrics.json'
     metrics_path.write_text(json.dumps(records, indent=2) + '\n', encoding='utf-8')
     durations = {round(figures.duration(trace), 6) for trace in traces}
