@@ -4,55 +4,47 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from piezo_force_control import params
+from piezo_force_control.evaluation.bag import read_trace
 from piezo_sim import bringup
 from piezo_sim.runner import run_scenario
 import pytest
 
 pytest.importorskip('rclpy')
-from ros_helpers import Probe  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-
-@pytest.fixture
-def probe():
-    p = Probe()
-    yield p
-    p.close()
+SIGNALS = ('force', 'contact_force', 'position', 'velocity', 'disturbance',
+           'disturbance_estimate', 'effort', 'voltage')
 
 
-def _run(scenario, mode, duration, **kw):
-    overrides = kw.pop('overrides', {})
-    overrides.setdefault(params.NODE_PLANT, []).append('startup_subscribers:=3')
-    result = bringup.run(scenario, mode, duration, overrides=overrides, startup_timeout=60,
-                         run_timeout=120, **kw)
+def _recorded(tmp_path, name, scenario, mode, duration):
+    """Run the nodes with bag_recorder (the plant waits for it: nothing is lost)."""
+    bag = tmp_path / name
+    result = bringup.run(scenario, mode, duration, bag=str(bag), log_dir=str(tmp_path / 'logs'),
+                         startup_timeout=60, run_timeout=180)
     assert result.ok, result
-    return result
+    return read_trace(bag)
 
 
-def test_lockstep_trace_equals_the_offline_runner(probe, tmp_path):
+def test_lockstep_trace_equals_the_offline_runner(tmp_path):
     duration = 0.15  # 1500 steps: through contact and the first transient
-    _run('deviation_20', 'proposed', duration, log_dir=str(tmp_path))
-    steps = int(round(duration * 1e4))
-    voltage = probe.wait_for('voltage_command', steps)
-    force = probe.wait_for('sim/contact_force', steps)
+    ros = _recorded(tmp_path, 'deviation_20_proposed', 'deviation_20', 'proposed', duration)
     offline = run_scenario('deviation_20', 'proposed', duration)
-    assert len(voltage) == steps, len(voltage)
-    assert len(force) >= steps, len(force)
-    scale = np.max(np.abs(offline.voltage))
-    assert np.max(np.abs(voltage - offline.voltage)) <= 1e-9 * scale
-    assert np.max(np.abs(force[:steps] - offline.contact_force)) <= 1e-9 * np.max(
-        offline.contact_force)
+    assert len(ros) == len(offline) == 1500
+    assert np.allclose(ros.time, offline.time, rtol=0.0, atol=1e-12)
+    for name in SIGNALS:
+        a, b = getattr(ros, name), getattr(offline, name)
+        scale = max(np.max(np.abs(b)), 1e-300)
+        assert np.max(np.abs(a - b)) <= 1e-9 * scale, name
     assert offline.contact_force[-1] == pytest.approx(0.05, rel=1e-3)  # it reached F_d
 
 
-def test_two_lockstep_runs_are_identical(probe, tmp_path):
-    _run('disturbance_20hz', 'pi', 0.05, log_dir=str(tmp_path / 'a'))
-    first = probe.wait_for('voltage_command', 500).copy()
-    probe.data['voltage_command'].clear()
-    _run('disturbance_20hz', 'pi', 0.05, log_dir=str(tmp_path / 'b'))
-    second = probe.wait_for('voltage_command', 500)
-    assert len(first) == 500 and np.array_equal(first, second)
+def test_two_lockstep_runs_are_identical(tmp_path):
+    first = _recorded(tmp_path, 'a_disturbance_20hz_pi', 'disturbance_20hz', 'pi', 0.05)
+    second = _recorded(tmp_path, 'b_disturbance_20hz_pi', 'disturbance_20hz', 'pi', 0.05)
+    assert len(first) == len(second) == 500
+    for name in SIGNALS:
+        assert np.array_equal(getattr(first, name), getattr(second, name)), name
 
 
 def test_a_node_that_dies_makes_bringup_fail(tmp_path):
