@@ -17,6 +17,7 @@ from typing import Any, Protocol
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.safety import SlewLimiter
 
 MODES = ('proposed', 'impedance', 'pi')
 """Names of the control laws, as the ``mode`` parameter spells them."""
@@ -257,12 +258,15 @@ class Command:
         Amplifier voltage v (V).
     clamped : bool
         True when the voltage hit an amplifier limit.
+    slew_limited : bool
+        True when the slew-rate limit held the voltage back.
 
     """
 
     effort: float
     voltage: float
     clamped: bool
+    slew_limited: bool = False
 
 
 class ForceController:
@@ -279,17 +283,28 @@ class ForceController:
         Inverse hysteresis with the amplifier's voltage limits.
     mode : str
         Initial mode.
+    slew_rate : float
+        Largest voltage slope (V/s) of the command; 0 (default) switches the limit off.
+
+    Notes
+    -----
+    Every integrator sees the effort really applied, ``k H(v)`` of the voltage after the
+    amplifier clamp and the slew limit: the sliding surface and the PI integrator through
+    ``previous_effort``, the observer through :attr:`Command.effort`. None of them winds up
+    while the command is limited.
 
     """
 
     def __init__(self, model: ActuatorModel, laws: dict[str, ForceLaw],
-                 compensator: HysteresisCompensator, mode: str = 'proposed') -> None:
+                 compensator: HysteresisCompensator, mode: str = 'proposed',
+                 slew_rate: float = 0.0) -> None:
         missing = set(MODES) - set(laws)
         if missing:
             raise ValueError(f'ForceController needs a law for every mode; missing {missing}')
         self.model = model
         self.laws = laws
         self.compensator = compensator
+        self.slew = SlewLimiter(slew_rate)
         self._mode = self._check_mode(mode)
         self.reset()
 
@@ -308,16 +323,18 @@ class ForceController:
             'pi': PIForceController(values['pi.proportional_gain'], values['pi.integral_gain'],
                                     values['pi.antiwindup_gain']),
         }
-        return cls(model, laws, compensator, values['mode'])
+        return cls(model, laws, compensator, values['mode'], values.get('slew_rate', 0.0))
 
     def apply_params(self, values: Mapping[str, Any]) -> None:
         """
         Take a new (validated) parameter set at run time, keeping the loop's state.
 
-        Gains and the model change in place and act from the next step; a new hysteresis
-        model or voltage range replaces the compensator, restarted at the voltage last sent.
+        Gains, the model and the slew rate change in place and act from the next step; a new
+        hysteresis model replaces the compensator, restarted (demagnetised) at the voltage last
+        sent; a new voltage range alone keeps the hysteresis state if that voltage lies inside
+        it. All or nothing: everything is built (and so validated) first, and the
+        changes that follow cannot fail, so an exception leaves the controller as it was.
         """
-        model = ActuatorModel.from_params(values)
         impedance = self.laws['impedance']
         robust = self.laws['proposed']
         pi = self.laws['pi']
@@ -325,19 +342,31 @@ class ForceController:
         assert isinstance(robust, RobustImpedanceController)
         assert isinstance(pi, PIForceController)
         fresh = ForceController.from_params(values)  # validates everything before any change
-        self.model = impedance.model = model
+        old = self.compensator
+        new_compensator = fresh.compensator
+        replace = (new_compensator.model != old.model
+                   or new_compensator.voltage_min != old.voltage_min
+                   or new_compensator.voltage_max != old.voltage_max)
+        if replace:
+            if (new_compensator.model == old.model
+                    and new_compensator.voltage_min <= old.voltage <= new_compensator.voltage_max):
+                # Only the range changed: keep the hysteresis memory of the stage.
+                new_compensator.set_state(old.state)
+            else:
+                new_compensator.reset(old.voltage)  # clamps the voltage into the new range
+        # From here on nothing can raise: plain assignments of values built above.
+        self.model = impedance.model = fresh.model
         for law, new in ((impedance, fresh.laws['impedance']), (robust, fresh.laws['proposed']),
                          (pi, fresh.laws['pi'])):
             law.__dict__.update({key: value for key, value in vars(new).items()
                                  if key in law.GAINS})
         robust.impedance = impedance
-        hysteresis = hysteresis_from_params(values)
-        old = self.compensator
-        if (hysteresis != old.model or values['voltage_min'] != old.voltage_min
-                or values['voltage_max'] != old.voltage_max):
-            fresh.compensator.reset(old.voltage)
-            self.compensator = fresh.compensator
-        self.mode = values['mode']
+        if replace:
+            self.compensator = new_compensator
+        self.slew = fresh.slew
+        if fresh.mode != self._mode:
+            self._mode = fresh.mode
+            self._handover = True
 
     @staticmethod
     def _check_mode(mode: str) -> str:
@@ -381,7 +410,47 @@ class ForceController:
         effort = law.step(measurement, setpoint, disturbance_estimate,
                           0.0 if previous is None else previous, dt)
         stiffness = self.model.stiffness
-        voltage = self.compensator.command(effort / stiffness)  # eq. 31: v = H^-1(T / k)
-        applied = stiffness * self.compensator.applied_displacement
+        compensator = self.compensator
+        limited = False
+        if self.slew.enabled:
+            # The limit acts on the clamped voltage; the forward state then advances with what
+            # is really sent, so that the applied effort below is k H(v) of that voltage.
+            wanted = compensator.peek_detailed(effort / stiffness)
+            voltage, limited = self.slew.limit(compensator.voltage, wanted.voltage, dt)
+            if limited:
+                compensator.advance(voltage)
+                compensator.clamped = wanted.clamped
+        if not limited:
+            voltage = compensator.command(effort / stiffness)  # eq. 31: v = H^-1(T / k)
+        applied = stiffness * compensator.applied_displacement
         self.last_effort = applied
-        return Command(applied, voltage, self.compensator.clamped)
+        return Command(applied, voltage, compensator.clamped, limited)
+
+    def hold(self, voltage: float) -> Command:
+        """
+        Send a fixed voltage (the safe state): reset every law, keep the hysteresis state true.
+
+        Every integrator of the laws (sliding surface, PI) is reset, so that control restarts
+        from scratch at the next :meth:`step`; the compensator's forward state advances with
+        ``voltage`` (clamped to the amplifier range), as the stage does, and the returned
+        effort is the one this voltage applies. Not slew-limited.
+
+        Parameters
+        ----------
+        voltage : float
+            Voltage to send (V), finite.
+
+        Returns
+        -------
+        Command
+            The applied effort (N) and the voltage (V).
+
+        """
+        for law in self.laws.values():
+            law.reset()
+        self._handover = False
+        compensator = self.compensator
+        compensator.advance(voltage)
+        applied = self.model.stiffness * compensator.applied_displacement
+        self.last_effort = applied
+        return Command(applied, compensator.voltage, compensator.clamped)

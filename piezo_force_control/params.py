@@ -174,7 +174,7 @@ PLANT: tuple[ParamSpec, ...] = (
        'the current step again (lockstep)', low=0.0, low_open=True),
     _p('wait_for_recorder', False, '', 'Lockstep waits for bag_recorder to keep up',
        read_only=True),
-    _p('recorder_window', 200, '', 'Steps the recorder may lag behind (wait_for_recorder)',
+    _p('recorder_window', 40, '', 'Steps the recorder may lag behind (wait_for_recorder)',
        low=1, high=100000),
     _p('deviation.mass', 0.0, '', 'True mass = model.mass * (1 + this)', low=-0.9),
     _p('deviation.damping', 0.0, '', 'True damping = model.damping * (1 + this)', low=-1.0),
@@ -214,6 +214,19 @@ CONTROLLER: tuple[ParamSpec, ...] = (
     _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
     _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
     _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),
+    # Safety layer (piezo_force_control/safety.py).
+    _p('force_limit', 0.5, 'N', 'Measured force above which the controller latches a fault and '
+       'commands safe_voltage until reset_fault; must exceed force_setpoint', low=0.0,
+       low_open=True),
+    _p('safe_voltage', -20.0, 'V', 'Voltage commanded while a fault is latched (default: full '
+       'retract = voltage_min); inside [voltage_min, voltage_max]'),
+    _p('watchdog_periods', 100, '', 'Real time: a force, position, velocity or '
+       'disturbance_estimate older than this many control periods latches the fault',
+       low=1, high=1000000),
+    _p('watchdog_lockstep_timeout', 2.0, 's', 'Lockstep: wall time without a fresh input after '
+       'which the fault latches (sim time stops with the loop); keep it above the plant\'s '
+       'resend_timeout', low=0.0, low_open=True, high=3600.0),
+    _p('slew_rate', 0.0, 'V/s', 'Largest slope of the voltage command (0: no limit)', low=0.0),
 )
 
 NODES: dict[str, tuple[ParamSpec, ...]] = {}
@@ -256,6 +269,14 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
                                  f'the discrete observer diverges for L >= 2 * control_rate '
                                  f'= {limit:g} 1/s')
     if node == NODE_CONTROLLER:
+        if not values['force_limit'] > values['force_setpoint']:
+            raise ParameterError('force_limit', values['force_limit'],
+                                 f'must exceed force_setpoint = {values["force_setpoint"]:g} N')
+        low, high = values['voltage_min'], values['voltage_max']
+        if not low <= values['safe_voltage'] <= high:
+            raise ParameterError('safe_voltage', values['safe_voltage'],
+                                 f'must lie inside the amplifier range [voltage_min, '
+                                 f'voltage_max] = [{low:g}, {high:g}] V')
         linear_rate = values['sliding_gain'] + values['switching_gain'] / values['boundary_layer']
         limit = 2.0 * rate
         if not linear_rate < limit:

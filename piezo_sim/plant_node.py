@@ -80,6 +80,7 @@ class PlantNode(Node):
         self._recorded_time = -1.0
         self._ticks: list[float] = []
         self._born = time.monotonic()
+        self._start_ns = 0
         self.exit_code = 0
         if values['wait_for_recorder']:
             self.create_subscription(Float64, topics.RECORDED_TIME.name, self._on_recorded,
@@ -176,6 +177,8 @@ class PlantNode(Node):
         self._ticks.append(time.monotonic())
         if self._started:
             self.plant.step(self._voltage)
+        else:
+            self._start_ns = self.get_clock().now().nanoseconds
         self._started = True
         end = self.parameters.values['end_time']
         if end > 0.0 and self._time_ns() >= int(round(end * 1e9)):
@@ -183,7 +186,9 @@ class PlantNode(Node):
             if self.parameters.values['exit_at_end']:
                 self.finish(0)
             return
-        self._publish(self.plant.sample(), self.get_clock().now().nanoseconds)
+        # Stamped on the fixed grid start + k period: the stage moves exactly one period per
+        # tick, so a late tick must not look like a longer period to the controller.
+        self._publish(self.plant.sample(), self._start_ns + self._time_ns())
 
     def timing_report(self) -> str:
         """Return the achieved rate and period jitter of real-time mode."""

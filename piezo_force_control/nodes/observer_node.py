@@ -4,21 +4,39 @@ ROS 2 node ``disturbance_observer``: the acceleration-free observer (paper eq. 3
 Subscribes ``force``, ``position``, ``velocity`` and ``control_effort``; publishes
 ``disturbance_estimate`` (N). In lockstep, step k runs when the sensors of step k and the
 effort of step k-1 have arrived (see :mod:`piezo_force_control.nodes.sync`).
+
+A sample with a non-finite input is never integrated: the observer holds its state, answers
+the step with the estimate it holds (lockstep still gets one answer per step), and bridges the
+gap at the next finite sample with one Euler step per control period from the last finite
+sample. If the plant re-sends a step whose ``control_effort`` never came (the controller died
+between its voltage and its effort), the step runs with the effort held, instead of blocking the
+loop. It reports on ``/diagnostics``: OK, WARN while it held the estimate (with the input and
+the count) or used a held effort, ERROR if its own estimate was not finite (it then restarts
+from 0 N). Nothing non-finite is published.
 """
 
 from __future__ import annotations
 
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params, topics
 from piezo_force_control.model import Measurement
-from piezo_force_control.nodes.common import float_message, ParameterBinding, qos, spin_node
+from piezo_force_control.nodes.common import float_message, ParameterBinding, qos
+from piezo_force_control.nodes.controller_node import (
+    DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, HARDWARE_ID, spin_guarded)
 from piezo_force_control.nodes.sync import StepInputs
 from piezo_force_control.observer import DisturbanceObserver
+from piezo_force_control.safety import Level
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import Float64
 
 SENSORS = ('force', 'position', 'velocity')
+MAX_BRIDGED_PERIODS = 1000
+"""Longest gap (periods) bridged step by step; a longer one is taken as one nominal step."""
 
 
 class DisturbanceObserverNode(Node):
@@ -33,9 +51,19 @@ class DisturbanceObserverNode(Node):
         self.period = 1.0 / values['control_rate']
         self.inputs = StepInputs(SENSORS + ('effort',))
         self.axis = values['axis']
-        self._stamp: int | None = None  # ns of the last processed sample
+        self._stamp: int | None = None  # ns of the last answered sample
+        self._good: tuple[int, Measurement] | None = None  # last integrated sample
+        self._held = 0           # samples held since the last report
+        self._held_total = 0
+        self._held_inputs: set[str] = set()
+        self._errors = 0         # own non-finite estimates (restarts)
+        self._awaiting: tuple[int, int] | None = None  # (stamp, force count) waiting for T
+        self._lost_efforts = 0   # steps re-sent without their effort, since the last report
+        self._reported: Level | None = None
         self._publisher = self.create_publisher(Float64, topics.DISTURBANCE_ESTIMATE.name,
                                                 qos(topics.DISTURBANCE_ESTIMATE))
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                                  DIAGNOSTICS_QOS)
         self.create_subscription(WrenchStamped, topics.FORCE.name, self._on_force,
                                  qos(topics.FORCE))
         for topic, name in ((topics.POSITION, 'position'), (topics.VELOCITY, 'velocity'),
@@ -44,6 +72,8 @@ class DisturbanceObserverNode(Node):
                                      lambda msg, name=name: self._on_value(name, msg.data),
                                      qos(topic))
         self._force_stamp = 0
+        self.create_timer(DIAGNOSTICS_PERIOD, lambda: self._report(periodic=True),
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_parameters(self, values: dict, changed: set[str]) -> None:
         self.observer.apply_params(values)
@@ -66,24 +96,135 @@ class DisturbanceObserverNode(Node):
                 inputs.consume()
                 self._publisher.publish(float_message(self.observer.estimate))  # re-sent step
                 return
-            if not first and not inputs.fresh(('effort',)):
+            if not first and not inputs.fresh(('effort',)) and not self._effort_lost():
                 return
         elif not inputs.fresh(('force',)):
             return
+        if not all(inputs.received[name] for name in SENSORS):
+            return  # real-time start-up: a sensor has never arrived
         stamp = self._force_stamp
-        dt = self.period if (self.lockstep or first) else (stamp - self._stamp) * 1e-9
         values = inputs.values
-        estimate = self.observer.step(
-            Measurement(values['position'], values['velocity'], values['force']),
-            0.0 if first else values['effort'], dt)
+        measurement = Measurement(values['position'], values['velocity'], values['force'])
+        effort = 0.0 if self._good is None else values['effort']
+        bad = [name for name in SENSORS if not math.isfinite(values[name])]
+        if self._good is not None and not math.isfinite(effort):
+            if inputs.received['effort']:
+                bad.append('effort')
+            else:
+                bad.append('')  # real-time start-up: no effort yet, hold quietly
+        if bad:
+            estimate = self._hold([name for name in bad if name])
+        else:
+            estimate = self._integrate(measurement, effort, stamp)
         self._stamp = stamp
+        self._awaiting = None
         inputs.consume()
         self._publisher.publish(float_message(estimate))
+
+    def _effort_lost(self) -> bool:
+        """
+        Return True when the plant re-sent a step whose control effort never came.
+
+        The controller sends the voltage, then the effort: if it dies between the two, the
+        plant has the voltage and goes on to step k, but T_{k-1} never reaches the observer.
+        Waiting for it would block the loop for good (a restarted controller waits for this
+        step's estimate); so when the force of step k arrives a second time (the plant's
+        re-send) without the effort, the step runs with the effort held from before.
+        """
+        count = self.inputs.received['force']
+        if self._awaiting is None or self._awaiting[0] != self._force_stamp:
+            self._awaiting = (self._force_stamp, count)
+            return False
+        if count == self._awaiting[1]:
+            return False
+        self._lost_efforts += 1
+        self.get_logger().warning(f'step t = {self._force_stamp * 1e-9:.4f} s re-sent without '
+                                  'its control_effort (controller restarted?): using the '
+                                  'previous effort')
+        self._report(lost=True)
+        return True
+
+    def _hold(self, bad: list[str]) -> float:
+        """Skip a sample with non-finite inputs: keep the state, return the held estimate."""
+        if not bad:
+            return self.observer.estimate
+        if not self._held:
+            self.get_logger().warning(f'non-finite {", ".join(bad)}: holding the estimate '
+                                      f'{self.observer.estimate:.6g} N')
+        self._held += 1
+        self._held_total += 1
+        self._held_inputs.update(bad)
+        self._report()
+        return self.observer.estimate
+
+    def _integrate(self, measurement: Measurement, effort: float, stamp: int) -> float:
+        observer = self.observer
+        good = self._good
+        if good is None:
+            estimate = observer.step(measurement, 0.0, self.period)
+        else:
+            last_stamp, last = good
+            gap = self.period if self.lockstep and self._stamp == last_stamp else (
+                (stamp - last_stamp) * 1e-9)
+            if not 0.0 < gap < math.inf:
+                return observer.estimate  # a repeated or reordered stamp: nothing to add
+            steps = max(1, round(gap / self.period))
+            if steps > MAX_BRIDGED_PERIODS:
+                # An outage too long to bridge: one nominal step keeps the estimate continuous.
+                estimate = observer.step(measurement, effort, self.period)
+            else:
+                # Held samples are bridged with the last finite sample held (zero-order),
+                # one period per Euler step: one long step would leave the stable range
+                # L dt < 2. Without a gap this is exactly one step of dt = period (lockstep)
+                # or of the stamp difference (real time), as before.
+                for _ in range(steps - 1):
+                    observer.step(last, effort, gap / steps)
+                estimate = observer.step(measurement, effort, gap / steps)
+        if not math.isfinite(estimate):
+            self._errors += 1
+            self.get_logger().error(f'estimate {estimate!r} not finite: observer restarted')
+            observer.reset()
+            self._good = None
+            self._report()
+            return 0.0
+        self._good = (stamp, measurement)
+        return estimate
+
+    def _report(self, periodic: bool = False, lost: bool = False) -> None:
+        level = Level.ERROR if self._errors else (
+            Level.WARN if self._held or self._lost_efforts else Level.OK)
+        if periodic or lost or level != self._reported:
+            self._reported = level
+            if self._errors:
+                message = (f'estimate was not finite {self._errors} times: restarted '
+                           'from 0 N')
+            elif self._held:
+                message = (f'held the estimate on {self._held} samples with non-finite '
+                           f'{", ".join(sorted(self._held_inputs))} (never integrated)')
+            elif self._lost_efforts:
+                message = (f'{self._lost_efforts} re-sent steps without their control_effort '
+                           '(controller restarted?): used the previous effort')
+            else:
+                message = 'estimating' if self._good is not None else 'waiting for inputs'
+            values = {'estimate_N': f'{self.observer.estimate:.6g}',
+                      'held_samples': str(self._held),
+                      'held_samples_total': str(self._held_total),
+                      'restarts': str(self._errors)}
+            array = DiagnosticArray()
+            array.header.stamp = self.get_clock().now().to_msg()
+            array.status = [DiagnosticStatus(
+                level=bytes([int(level)]), name=f'{self.get_name()}: estimate',
+                message=message, hardware_id=HARDWARE_ID,
+                values=[KeyValue(key=key, value=value) for key, value in values.items()])]
+            self._diagnostics.publish(array)
+        if periodic:
+            self._held = self._errors = self._lost_efforts = 0
+            self._held_inputs = set()
 
 
 def main(args: list[str] | None = None) -> int:
     """Run the ``disturbance_observer`` node."""
-    return spin_node(DisturbanceObserverNode, args)
+    return spin_guarded(DisturbanceObserverNode, args)
 
 
 if __name__ == '__main__':
