@@ -57,6 +57,9 @@ class DisturbanceObserver:
     def apply_params(self, values: Mapping[str, Any]) -> None:
         """Take a new parameter set at run time; the estimate stays continuous."""
         fresh = DisturbanceObserver.from_params(values)  # validates before any change
+        if self._last is not None:
+            # Keep d_hat = z1 + L m x' continuous when the mass changes.
+            self._z1 += self._gain * (self.model.mass - fresh.model.mass) * self._last.velocity
         self.model = fresh.model
         self.gain = fresh.gain
 

@@ -77,6 +77,10 @@ def test_gain_change_keeps_the_estimate_continuous():
     observer.gain = 3000.0
     # d_hat = z1 + L m x' at the last sample must not jump with L.
     assert observer._z1 + observer.gain * MODEL.mass * 2.5e-3 == pytest.approx(before)
+    values = {'model.mass': 0.03, 'model.damping': MODEL.damping,
+              'model.stiffness': MODEL.stiffness, 'observer_gain': 2000.0}
+    observer.apply_params(values)  # a new mass and gain together: still no jump
+    assert observer._z1 + 2000.0 * 0.03 * 2.5e-3 == pytest.approx(before)
     with pytest.raises(ValueError, match='observer_gain'):
         observer.gain = -1.0
     with pytest.raises(ValueError, match='observer_gain'):
