@@ -57,8 +57,13 @@ class ParamSpec:
 
     @property
     def kind(self) -> type:
-        """Python type of the value (float arrays are ``list``)."""
+        """Python type of the value (arrays are ``list``)."""
         return type(self.default)
+
+    @property
+    def element(self) -> type:
+        """Element type of an array parameter (``float`` when its default is empty)."""
+        return type(self.default[0]) if isinstance(self.default, list) and self.default else float
 
     def check(self, value: Any) -> ParamValue:
         """Return ``value`` if it fits this parameter, else raise :class:`ParameterError`."""
@@ -82,6 +87,10 @@ class ParamSpec:
             if self.choices and value not in self.choices:
                 raise ParameterError(self.name, value,
                                      f'must be one of {", ".join(self.choices)}')
+        elif self.element is str:
+            if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+                raise ParameterError(self.name, value, 'expects a list of strings')
+            value = list(value)
         else:
             if not isinstance(value, (list, tuple)) or not all(
                     isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
@@ -229,6 +238,37 @@ CONTROLLER: tuple[ParamSpec, ...] = (
     _p('slew_rate', 0.0, 'V/s', 'Largest slope of the voltage command (0: no limit)', low=0.0),
 )
 
+
+def _recorder_specs() -> tuple[ParamSpec, ...]:
+    from piezo_force_control import topics
+    return (
+        _p('bag_path', '', '', 'Output bag folder (required; must not exist yet)', read_only=True),
+        _p('storage', 'mcap', '', 'rosbag2 storage plugin', choices=('mcap', 'sqlite3'),
+           read_only=True),
+        _p('topics', [t.name for t in topics.ALL], '', 'Topics to record: names of '
+           "piezo_force_control.topics (relative ones resolved in the node's namespace) or "
+           "'name:package/msg/Type'", read_only=True),
+        _p('qos_depth', 1000, 'messages', 'History depth of the subscriptions; keep it above '
+           "the plant's recorder_window + progress_every", low=1, high=100000, read_only=True),
+        _p('progress_every', 10, 'steps', 'Publish recorder/recorded_time every this many '
+           'recorded steps', low=1, high=100000, read_only=True),
+        _p('progress_period', 0.1, 's', 'Heartbeat period of recorder/recorded_time (wall '
+           'time)', low=0.001, high=10.0, read_only=True),
+        _p('flush_period', 0.5, 's', 'Wall time between two flushes to disk, what a SIGKILL '
+           'loses at most (0: flush only at close)', low=0.0, high=3600.0, read_only=True),
+        _p('batch_delay', 0.0, 's', 'Wait after a wake-up before taking the queued messages, '
+           'so that one wake-up takes a whole step (0: take at once)', low=0.0, high=0.1,
+           read_only=True),
+        _p('stamp', 'step', '', 'Bag timestamps: step (sim time of the lockstep step of the '
+           'message, from the force header stamps) or receipt (node clock when taken)',
+           choices=('step', 'receipt'), read_only=True),
+        _p('scenario', '', '', 'Scenario name written into the bag metadata (custom_data)',
+           read_only=True),
+        _p('controller', '', '', 'Controller name written into the bag metadata (custom_data)',
+           read_only=True),
+    )
+
+
 NODES: dict[str, tuple[ParamSpec, ...]] = {}
 
 
@@ -237,6 +277,7 @@ def _build_nodes() -> None:
                          + _hysteresis_specs('Ground truth only: the controller\'s identified',
                                              'reference_hysteresis', empty=True))
     NODES[NODE_OBSERVER] = SHARED + OBSERVER
+    NODES[NODE_RECORDER] = _recorder_specs()
     NODES[NODE_CONTROLLER] = (SHARED + AMPLIFIER + CONTROLLER
                               + _hysteresis_specs('Identified (compensation)'))
 

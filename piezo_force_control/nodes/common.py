@@ -43,7 +43,10 @@ def descriptor(spec: params.ParamSpec) -> ParameterDescriptor:
     """Return the ROS descriptor of a parameter: type, unit in the description, range."""
     unit = f' [{spec.unit}]' if spec.unit else ''
     choices = f' One of: {", ".join(spec.choices)}.' if spec.choices else ''
-    desc = ParameterDescriptor(name=spec.name, type=_TYPES[spec.kind],
+    kind = _TYPES[spec.kind]
+    if spec.kind is list and spec.element is str:
+        kind = ParameterType.PARAMETER_STRING_ARRAY
+    desc = ParameterDescriptor(name=spec.name, type=kind,
                                description=f'{spec.description}{unit}.{choices}',
                                read_only=spec.read_only)
     if spec.low is not None or spec.high is not None:
@@ -192,6 +195,16 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
     except RCLError:
         if rclpy.ok():
             raise  # a real failure, not a publish racing the shutdown
+    except RuntimeError:
+        # rclpy 7.1's EventsExecutor sometimes raises "Unable to convert call argument '0'"
+        # from spin_once when SIGINT lands; the shutdown follows at once. A RuntimeError with
+        # the context still running a second later is a real failure.
+        import time
+        deadline = time.monotonic() + 1.0
+        while rclpy.ok() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        if rclpy.ok():
+            raise
     except ValueError as error:
         print(f'[FATAL] {error}', file=sys.stderr)
         return 2

@@ -97,18 +97,16 @@ import time
 from typing import Any
 
 from piezo_force_control import params, topics
+from piezo_force_control.nodes.common import ParameterBinding
 from piezo_force_control.nodes.common import qos as topic_qos
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
+from rcl_interfaces.msg import ParameterType
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 import rclpy.logging
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
@@ -351,19 +349,6 @@ class BagWriterThread(threading.Thread):
             storage.conn.commit()
 
 
-def _descriptor(description: str, kind: int, read_only: bool = True,
-                integer_range: tuple[int, int] | None = None,
-                float_range: tuple[float, float] | None = None) -> ParameterDescriptor:
-    desc = ParameterDescriptor(description=description, type=kind, read_only=read_only)
-    if integer_range is not None:
-        desc.integer_range = [IntegerRange(from_value=integer_range[0],
-                                           to_value=integer_range[1])]
-    if float_range is not None:
-        desc.floating_point_range = [FloatingPointRange(from_value=float_range[0],
-                                                        to_value=float_range[1])]
-    return desc
-
-
 class BagRecorder(Node):
     """
     Record topics into a rosbag2 bag and report progress on ``recorder/recorded_time``.
@@ -395,10 +380,7 @@ class BagRecorder(Node):
         super().__init__(NODE_NAME, **kwargs)
         self._declare_parameters()
         value = self._value
-        try:
-            bag_path = value('bag_path')
-        except ParameterUninitializedException:
-            bag_path = ''
+        bag_path = value('bag_path')
         if not bag_path:
             raise ValueError('bag_path is required: the output bag folder (-p bag_path:=DIR)')
         storage = value('storage')
@@ -474,42 +456,11 @@ class BagRecorder(Node):
             + ', '.join(t.name for t in self.recorded))
 
     def _declare_parameters(self) -> None:
-        string, integer = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_INTEGER
-        double = ParameterType.PARAMETER_DOUBLE
-        self.declare_parameter('bag_path', Parameter.Type.STRING, _descriptor(
-            'Output bag folder (required, must not exist yet)', string))
-        self.declare_parameter('storage', 'mcap', _descriptor(
-            'rosbag2 storage plugin: mcap | sqlite3', string))
-        self.declare_parameter('topics', [t.name for t in topics.ALL], _descriptor(
-            'Topics to record: names of piezo_force_control.topics (relative ones resolved in '
-            "this node's namespace) or 'name:package/msg/Type'",
-            ParameterType.PARAMETER_STRING_ARRAY))
-        self.declare_parameter('qos_depth', 1000, _descriptor(
-            "History depth of the subscriptions [messages]; keep it above the plant's "
-            'recorder_window + progress_every', integer, integer_range=(1, 100000)))
-        self.declare_parameter('progress_every', 10, _descriptor(
-            'Publish recorder/recorded_time every this many recorded steps [steps]', integer,
-            integer_range=(1, 100000)))
-        self.declare_parameter('progress_period', 0.1, _descriptor(
-            'Heartbeat period of recorder/recorded_time [s, wall time]', double,
-            float_range=(0.001, 10.0)))
-        self.declare_parameter('flush_period', 0.5, _descriptor(
-            'Wall time between two flushes to disk, what a SIGKILL loses at most [s]; '
-            '0: flush only at close', double, float_range=(0.0, 3600.0)))
-        self.declare_parameter('batch_delay', 0.0, _descriptor(
-            'Wait after a wake-up before taking the queued messages, so that one wake-up '
-            'takes a whole step [s]; 0: take at once', double, float_range=(0.0, 0.1)))
-        self.declare_parameter('stamp', 'step', _descriptor(
-            'Bag timestamps: step (sim time of the lockstep step of the message, from the '
-            'force header stamps) | receipt (node clock when taken)', string))
-        self.declare_parameter('scenario', '', _descriptor(
-            'Scenario name written into the bag metadata (custom_data)', string))
-        self.declare_parameter('controller', '', _descriptor(
-            'Controller name written into the bag metadata (custom_data)', string))
+        self.parameters = ParameterBinding(self, params.NODE_RECORDER)  # the one table
         self.batch_delay = self._value('batch_delay')
 
     def _value(self, name: str) -> Any:
-        return self.get_parameter(name).value
+        return self.parameters.values[name]
 
     def _topics(self, entries: list[str]) -> list[RecordedTopic]:
         """Resolve the topic entries and give each its stamp rule."""
