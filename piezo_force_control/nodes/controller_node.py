@@ -29,9 +29,7 @@ Nothing non-finite is ever published: a non-finite controller output latches the
 
 from __future__ import annotations
 
-from collections.abc import Callable
 import math
-import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -324,35 +322,9 @@ class ForceControllerNode(Node):
         return array
 
 
-_SHUTDOWN_REQUESTED = threading.Event()
-
-
-def spin_guarded(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """
-    Run :func:`spin_node`, counting an executor error after a shutdown request as a clean exit.
-
-    rclpy 7.1's ``EventsExecutor`` raises ``RuntimeError: Unable to convert call argument '0'
-    to Python object`` from ``spin_once`` in about one SIGINT of five when the node has a
-    timer, ``use_sim_time`` is true and ``/clock`` still flows (measured: 0 of 6 without a
-    timer, without sim time, or with the ``SingleThreadedExecutor``). The nodes' wall-clock
-    timers (watchdog, diagnostics) expose it; the shutdown itself is complete.
-    """
-    def make() -> Node:
-        node = factory()
-        node.context.on_shutdown(_SHUTDOWN_REQUESTED.set)
-        return node
-
-    try:
-        return spin_node(make, args)
-    except RuntimeError:
-        if _SHUTDOWN_REQUESTED.is_set():
-            return 0
-        raise
-
-
 def main(args: list[str] | None = None) -> int:
     """Run the ``force_controller`` node."""
-    return spin_guarded(ForceControllerNode, args)
+    return spin_node(ForceControllerNode, args)
 
 
 if __name__ == '__main__':

@@ -23,9 +23,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params, topics
 from piezo_force_control.model import Measurement
-from piezo_force_control.nodes.common import float_message, ParameterBinding, qos
+from piezo_force_control.nodes.common import float_message, ParameterBinding, qos, spin_node
 from piezo_force_control.nodes.controller_node import (
-    DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, HARDWARE_ID, spin_guarded)
+    DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, HARDWARE_ID)
 from piezo_force_control.nodes.sync import StepInputs
 from piezo_force_control.observer import DisturbanceObserver
 from piezo_force_control.safety import Level
@@ -224,7 +224,7 @@ class DisturbanceObserverNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the ``disturbance_observer`` node."""
-    return spin_guarded(DisturbanceObserverNode, args)
+    return spin_node(DisturbanceObserverNode, args)
 
 
 if __name__ == '__main__':
