@@ -31,7 +31,7 @@ from builtin_interfaces.msg import Time as TimeMsg  # noqa: E402, I100
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from piezo_force_control.nodes.common import CONTROL_QOS, LATCHED_QOS  # noqa: E402
-from piezo_force_control.nodes.controller_node import DIAGNOSTICS_QOS  # noqa: E402
+from piezo_force_control.nodes.common import DIAGNOSTICS_QOS  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402

@@ -28,6 +28,16 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 """The setpoint: its last value reaches late joiners."""
 
 
+DIAGNOSTICS_TOPIC = '/diagnostics'
+DIAGNOSTICS_PERIOD = 0.1
+"""Wall time (s) between two periodic ``/diagnostics`` reports."""
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+HARDWARE_ID = 'piezo_force_control'
+"""``/diagnostics`` of the nodes: topic, report period, QoS and hardware_id."""
+
+
 def qos(topic: topics.Topic) -> QoSProfile:
     """Return the QoS profile of a topic of :mod:`piezo_force_control.topics`."""
     return LATCHED_QOS if topic.latched else CONTROL_QOS

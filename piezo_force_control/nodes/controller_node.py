@@ -37,27 +37,20 @@ from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params, topics
 from piezo_force_control.controllers import Command, ForceController
 from piezo_force_control.model import Measurement
-from piezo_force_control.nodes.common import float_message, ParameterBinding, qos, spin_node
+from piezo_force_control.nodes.common import (
+    DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, float_message, HARDWARE_ID,
+    ParameterBinding, qos, spin_node)
 from piezo_force_control.nodes.sync import StepInputs
 from piezo_force_control.safety import (Level, SafetyConfig, SafetySupervisor, SETPOINT,
                                         Status, summarize)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 INPUTS = ('force', 'position', 'velocity', 'disturbance')
 SENSORS = ('force', 'position', 'velocity')
-
-DIAGNOSTICS_TOPIC = '/diagnostics'
-DIAGNOSTICS_PERIOD = 0.1
-"""Wall time (s) between two periodic ``/diagnostics`` reports."""
-DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                             reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.VOLATILE)
-HARDWARE_ID = 'piezo_force_control'
 
 
 def watchdog_tick(timeout: float) -> float:

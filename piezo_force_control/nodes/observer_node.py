@@ -23,9 +23,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params, topics
 from piezo_force_control.model import Measurement
-from piezo_force_control.nodes.common import float_message, ParameterBinding, qos, spin_node
-from piezo_force_control.nodes.controller_node import (
-    DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, HARDWARE_ID)
+from piezo_force_control.nodes.common import (
+    DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, float_message, HARDWARE_ID,
+    ParameterBinding, qos, spin_node)
 from piezo_force_control.nodes.sync import StepInputs
 from piezo_force_control.observer import DisturbanceObserver
 from piezo_force_control.safety import Level
