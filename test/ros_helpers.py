@@ -57,7 +57,16 @@ class Probe:
         """Return a parameter client of ``node_name``, as `ros2 param` uses one."""
         client = AsyncParameterClient(self.node, node_name)
         assert client.wait_for_services(timeout_sec=20.0), f'no parameter services of {node_name}'
-        return client
+        # Services can be discovered before their replies can reach us (a DDS matching race):
+        # warm up with a harmless request until one is answered.
+        for _ in range(5):
+            future = client.get_parameters(['use_sim_time'])
+            deadline = time.monotonic() + 3.0
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            if future.done():
+                return client
+        raise AssertionError(f'the parameter services of {node_name} never answered')
 
     def call(self, future, timeout=10.0):
         """Wait for a client future that the probe's executor completes."""

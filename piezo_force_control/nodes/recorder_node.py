@@ -757,8 +757,11 @@ def main(args: list[str] | None = None) -> int:
         print(f'[FATAL] [{NODE_NAME}]: {error}', file=sys.stderr)
         code = 2
     except RuntimeError as error:
-        print(f'[FATAL] [{NODE_NAME}]: {error}', file=sys.stderr)
-        code = 1
+        # The spin racing the shutdown ("failed to initialize wait set: the given context is
+        # not valid") is a normal stop; a writer failure is checked again by close() below.
+        if rclpy.ok():
+            print(f'[FATAL] [{NODE_NAME}]: {error}', file=sys.stderr)
+            code = 1
     finally:
         if node is not None:
             try:
