@@ -16,7 +16,7 @@ import threading
 import time
 
 import numpy as np
-from piezo_force_control import params
+from piezo_force_control import params, topics
 from piezo_force_control.controllers import ForceController
 from piezo_force_control.model import Measurement
 from piezo_force_control.observer import DisturbanceObserver
@@ -32,6 +32,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from piezo_force_control.nodes.common import CONTROL_QOS, LATCHED_QOS  # noqa: E402
 from piezo_force_control.nodes.common import DIAGNOSTICS_QOS  # noqa: E402
+from piezo_force_control.nodes.recorder_node import RECORDED_TIME_QOS  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
@@ -70,7 +71,7 @@ class Rig:
     Its executor spins in a thread; the test waits on the recorded lists.
     """
 
-    def __init__(self, publish=(), record=(), sensors_subscribed=False):
+    def __init__(self, publish=(), record=(), sensors_subscribed=False, flow_control=False):
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('fault_rig', context=self.context)
@@ -82,10 +83,17 @@ class Rig:
         self.data = {name: [] for name in record}
         self.arrival = {name: [] for name in record}  # monotonic (s)
         self.arrival_ns = {name: [] for name in record}  # system time, as header stamps
+        self.stamps = []  # header stamps (ns) of the recorded 'force' messages
+        # flow_control: the rig reports on recorder/recorded_time as bag_recorder does, so a
+        # plant with wait_for_recorder never runs further ahead than its queues hold
+        self._progress = (self.node.create_publisher(Float64, topics.RECORDED_TIME.name,
+                                                     RECORDED_TIME_QOS)
+                          if flow_control else None)
+        self.subs = {}
         for name in record:
             kind = WrenchStamped if name == 'force' else Float64
-            self.node.create_subscription(kind, name, lambda msg, name=name: self._on(name, msg),
-                                          CONTROL_QOS)
+            self.subs[name] = self.node.create_subscription(
+                kind, name, lambda msg, name=name: self._on(name, msg), CONTROL_QOS)
         if sensors_subscribed:  # so that a real plant (startup_subscribers 3) waits for us
             for name in ('force', 'position', 'velocity'):
                 if name not in self.data:  # raw: no deserialisation, as cheap as it gets
@@ -107,6 +115,10 @@ class Rig:
     def _on(self, name, msg):
         value = msg.wrench.force.z if name == 'force' else msg.data
         self.data[name].append(value)
+        if name == 'force':
+            self.stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            if self._progress is not None and len(self.stamps) % 10 == 0:
+                self._progress.publish(Float64(data=self.stamps[-1] * 1e-9))
         self.arrival[name].append(time.monotonic())
         self.arrival_ns[name].append(time.time_ns())
 
@@ -142,6 +154,10 @@ class Rig:
         else:
             msg = Float64(data=value)
         self.pub[name].publish(msg)
+
+    def start_flow(self):
+        """Report ``recorded_time`` 0: a plant with ``wait_for_recorder`` may start."""
+        self._progress.publish(Float64(data=0.0))
 
     def _call(self, future, timeout=10.0):
         self.wait(future.done, timeout, 'a service answer')
@@ -720,21 +736,30 @@ def test_real_overshoot_and_a_killed_controller_in_the_full_loop(tmp_path):
     limit = 0.07
     common = ['use_sim_time:=true']
     controller_args = common + ['desired_damping:=1.0', f'force_limit:={limit!r}']
-    rig = Rig(record=('sim/contact_force', 'voltage_command'), sensors_subscribed=True)
+    rig = Rig(record=('force', 'voltage_command'), sensors_subscribed=True, flow_control=True)
+    plant_args = common + ['startup_subscribers:=3', 'resend_timeout:=0.3',
+                           'wait_for_recorder:=true']
     procs = {
         OBSERVER: _start(OBSERVER, files, common, tmp_path / 'observer.log'),
         CONTROLLER: _start(CONTROLLER, files, controller_args, tmp_path / 'controller.log'),
-        params.NODE_PLANT: _start(params.NODE_PLANT, files,
-                                  common + ['startup_subscribers:=3', 'resend_timeout:=0.3'],
-                                  tmp_path / 'plant.log'),
     }
-    force = rig.data['sim/contact_force']  # = the measured force: no noise, no bias
+    force = rig.data['force']  # nominal scenario: no sensor noise, no bias
     voltages = rig.data['voltage_command']
     try:
+        # The rig sees every message: it hears the controller before the plant starts (which
+        # waits for the rig's sensor subscriptions) and holds the plant back as a recorder does.
+        subscription = rig.subs['voltage_command']
+        rig.wait(lambda: subscription.get_publisher_count() >= 1, 40.0, 'the controller')
+        rig.start_flow()
+        procs[params.NODE_PLANT] = _start(params.NODE_PLANT, files, plant_args,
+                                          tmp_path / 'plant.log')
         # 1. Desired damping 1 N s/m: the approach overshoots (to 0.094 N offline) through
         # the 0.07 N limit; the controller retracts on the first sample above it.
         rig.wait_status(SAFETY, 2, ['above force_limit 0.07 N'], 0.0, timeout=40.0)
         rig.wait(lambda: len(force) > 300, 10.0, '300 steps')
+        period_ns = rig.stamps[1] - rig.stamps[0]
+        assert rig.stamps[:300] == [k * period_ns for k in range(300)], 'a sample was lost'
+        assert len(voltages) >= 300
         trip = next(i for i, f in enumerate(force) if f > limit)
         rise = max(np.diff(force[:trip + 1]))  # the largest force increase in one period
         assert max(force[:300]) <= limit + rise, (max(force[:300]), limit, rise)
