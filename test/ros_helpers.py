@@ -3,58 +3,153 @@
 import threading
 import time
 
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-import numpy as np
-from piezo_force_control.nodes.common import CONTROL_QOS
+from piezo_force_control import params, topics
+from piezo_force_control.nodes.common import CONTROL_QOS, DIAGNOSTICS_QOS, LATCHED_QOS
+from piezo_force_control.nodes.recorder_node import RECORDED_TIME_QOS
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+SENSORS = ('force', 'position', 'velocity')
+
+
+def stamp(nanoseconds):
+    """Return a builtin_interfaces/Time of ``nanoseconds``."""
+    return TimeMsg(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def _kind(name):
+    return WrenchStamped if name == 'force' else Float64
 
 
 class Probe:
-    """A node in the test process recording what the system publishes."""
+    """
+    A node in the test process: publishes what it plays, records what the system sends.
 
-    def __init__(self, topics=('voltage_command', 'sim/contact_force')):
+    ``record`` topics are kept in ``data`` (the z force of ``force``, else ``data``), with
+    arrival times and, for ``force``, header stamps. ``sensors_subscribed`` adds subscriptions
+    to the sensor topics so that a plant with ``startup_subscribers`` 3 waits for the probe.
+    ``flow_control`` reports on ``recorder/recorded_time`` as bag_recorder does, so a plant
+    with ``wait_for_recorder`` never runs further ahead than the probe's queues hold (call
+    ``start_flow`` when the probe is ready). Its executor spins in a thread; the test waits on
+    the recorded lists.
+    """
+
+    def __init__(self, publish=(), record=(), sensors_subscribed=False, flow_control=False):
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('test_probe', context=self.context)
-        self.data = {name: [] for name in topics}
-        for name in topics:
-            self.node.create_subscription(Float64, name,
-                                          lambda msg, name=name: self.data[name].append(msg.data),
-                                          CONTROL_QOS)
-        # Subscribers on the sensors too, so that the plant (startup_subscribers 3) waits for us.
-        self.node.create_subscription(WrenchStamped, 'force', lambda msg: None, CONTROL_QOS)
-        for name in ('position', 'velocity'):
-            if name not in self.data:
-                self.node.create_subscription(Float64, name, lambda msg: None, CONTROL_QOS)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.pub = {name: self.node.create_publisher(
+            _kind(name), name, LATCHED_QOS if name == 'force_setpoint' else CONTROL_QOS)
+            for name in publish}
+        self.data = {name: [] for name in record}
+        self.arrival = {name: [] for name in record}  # monotonic (s)
+        self.arrival_ns = {name: [] for name in record}  # system time, as header stamps
+        self.stamps = []  # header stamps (ns) of the recorded 'force' messages
+        self.subs = {name: self.node.create_subscription(
+            _kind(name), name, lambda msg, name=name: self._on(name, msg), CONTROL_QOS)
+            for name in record}
+        if sensors_subscribed:
+            for name in SENSORS:
+                if name not in self.data:  # raw: no deserialisation, as cheap as it gets
+                    self.node.create_subscription(_kind(name), name, lambda msg: None,
+                                                  CONTROL_QOS, raw=True)
+        self._progress = (self.node.create_publisher(Float64, topics.RECORDED_TIME.name,
+                                                     RECORDED_TIME_QOS)
+                          if flow_control else None)
+        self.diagnostics = []  # (monotonic, status)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                      DIAGNOSTICS_QOS)
+        self._reset = self.node.create_client(Trigger, f'/{params.NODE_CONTROLLER}/reset_fault')
+        self._params = {}
+        # The C++ EventsExecutor keeps up with the full loop's topics under load, where the
+        # Python one lost messages of a reliable depth-100 queue.
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = False
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
+    def _on(self, name, msg):
+        self.data[name].append(msg.wrench.force.z if name == 'force' else msg.data)
+        self.arrival[name].append(time.monotonic())
+        self.arrival_ns[name].append(time.time_ns())
+        if name == 'force':
+            self.stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            if self._progress is not None and len(self.stamps) % 10 == 0:
+                self._progress.publish(Float64(data=self.stamps[-1] * 1e-9))
+
+    def _on_diagnostics(self, msg):
+        now = time.monotonic()
+        self.diagnostics.extend((now, status) for status in msg.status)
+
     def _spin(self):
         while not self._stop and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def wait_for(self, name, count, timeout=10.0):
-        deadline = time.monotonic() + timeout
-        while len(self.data[name]) < count and time.monotonic() < deadline:
-            time.sleep(0.05)
-        return np.array(self.data[name])
+            self.executor.spin_once(timeout_sec=0.01)
 
     def close(self):
+        """Stop the executor thread and shut the probe's context down."""
         self._stop = True
         self._thread.join()
         self.executor.shutdown()
         self.node.destroy_node()
         self.context.try_shutdown()
 
+    # -- waiting -------------------------------------------------------------------------
+
+    @staticmethod
+    def wait(predicate, timeout, what):
+        """Wait until ``predicate()``; fail naming ``what`` after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            assert time.monotonic() < deadline, f'timed out waiting for {what}'
+            time.sleep(0.0002)
+
+    def wait_for(self, name, count, timeout=10.0):
+        """Wait until ``count`` messages of ``name`` are in; return what is in (no failure)."""
+        deadline = time.monotonic() + timeout
+        while len(self.data[name]) < count and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return list(self.data[name])
+
+    def call(self, future, timeout=10.0):
+        """Wait for a client future that the probe's executor completes."""
+        self.wait(future.done, timeout, 'a service answer')
+        return future.result()
+
+    # -- talking to the system -----------------------------------------------------------
+
+    def publish(self, name, value, stamp_ns=0):
+        """Publish ``value`` on ``name`` (for ``force``: the z force, stamped ``stamp_ns``)."""
+        if name == 'force':
+            msg = WrenchStamped()
+            msg.header.stamp = stamp(stamp_ns)
+            msg.wrench.force.z = value
+        else:
+            msg = Float64(data=value)
+        self.pub[name].publish(msg)
+
+    def start_flow(self):
+        """Report ``recorded_time`` 0: a plant with ``wait_for_recorder`` may start."""
+        self._progress.publish(Float64(data=0.0))
+
+    def reset(self):
+        """Call the controller's ``~/reset_fault``; return (success, message)."""
+        assert self._reset.wait_for_service(timeout_sec=20.0), 'no reset_fault service'
+        answer = self.call(self._reset.call_async(Trigger.Request()))
+        return answer.success, answer.message
+
     def parameter_client(self, node_name):
-        """Return a parameter client of ``node_name``, as `ros2 param` uses one."""
+        """Return a parameter client of ``node_name`` (as `ros2 param` uses one), answering."""
+        client = self._params.get(node_name)
+        if client is not None:
+            return client
         client = AsyncParameterClient(self.node, node_name)
         assert client.wait_for_services(timeout_sec=20.0), f'no parameter services of {node_name}'
         # Services can be discovered before their replies can reach us (a DDS matching race):
@@ -65,13 +160,42 @@ class Probe:
             while not future.done() and time.monotonic() < deadline:
                 time.sleep(0.01)
             if future.done():
+                self._params[node_name] = client
                 return client
         raise AssertionError(f'the parameter services of {node_name} never answered')
 
-    def call(self, future, timeout=10.0):
-        """Wait for a client future that the probe's executor completes."""
-        deadline = time.monotonic() + timeout
-        while not future.done() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert future.done(), 'no answer from the parameter service'
-        return future.result()
+    def set_parameters(self, node, parameters, atomically=False):
+        """Set ``parameters`` on ``node``; return the SetParametersResult list."""
+        client = self.parameter_client(node)
+        if atomically:
+            return [self.call(client.set_parameters_atomically(parameters)).result]
+        return self.call(client.set_parameters(parameters)).results
+
+    def get_parameter(self, node, name):
+        """Return the ParameterValue of ``name`` on ``node``."""
+        return self.call(self.parameter_client(node).get_parameters([name])).values[0]
+
+    # -- diagnostics ---------------------------------------------------------------------
+
+    def statuses(self, name, since=0.0):
+        """Return the DiagnosticStatus messages of ``name`` received after ``since``."""
+        return [status for t, status in self.diagnostics if t >= since and status.name == name]
+
+    def wait_status(self, name, level, words, since, timeout=5.0):
+        """
+        Return the first status of ``name`` at ``level`` with ``words`` after ``since``.
+
+        ``level`` may be a tuple of accepted levels.
+        """
+        found = []
+        levels = [bytes([x]) for x in (level if isinstance(level, tuple) else (level,))]
+
+        def seen():
+            found[:] = [s for s in self.statuses(name, since)
+                        if s.level in levels and all(w in s.message for w in words)]
+            return bool(found)
+
+        self.wait(seen, timeout, f'a level-{level} diagnostic of {name} with {words}')
+        status = found[0]
+        assert status.hardware_id == 'piezo_force_control'
+        return status

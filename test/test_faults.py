@@ -12,11 +12,10 @@ plus what the stage does in one period, a diagnostic with the reason, and contro
 import math
 from pathlib import Path
 import subprocess
-import threading
 import time
 
 import numpy as np
-from piezo_force_control import params, topics
+from piezo_force_control import params
 from piezo_force_control.controllers import ForceController
 from piezo_force_control.model import Measurement
 from piezo_force_control.observer import DisturbanceObserver
@@ -27,19 +26,8 @@ from piezo_sim.runner import params_files, run_scenario
 import pytest
 
 pytest.importorskip('rclpy')
-from builtin_interfaces.msg import Time as TimeMsg  # noqa: E402, I100
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
-from piezo_force_control.nodes.common import CONTROL_QOS, LATCHED_QOS  # noqa: E402
-from piezo_force_control.nodes.common import DIAGNOSTICS_QOS  # noqa: E402
-from piezo_force_control.nodes.recorder_node import RECORDED_TIME_QOS  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.experimental import EventsExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402, I100
+from ros_helpers import Probe  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -52,156 +40,12 @@ LOCKSTEP_TIMEOUT = 1.0  # s wall: watchdog_lockstep_timeout of the controller un
 # (above the process stalls that other work on a loaded 2-core machine causes: up to 0.5 s seen)
 
 
-def _stamp(nanoseconds):
-    return TimeMsg(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
-
-
 def _start(node, files, extra, log):
     out = open(log, 'w', encoding='utf-8')
     proc = subprocess.Popen(bringup.node_command(node, files, extra), stdout=out,
                             stderr=subprocess.STDOUT)
     out.close()
     return proc
-
-
-class Rig:
-    """
-    A node in the test process: publishes what it plays, records what the system sends.
-
-    Its executor spins in a thread; the test waits on the recorded lists.
-    """
-
-    def __init__(self, publish=(), record=(), sensors_subscribed=False, flow_control=False):
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node('fault_rig', context=self.context)
-        self.pub = {}
-        for name in publish:
-            kind = WrenchStamped if name == 'force' else Float64
-            qos = LATCHED_QOS if name == 'force_setpoint' else CONTROL_QOS
-            self.pub[name] = self.node.create_publisher(kind, name, qos)
-        self.data = {name: [] for name in record}
-        self.arrival = {name: [] for name in record}  # monotonic (s)
-        self.arrival_ns = {name: [] for name in record}  # system time, as header stamps
-        self.stamps = []  # header stamps (ns) of the recorded 'force' messages
-        # flow_control: the rig reports on recorder/recorded_time as bag_recorder does, so a
-        # plant with wait_for_recorder never runs further ahead than its queues hold
-        self._progress = (self.node.create_publisher(Float64, topics.RECORDED_TIME.name,
-                                                     RECORDED_TIME_QOS)
-                          if flow_control else None)
-        self.subs = {}
-        for name in record:
-            kind = WrenchStamped if name == 'force' else Float64
-            self.subs[name] = self.node.create_subscription(
-                kind, name, lambda msg, name=name: self._on(name, msg), CONTROL_QOS)
-        if sensors_subscribed:  # so that a real plant (startup_subscribers 3) waits for us
-            for name in ('force', 'position', 'velocity'):
-                if name not in self.data:  # raw: no deserialisation, as cheap as it gets
-                    self.node.create_subscription(WrenchStamped if name == 'force' else Float64,
-                                                  name, lambda msg: None, CONTROL_QOS, raw=True)
-        self.diagnostics = []  # (monotonic, status)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
-                                      DIAGNOSTICS_QOS)
-        self._reset = self.node.create_client(Trigger, f'/{CONTROLLER}/reset_fault')
-        self._params = {}
-        # The C++ EventsExecutor keeps up with the full loop's topics under load, where the
-        # Python one lost messages of a reliable depth-100 queue.
-        self.executor = EventsExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._stop = False
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _on(self, name, msg):
-        value = msg.wrench.force.z if name == 'force' else msg.data
-        self.data[name].append(value)
-        if name == 'force':
-            self.stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-            if self._progress is not None and len(self.stamps) % 10 == 0:
-                self._progress.publish(Float64(data=self.stamps[-1] * 1e-9))
-        self.arrival[name].append(time.monotonic())
-        self.arrival_ns[name].append(time.time_ns())
-
-    def _on_diagnostics(self, msg):
-        now = time.monotonic()
-        self.diagnostics.extend((now, status) for status in msg.status)
-
-    def _spin(self):
-        while not self._stop and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.01)
-
-    def close(self):
-        self._stop = True
-        self._thread.join()
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.context.try_shutdown()
-
-    # -- helpers -------------------------------------------------------------------------
-
-    @staticmethod
-    def wait(predicate, timeout, what):
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            assert time.monotonic() < deadline, f'timed out waiting for {what}'
-            time.sleep(0.0002)
-
-    def publish(self, name, value, stamp_ns=0):
-        if name == 'force':
-            msg = WrenchStamped()
-            msg.header.stamp = _stamp(stamp_ns)
-            msg.wrench.force.z = value
-        else:
-            msg = Float64(data=value)
-        self.pub[name].publish(msg)
-
-    def start_flow(self):
-        """Report ``recorded_time`` 0: a plant with ``wait_for_recorder`` may start."""
-        self._progress.publish(Float64(data=0.0))
-
-    def _call(self, future, timeout=10.0):
-        self.wait(future.done, timeout, 'a service answer')
-        return future.result()
-
-    def reset(self):
-        """Call ``~/reset_fault``; return (success, message)."""
-        assert self._reset.wait_for_service(timeout_sec=20.0), 'no reset_fault service'
-        answer = self._call(self._reset.call_async(Trigger.Request()))
-        return answer.success, answer.message
-
-    def set_parameters(self, node, parameters, atomically=False):
-        client = self._params.get(node)
-        if client is None:
-            client = self._params[node] = AsyncParameterClient(self.node, node)
-            assert client.wait_for_services(timeout_sec=20.0), f'no parameter services of {node}'
-        if atomically:
-            return [self._call(client.set_parameters_atomically(parameters)).result]
-        return self._call(client.set_parameters(parameters)).results
-
-    def get_parameter(self, node, name):
-        return self._call(self._params[node].get_parameters([name])).values[0]
-
-    def statuses(self, name, since=0.0):
-        return [status for t, status in self.diagnostics if t >= since and status.name == name]
-
-    def wait_status(self, name, level, words, since, timeout=5.0):
-        """
-        Return the first status of ``name`` at ``level`` with ``words`` after ``since``.
-
-        ``level`` may be a tuple of accepted levels.
-        """
-        found = []
-        levels = [bytes([x]) for x in (level if isinstance(level, tuple) else (level,))]
-
-        def seen():
-            found[:] = [s for s in self.statuses(name, since)
-                        if s.level in levels and all(w in s.message for w in words)]
-            return bool(found)
-
-        self.wait(seen, timeout, f'a level-{level} diagnostic of {name} with {words}')
-        status = found[0]
-        assert status.hardware_id == 'piezo_force_control'
-        return status
 
 
 # ---------------------------------------------------------------------------------------------
@@ -311,9 +155,9 @@ def loop(tmp_path_factory):
     files = params_files('nominal')
     extra = ['use_sim_time:=false', f'watchdog_lockstep_timeout:={LOCKSTEP_TIMEOUT!r}']
     proc = _start(CONTROLLER, files, extra, log)
-    rig = Rig(publish=('position', 'velocity', 'disturbance_estimate', 'force',
-                       'force_setpoint'),
-              record=('voltage_command', 'control_effort'))
+    rig = Probe(publish=('position', 'velocity', 'disturbance_estimate', 'force',
+                         'force_setpoint'),
+                record=('voltage_command', 'control_effort'))
     try:
         _settle(rig, 30.0, 'the controller', 'voltage_command')
         values = {node: params.load_params(node, files, {'watchdog_lockstep_timeout':
@@ -519,8 +363,8 @@ def observer_rig(tmp_path_factory):
     log = tmp_path_factory.mktemp('observer') / 'disturbance_observer.log'
     files = params_files('nominal')
     proc = _start(OBSERVER, files, ['use_sim_time:=false'], log)
-    rig = Rig(publish=('position', 'velocity', 'control_effort', 'force'),
-              record=('disturbance_estimate',))
+    rig = Probe(publish=('position', 'velocity', 'control_effort', 'force'),
+                record=('disturbance_estimate',))
     try:
         _settle(rig, 30.0, 'the observer', 'disturbance_estimate')
         yield rig, ObserverMirror(params.load_params(OBSERVER, files)), [0]
@@ -636,7 +480,7 @@ def test_real_time_with_dropped_messages_then_a_dead_force_publisher(tmp_path):
                           f'force_setpoint:={setpoint!r}']}
     procs = {node: _start(node, files, extra[node], tmp_path / f'{node}.log')
              for node in (OBSERVER, CONTROLLER)}
-    rig = Rig(publish=('position', 'velocity', 'force'), record=('voltage_command',))
+    rig = Probe(publish=('position', 'velocity', 'force'), record=('voltage_command',))
     plant_values = params.load_params(params.NODE_PLANT, files)
     limit = params.load_params(CONTROLLER, files)['force_limit']
     timeout = periods * 1e-3
@@ -736,7 +580,7 @@ def test_real_overshoot_and_a_killed_controller_in_the_full_loop(tmp_path):
     limit = 0.07
     common = ['use_sim_time:=true']
     controller_args = common + ['desired_damping:=1.0', f'force_limit:={limit!r}']
-    rig = Rig(record=('force', 'voltage_command'), sensors_subscribed=True, flow_control=True)
+    rig = Probe(record=('force', 'voltage_command'), sensors_subscribed=True, flow_control=True)
     plant_args = common + ['startup_subscribers:=3', 'resend_timeout:=0.3',
                            'wait_for_recorder:=true']
     procs = {

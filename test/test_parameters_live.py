@@ -17,7 +17,7 @@ STEP = 1e-4
 
 
 def test_gains_setpoint_and_mode_change_at_run_time(tmp_path):
-    probe = Probe(topics=('sim/contact_force',))
+    probe = Probe(record=('sim/contact_force',), sensors_subscribed=True)
     results = []
     runner = threading.Thread(target=lambda: results.append(bringup.run(
         'deviation_20', 'proposed', 1.0, log_dir=str(tmp_path), startup_timeout=60,
