@@ -7,6 +7,7 @@ import os
 import sys
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from piezo_force_control import params, topics
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -16,6 +17,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64
 
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.CONTROL_DEPTH,
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -158,10 +160,27 @@ class ParameterBinding:
             self._on_change(self.values, {p.name for p in parameters})
 
 
-def float_message(value: float) -> Any:
+def float_message(value: float) -> Float64:
     """Return a ``std_msgs/Float64`` holding ``value``."""
-    from std_msgs.msg import Float64
     return Float64(data=float(value))
+
+
+def diagnostic_array(node: Node, level: int, name: str, message: str,
+                     values: dict[str, str]) -> DiagnosticArray:
+    """
+    Return a ``diagnostic_msgs/DiagnosticArray`` with one status of ``node``.
+
+    The status is named ``'<node name>: <name>'`` with :data:`HARDWARE_ID`; ``level`` is a
+    :class:`piezo_force_control.safety.Level` (0 OK, 1 WARN, 2 ERROR), ``values`` its key-value
+    pairs. The header is stamped with the node's clock.
+    """
+    array = DiagnosticArray()
+    array.header.stamp = node.get_clock().now().to_msg()
+    array.status = [DiagnosticStatus(
+        level=bytes([int(level)]), name=f'{node.get_name()}: {name}', message=message,
+        hardware_id=HARDWARE_ID,
+        values=[KeyValue(key=key, value=value) for key, value in values.items()])]
+    return array
 
 
 def make_executor() -> Executor:

@@ -32,13 +32,13 @@ from __future__ import annotations
 import math
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params, topics
 from piezo_force_control.controllers import Command, ForceController
 from piezo_force_control.model import Measurement
 from piezo_force_control.nodes.common import (
-    DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, float_message, HARDWARE_ID,
+    diagnostic_array, DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, float_message,
     ParameterBinding, qos, spin_node)
 from piezo_force_control.nodes.sync import StepInputs
 from piezo_force_control.safety import (Level, SafetyConfig, SafetySupervisor, SETPOINT,
@@ -306,13 +306,7 @@ class ForceControllerNode(Node):
         }
         for name, age in safety.watchdog.ages(now).items():
             values[f'age_{name}_ms'] = f'{age * 1e3:.4g}'
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        array.status = [DiagnosticStatus(
-            level=bytes([int(status.level)]), name=f'{self.get_name()}: safety',
-            message=status.message, hardware_id=HARDWARE_ID,
-            values=[KeyValue(key=key, value=value) for key, value in values.items()])]
-        return array
+        return diagnostic_array(self, status.level, 'safety', status.message, values)
 
 
 def main(args: list[str] | None = None) -> int:

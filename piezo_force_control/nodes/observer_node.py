@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params, topics
 from piezo_force_control.model import Measurement
 from piezo_force_control.nodes.common import (
-    DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, float_message, HARDWARE_ID,
+    diagnostic_array, DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, float_message,
     ParameterBinding, qos, spin_node)
 from piezo_force_control.nodes.sync import StepInputs
 from piezo_force_control.observer import DisturbanceObserver
@@ -210,13 +210,7 @@ class DisturbanceObserverNode(Node):
                       'held_samples': str(self._held),
                       'held_samples_total': str(self._held_total),
                       'restarts': str(self._errors)}
-            array = DiagnosticArray()
-            array.header.stamp = self.get_clock().now().to_msg()
-            array.status = [DiagnosticStatus(
-                level=bytes([int(level)]), name=f'{self.get_name()}: estimate',
-                message=message, hardware_id=HARDWARE_ID,
-                values=[KeyValue(key=key, value=value) for key, value in values.items()])]
-            self._diagnostics.publish(array)
+            self._diagnostics.publish(diagnostic_array(self, level, 'estimate', message, values))
         if periodic:
             self._held = self._errors = self._lost_efforts = 0
             self._held_inputs = set()
