@@ -74,12 +74,13 @@ class Loop:
         self.forces = []
         self.voltages = []
 
-    def step(self, expect='control', inject=None, skip=(), timeout=5.0):
+    def step(self, expect='control', inject=None, skip=(), late=False, timeout=5.0):
         """
         Publish one sample, check the answer against the mirror, advance the stage.
 
         ``inject`` overrides published values, ``skip`` leaves topics out; ``expect`` is
-        'control' (the mirror's law) or 'safe' (the mirror's hold).
+        'control' (the mirror's law) or 'safe' (the mirror's hold). With ``late`` the
+        estimate comes 30 ms after the sensors, as in the full loop (the observer needs them).
         """
         sample = self.plant.sample()
         measurement = Measurement(sample.position, sample.velocity, sample.force)
@@ -89,8 +90,12 @@ class Loop:
         sent.update(inject or {})
         rig = self.rig
         count = len(rig.data['voltage_command'])
+        if late:
+            sent['disturbance_estimate'] = sent.pop('disturbance_estimate')
         for name, value in sent.items():
             if name not in skip:
+                if late and name == 'disturbance_estimate':
+                    time.sleep(0.03)
                 rig.publish(name, value, self.k * self.period_ns)
         rig.wait(lambda: len(rig.data['voltage_command']) > count
                  and len(rig.data['control_effort']) > count, timeout, f'the command of step '
@@ -114,9 +119,9 @@ class Loop:
         self.k += 1
         return voltage
 
-    def run(self, steps, expect='control'):
+    def run(self, steps, expect='control', late=False):
         for _ in range(steps):
-            self.step(expect)
+            self.step(expect, late=late)
 
     def begin(self):
         """
@@ -208,6 +213,19 @@ class TestControllerAlone:
         assert max(loop.forces) < 0.5 and loop.forces[-1] == pytest.approx(F_D, rel=2e-2)
         print(f'[observed] {topic}={value}: safe at once, reset refused ({refusal!r}), '
               f'max force {max(loop.forces):.4f} N, final {loop.forces[-1]:.4f} N')
+
+    def test_a_latched_step_waits_for_its_estimate(self, loop):
+        # The estimate of a step arrives after its sensors. Answered without it, the latched
+        # controller would take it for the next step's and, after the reset, control one
+        # estimate behind: the mirror would disagree.
+        rig = loop.rig
+        loop.begin()
+        loop.run(20, late=True)
+        loop.step('safe', inject={'force': 10.0}, late=True)
+        loop.step('safe', late=True)
+        ok, message = rig.reset()
+        assert ok, message
+        loop.run(20, late=True)
 
     @pytest.mark.parametrize('value', [math.nan, math.inf], ids=['nan', 'inf'])
     def test_a_non_finite_setpoint_is_never_used_and_latches(self, loop, value):

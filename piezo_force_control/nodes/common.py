@@ -8,7 +8,9 @@ import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params, topics
+from piezo_force_control.nodes.sync import StepInputs
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 import rclpy
@@ -17,6 +19,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
 from std_msgs.msg import Float64
 
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.CONTROL_DEPTH,
@@ -158,6 +161,65 @@ class ParameterBinding:
         self.values = params.validate(self._node_name, self._candidate(parameters))
         if self._on_change is not None:
             self._on_change(self.values, {p.name for p in parameters})
+
+
+SENSORS = ('force', 'position', 'velocity')
+"""The plant's sensor inputs of a step, as named in :class:`StepNode`."""
+
+
+class StepNode(Node):
+    """
+    A node that runs one control step when the inputs of a step have arrived.
+
+    Declares the node's parameters from :mod:`piezo_force_control.params` (``lockstep``,
+    ``control_rate``, ``axis`` among them), subscribes ``force`` (its ``axis`` component and
+    header stamp) and the Float64 ``inputs``, keeps them in a
+    :class:`~piezo_force_control.nodes.sync.StepInputs` and calls :meth:`_try_step` on every
+    message; a subclass decides there whether its step runs. It also owns the ``/diagnostics``
+    publisher.
+
+    Parameters
+    ----------
+    node_name : str
+        Name of the node and of its parameter table.
+    on_parameters : callable
+        ``on_parameters(values, changed_names)`` after every accepted parameter set.
+    inputs : dict of str to Topic
+        The Float64 inputs besides the sensors' force, by the name the step reads them by.
+
+    """
+
+    def __init__(self, node_name: str,
+                 on_parameters: Callable[[dict[str, Any], set[str]], None],
+                 inputs: dict[str, topics.Topic]) -> None:
+        super().__init__(node_name)
+        self.parameters = ParameterBinding(self, node_name, on_parameters)
+        values = self.parameters.values
+        self.lockstep: bool = values['lockstep']
+        self.period: float = 1.0 / values['control_rate']  # s
+        self.axis: str = values['axis']
+        self.inputs = StepInputs(('force',) + tuple(inputs))
+        self._force_stamp = 0  # ns: header stamp of the newest force sample
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                                  DIAGNOSTICS_QOS)
+        self.create_subscription(WrenchStamped, topics.FORCE.name, self._on_force,
+                                 qos(topics.FORCE))
+        for name, topic in inputs.items():
+            self.create_subscription(Float64, topic.name,
+                                     lambda msg, name=name: self._on_value(name, msg.data),
+                                     qos(topic))
+
+    def _on_force(self, msg: WrenchStamped) -> None:
+        self._force_stamp = Time.from_msg(msg.header.stamp).nanoseconds
+        self._on_value('force', getattr(msg.wrench.force, self.axis))
+
+    def _on_value(self, name: str, value: float) -> None:
+        self.inputs.put(name, value)
+        self._try_step()
+
+    def _try_step(self) -> None:
+        """Run the step if its inputs are there (see :mod:`piezo_force_control.nodes.sync`)."""
+        raise NotImplementedError
 
 
 def float_message(value: float) -> Float64:

@@ -18,8 +18,9 @@ Safety (:mod:`piezo_force_control.safety`; the node only feeds it values and wal
   control periods (the force's age counts from its header stamp), in lockstep, where sim time
   stops with the loop, ``watchdog_lockstep_timeout`` seconds of wall time;
 * on a trip in real time the safe voltage goes out at once (and again at 10 Hz while no input
-  comes); in lockstep it answers the pending step, or the next one if the plant is stalled,
-  so that the plant still gets exactly one command per step;
+  comes); in lockstep it answers the pending step once the inputs that still arrive are in
+  (one that went stale is not waited for), so that the plant gets exactly one command per
+  step and the estimate of a step is never taken for the next one's;
 * ``slew_rate`` bounds the voltage slope (0 = off), in :class:`ForceController`;
 * ``/diagnostics`` gets OK / WARN (clamped, slew-limited, setpoint ignored, waiting for
   inputs) / ERROR (fault latched, with the reason) at 10 Hz and at once on a change.
@@ -38,19 +39,15 @@ from piezo_force_control import params, topics
 from piezo_force_control.controllers import Command, ForceController
 from piezo_force_control.model import Measurement
 from piezo_force_control.nodes.common import (
-    diagnostic_array, DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, float_message,
-    ParameterBinding, qos, spin_node)
-from piezo_force_control.nodes.sync import StepInputs
+    diagnostic_array, DIAGNOSTICS_PERIOD, float_message, qos, SENSORS, spin_node, StepNode)
 from piezo_force_control.safety import (Level, SafetyConfig, SafetySupervisor, SETPOINT,
                                         Status, summarize)
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-INPUTS = ('force', 'position', 'velocity', 'disturbance')
-SENSORS = ('force', 'position', 'velocity')
+INPUTS = SENSORS + ('disturbance',)
 
 
 def watchdog_tick(timeout: float) -> float:
@@ -58,22 +55,18 @@ def watchdog_tick(timeout: float) -> float:
     return min(0.1, max(1e-3, 0.5 * timeout))
 
 
-class ForceControllerNode(Node):
+class ForceControllerNode(StepNode):
     """Thin adapter: messages to :class:`ForceController.step` and back, guarded."""
 
     def __init__(self) -> None:
-        super().__init__(params.NODE_CONTROLLER)
-        self.parameters = ParameterBinding(self, params.NODE_CONTROLLER, self._on_parameters)
+        super().__init__(params.NODE_CONTROLLER, self._on_parameters,
+                         {'position': topics.POSITION, 'velocity': topics.VELOCITY,
+                          'disturbance': topics.DISTURBANCE_ESTIMATE})
         values = self.parameters.values
         self.controller = ForceController.from_params(values)
         self.safety = SafetySupervisor(SafetyConfig.from_params(values))
         self.setpoint = values['force_setpoint']
-        self.lockstep = values['lockstep']
-        self.period = 1.0 / values['control_rate']
-        self.axis = values['axis']
-        self.inputs = StepInputs(INPUTS)
         self._stamp: int | None = None
-        self._force_stamp = 0
         self._last: Command | None = None
         self._steps = self._clamped = self._slewed = 0  # of the reporting window
         self._notes: list[str] = []
@@ -82,15 +75,6 @@ class ForceControllerNode(Node):
                                              qos(topics.CONTROL_EFFORT))
         self._voltage = self.create_publisher(Float64, topics.VOLTAGE_COMMAND.name,
                                               qos(topics.VOLTAGE_COMMAND))
-        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                  DIAGNOSTICS_QOS)
-        self.create_subscription(WrenchStamped, topics.FORCE.name, self._on_force,
-                                 qos(topics.FORCE))
-        for topic, name in ((topics.POSITION, 'position'), (topics.VELOCITY, 'velocity'),
-                            (topics.DISTURBANCE_ESTIMATE, 'disturbance')):
-            self.create_subscription(Float64, topic.name,
-                                     lambda msg, name=name: self._on_value(name, msg.data),
-                                     qos(topic))
         self.create_subscription(Float64, topics.FORCE_SETPOINT.name, self._on_setpoint,
                                  qos(topics.FORCE_SETPOINT))
         self.create_service(Trigger, '~/reset_fault', self._on_reset)
@@ -171,7 +155,7 @@ class ForceControllerNode(Node):
         inputs = self.inputs
         latched = self.safety.latched
         if self.lockstep:
-            if not inputs.fresh(SENSORS if latched else INPUTS):
+            if not inputs.fresh(self._lockstep_inputs()):
                 return
             if self._force_stamp == self._stamp and self._last is not None:
                 inputs.consume()
@@ -194,6 +178,24 @@ class ForceControllerNode(Node):
         self._last = command
         inputs.consume()
         self._send(command)
+
+    def _lockstep_inputs(self) -> tuple[str, ...]:
+        """
+        Return the inputs a lockstep step waits for: every one that still arrives.
+
+        The observer answers every step (a re-sent one too), so exactly one estimate arrives
+        between two steps of the controller and the freshest one is this step's. Answering a
+        step without it would let it arrive afterwards and pass for the next step's: the
+        controller would then run one estimate behind (seen after a reset). So a latched
+        controller, too, waits for each input of the step, except one older than the
+        watchdog timeout (a dead publisher): the safe voltage never waits for that. The force
+        is always needed; its stamp marks the step.
+        """
+        if not self.safety.latched:
+            return INPUTS
+        watchdog = self.safety.watchdog
+        ages = watchdog.ages(time.monotonic())
+        return ('force',) + tuple(name for name in INPUTS[1:] if ages[name] <= watchdog.timeout)
 
     def _control(self, stamp: int) -> Command:
         values = self.inputs.values
@@ -236,27 +238,25 @@ class ForceControllerNode(Node):
         """
         React to a fault that latched (or latch it, unless ``observed``): log, report, act.
 
-        With ``answer`` the safe voltage goes out now: in real time always, in lockstep only
-        as the answer to a step that is still waiting for one (one command per step).
+        With ``answer`` the safe voltage goes out: in real time now, in lockstep as the answer
+        to the pending step (one command per step; see :meth:`_lockstep_inputs`).
         """
         if not observed and self.safety.trip(reason, time.monotonic()) is None:
             return  # latched before
         self.get_logger().error(f'fault latched: {reason}; commanding safe_voltage '
                                 f'{self.safety.config.safe_voltage:g} V until reset_fault')
         if answer:
-            if not self.lockstep:
+            if self.lockstep:
+                self._try_step()  # the pending step, once its inputs that still arrive are in
+            else:
                 self._send(self._hold())
-            elif self.inputs.received['force'] and self._force_stamp != self._stamp:
-                command = self._hold()
-                self._stamp = self._force_stamp
-                self._last = command
-                self.inputs.consume()
-                self._send(command)
         self._report()
 
     def _on_watchdog(self) -> None:
         if self.safety.check_watchdog(time.monotonic()) is not None:
             self._trip(self.safety.reason, observed=True)
+        elif self.lockstep and self.safety.latched:
+            self._try_step()  # a step waiting for an input that has just become stale
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:

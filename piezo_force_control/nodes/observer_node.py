@@ -19,38 +19,27 @@ from __future__ import annotations
 
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params, topics
 from piezo_force_control.model import Measurement
 from piezo_force_control.nodes.common import (
-    diagnostic_array, DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, float_message,
-    ParameterBinding, qos, spin_node)
-from piezo_force_control.nodes.sync import StepInputs
+    diagnostic_array, DIAGNOSTICS_PERIOD, float_message, qos, SENSORS, spin_node, StepNode)
 from piezo_force_control.observer import DisturbanceObserver
 from piezo_force_control.safety import Level
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from rclpy.time import Time
 from std_msgs.msg import Float64
 
-SENSORS = ('force', 'position', 'velocity')
 MAX_BRIDGED_PERIODS = 1000
 """Longest gap (periods) bridged step by step; a longer one is taken as one nominal step."""
 
 
-class DisturbanceObserverNode(Node):
+class DisturbanceObserverNode(StepNode):
     """Thin adapter: messages to :class:`DisturbanceObserver.step` and back."""
 
     def __init__(self) -> None:
-        super().__init__(params.NODE_OBSERVER)
-        self.parameters = ParameterBinding(self, params.NODE_OBSERVER, self._on_parameters)
-        values = self.parameters.values
-        self.observer = DisturbanceObserver.from_params(values)
-        self.lockstep = values['lockstep']
-        self.period = 1.0 / values['control_rate']
-        self.inputs = StepInputs(SENSORS + ('effort',))
-        self.axis = values['axis']
+        super().__init__(params.NODE_OBSERVER, self._on_parameters,
+                         {'position': topics.POSITION, 'velocity': topics.VELOCITY,
+                          'effort': topics.CONTROL_EFFORT})
+        self.observer = DisturbanceObserver.from_params(self.parameters.values)
         self._stamp: int | None = None  # ns of the last answered sample
         self._good: tuple[int, Measurement] | None = None  # last integrated sample
         self._held = 0           # samples held since the last report
@@ -62,29 +51,11 @@ class DisturbanceObserverNode(Node):
         self._reported: Level | None = None
         self._publisher = self.create_publisher(Float64, topics.DISTURBANCE_ESTIMATE.name,
                                                 qos(topics.DISTURBANCE_ESTIMATE))
-        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                  DIAGNOSTICS_QOS)
-        self.create_subscription(WrenchStamped, topics.FORCE.name, self._on_force,
-                                 qos(topics.FORCE))
-        for topic, name in ((topics.POSITION, 'position'), (topics.VELOCITY, 'velocity'),
-                            (topics.CONTROL_EFFORT, 'effort')):
-            self.create_subscription(Float64, topic.name,
-                                     lambda msg, name=name: self._on_value(name, msg.data),
-                                     qos(topic))
-        self._force_stamp = 0
         self.create_timer(DIAGNOSTICS_PERIOD, lambda: self._report(periodic=True),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_parameters(self, values: dict, changed: set[str]) -> None:
         self.observer.apply_params(values)
-
-    def _on_force(self, msg: WrenchStamped) -> None:
-        self._force_stamp = Time.from_msg(msg.header.stamp).nanoseconds
-        self._on_value('force', getattr(msg.wrench.force, self.axis))
-
-    def _on_value(self, name: str, value: float) -> None:
-        self.inputs.put(name, value)
-        self._try_step()
 
     def _try_step(self) -> None:
         inputs = self.inputs
