@@ -123,6 +123,13 @@ class Loop:
         for _ in range(steps):
             self.step(expect, late=late)
 
+    def recover(self):
+        """After a trip: one safe step, a reset that succeeds, control back on the setpoint."""
+        self.step('safe')
+        assert self.rig.reset()[0]
+        self.run(200)
+        assert self.forces[-1] == pytest.approx(F_D, rel=2e-2)
+
     def begin(self):
         """
         Start a test from a known state: whatever the controller did before, latch it.
@@ -285,10 +292,7 @@ class TestControllerAlone:
         assert not ok and 'stale' in message
         # Lockstep: the step was answered, so no extra command (it would answer the next step).
         assert len(rig.data['voltage_command']) == count
-        loop.step('safe')  # the plant resumes: the next step gets the safe voltage
-        assert rig.reset()[0]
-        loop.run(200)
-        assert loop.forces[-1] == pytest.approx(F_D, rel=2e-2)
+        loop.recover()  # the plant resumes: the next step gets the safe voltage
 
     def test_a_dead_publisher_trips_the_watchdog_and_the_step_is_answered_safe(self, loop):
         rig = loop.rig
@@ -300,10 +304,7 @@ class TestControllerAlone:
         assert LOCKSTEP_TIMEOUT - 0.02 <= answered < LOCKSTEP_TIMEOUT + 0.5, answered
         print(f'[observed] dead velocity publisher: safe answer after {answered * 1e3:.0f} ms')
         rig.wait_status(SAFETY, 2, ['stale velocity'], since)
-        loop.step('safe')
-        assert rig.reset()[0]
-        loop.run(200)
-        assert loop.forces[-1] == pytest.approx(F_D, rel=2e-2)
+        loop.recover()
 
     def test_bad_parameters_are_rejected_with_the_reason_and_change_nothing(self, loop):
         rig = loop.rig
