@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 import math
 from typing import Any
 
@@ -78,35 +79,84 @@ class DisturbanceObserver:
         self._gain = value
 
     def reset(self) -> None:
-        """Forget all state; the next step starts with ``d_hat = 0``."""
+        """Forget all state; the next sample starts with ``d_hat = 0``."""
         self._z1 = 0.0
         self._last: Measurement | None = None
         self.estimate = 0.0
 
-    def step(self, measurement: Measurement, previous_effort: float, dt: float) -> float:
+    @property
+    def started(self) -> bool:
+        """Return True once a sample has been taken since the last :meth:`reset`."""
+        return self._last is not None
+
+    def advance(self, measurement: Measurement, effort: float, dt: float) -> EstimateTerms:
         """
-        Advance one control period and return ``d_hat`` (N) at this sample.
+        Integrate over one period from sample k and return the terms of ``d_hat`` at k+1.
+
+        Eq. 33 by forward Euler, evaluated at k: ``z1[k+1] = z1[k] + dt L (c x'[k] + k x[k]
+        - T[k] + F_e[k] - L m x'[k] - z1[k])``. The first sample after :meth:`reset` starts
+        the state so that ``d_hat[k] = 0``. Everything the estimate at k+1 needs but the
+        velocity of k+1 is known here, so the observer can answer before sample k+1 exists:
+        ``d_hat[k+1] = z1[k+1] + L m x'[k+1]`` (:meth:`EstimateTerms.at`).
 
         Parameters
         ----------
         measurement : Measurement
-            Sensors at this sample k.
-        previous_effort : float
-            Control effort T (N) that was applied over the previous period [k-1, k]
-            (ignored on the first step after reset).
+            Sensors at sample k.
+        effort : float
+            Control effort T (N) applied over [k, k+1].
         dt : float
-            Time since the previous sample (s), > 0 (ignored on the first step).
+            Period (s) from k to k+1, > 0.
 
         """
         model = self.model
         gain = self._gain
-        last = self._last
-        if last is None:
-            self._z1 = -gain * model.mass * measurement.velocity  # start at d_hat = 0
-        else:
-            # eq. 33: z1' = -L z1 + L (c x' + k x - T + F_e - L m x'), evaluated at k-1.
-            drive = model.residual_force(last, previous_effort) - gain * model.mass * last.velocity
-            self._z1 += dt * gain * (drive - self._z1)
+        if self._last is None:
+            self._start(measurement)
+        self.estimate = self._z1 + gain * model.mass * measurement.velocity  # eq. 33 at k
+        # eq. 33: z1' = -L z1 + L (c x' + k x - T + F_e - L m x'), evaluated at k.
+        drive = model.residual_force(measurement, effort) - gain * model.mass * measurement.velocity
+        self._z1 += dt * gain * (drive - self._z1)
         self._last = measurement
-        self.estimate = self._z1 + gain * model.mass * measurement.velocity  # eq. 33, p1 = L m x'
+        return self.terms
+
+    @property
+    def terms(self) -> EstimateTerms:
+        """The estimate at the next sample as ``z1 + (L m) x'`` (see :meth:`advance`)."""
+        return EstimateTerms(self._z1, self._gain * self.model.mass)
+
+    def step(self, measurement: Measurement, previous_effort: float, dt: float) -> float:
+        """
+        Take sample k and return ``d_hat`` (N) at it: :meth:`advance` from k-1, then k.
+
+        The one-call form of the observer for loops that have sample k before they answer
+        it (tests, studies). ``previous_effort`` (N) is T over [k-1, k] and ``dt`` (s) the
+        period from k-1 to k; both are ignored on the first sample after reset.
+        """
+        if self._last is None:
+            self._start(measurement)
+        else:
+            self.advance(self._last, previous_effort, dt)
+        self._last = measurement
+        self.estimate = self.terms.at(measurement.velocity)  # eq. 33, p1 = L m x'
         return self.estimate
+
+    def _start(self, measurement: Measurement) -> None:
+        self._z1 = -self._gain * self.model.mass * measurement.velocity  # d_hat = 0 here
+
+
+@dataclass(frozen=True)
+class EstimateTerms:
+    """
+    The disturbance estimate of a sample as an affine function of its velocity.
+
+    ``d_hat = offset + velocity_gain * x'`` (paper eq. 33 with ``p1 = L m x'``): ``offset`` is
+    z1 (N), ``velocity_gain`` is ``L m`` (N s/m). A held estimate has ``velocity_gain = 0``.
+    """
+
+    offset: float
+    velocity_gain: float
+
+    def at(self, velocity: float) -> float:
+        """Return ``d_hat`` (N) at a sample of velocity ``velocity`` (m/s)."""
+        return self.offset + self.velocity_gain * velocity

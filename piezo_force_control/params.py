@@ -168,7 +168,9 @@ PLANT: tuple[ParamSpec, ...] = (
     _p('substeps', 10, '', 'Integration sub-steps per control period', low=1, high=1000,
        read_only=True),
     _p('seed', 0, '', 'Seed of the sensor-noise generator', low=0, read_only=True),
-    _p('frame_id', 'piezo_tip', '', 'frame_id of the force header', read_only=True),
+    _p('frame_id', 'piezo_tip', '', 'frame_id of the headers of force and joint_states',
+       read_only=True),
+    _p('joint_name', 'piezo_z', '', 'Joint name in joint_states', read_only=True),
     _p('initial_voltage', -20.0, 'V', 'Voltage held before the start', read_only=True),
     _p('clock_decimation', 10, '', 'Lockstep publishes /clock every this many steps (and at '
        'the end); 1: every step', low=1, high=100000, read_only=True),
@@ -177,7 +179,7 @@ PLANT: tuple[ParamSpec, ...] = (
        read_only=True),
     _p('startup_timeout', 0.0, 's', 'Exit with code 3 if lockstep has not started after this '
        'wall time (0: wait forever)', low=0.0, read_only=True),
-    _p('startup_subscribers', 2, '', 'Subscribers each sensor topic needs before lockstep '
+    _p('startup_subscribers', 2, '', 'Subscribers force and joint_states need before lockstep '
        'starts', low=0, high=100, read_only=True),
     _p('resend_timeout', 1.0, 's', 'Wall time without a command after which the plant sends '
        'the current step again (lockstep)', low=0.0, low_open=True),
@@ -229,8 +231,8 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        low_open=True),
     _p('safe_voltage', -20.0, 'V', 'Voltage commanded while a fault is latched (default: full '
        'retract = voltage_min); inside [voltage_min, voltage_max]'),
-    _p('watchdog_periods', 100, '', 'Real time: a force, position, velocity or '
-       'disturbance_estimate older than this many control periods latches the fault',
+    _p('watchdog_periods', 100, '', 'Real time: a force, position, velocity or estimate '
+       'older than this many control periods (by its stamp) latches the fault',
        low=1, high=1000000),
     _p('watchdog_lockstep_timeout', 2.0, 's', 'Lockstep: wall time without a fresh input after '
        'which the fault latches (sim time stops with the loop); keep it above the plant\'s '

@@ -25,30 +25,45 @@ class Topic:
     subscribers: tuple[str, ...]
     description: str
     latched: bool = False
+    stamped: bool = False
 
 
 FORCE = Topic('force', 'geometry_msgs/msg/WrenchStamped', 'N', 'plant_sim',
               ('disturbance_observer', 'force_controller'),
               'Measured contact force on the axis named by parameter `axis`; header stamp = '
-              'sample time, frame_id from parameter `frame_id`')
-POSITION = Topic('position', 'std_msgs/msg/Float64', 'm', 'plant_sim',
-                 ('disturbance_observer', 'force_controller'), 'Actuator displacement x')
-VELOCITY = Topic('velocity', 'std_msgs/msg/Float64', 'm/s', 'plant_sim',
-                 ('disturbance_observer', 'force_controller'), "Actuator velocity x'")
+              'sample time of the step, frame_id from parameter `frame_id`', stamped=True)
+JOINT_STATES = Topic('joint_states', 'sensor_msgs/msg/JointState', 'm, m/s', 'plant_sim',
+                     ('disturbance_observer', 'force_controller'),
+                     "Stage position x (and velocity x' only where measured) of joint "
+                     '`joint_name`; header stamp = the sample time of the step, the same as '
+                     'the force of that step', stamped=True)
+COMMAND = Topic('command', 'geometry_msgs/msg/Vector3Stamped', 'V, N, N', 'force_controller',
+                ('plant_sim', 'disturbance_observer'),
+                'The answer to one step: header stamp = the stamp of the step it answers; '
+                'vector.x = voltage v = H^-1(T / k) (clamped), vector.y = applied effort T '
+                '(eq. 32), vector.z = disturbance estimate d_hat used', stamped=True)
+ESTIMATE_TERMS = Topic('estimate_terms', 'geometry_msgs/msg/Vector3Stamped', 'N, N s/m',
+                       'disturbance_observer', ('force_controller',),
+                       'Observer output for the step after the stamped one (eq. 33): '
+                       "d_hat = vector.x + vector.y x' at that step's velocity (vector.x = z1, "
+                       'vector.y = L m; vector.y = 0 while the estimate is held)', stamped=True)
 VOLTAGE_COMMAND = Topic('voltage_command', 'std_msgs/msg/Float64', 'V', 'force_controller',
-                        ('plant_sim',), 'Amplifier voltage v = H^-1(T / k), clamped')
-CONTROL_EFFORT = Topic('control_effort', 'std_msgs/msg/Float64', 'N', 'force_controller',
-                       ('disturbance_observer',), 'Applied control effort T (paper eq. 32)')
-DISTURBANCE_ESTIMATE = Topic('disturbance_estimate', 'std_msgs/msg/Float64', 'N',
-                             'disturbance_observer', ('force_controller',),
-                             'Observer output d_hat (paper eq. 33)')
+                        ('(amplifier)',), 'Amplifier voltage v of each command, for an '
+                        'amplifier or a user (published while it has subscribers)')
 FORCE_SETPOINT = Topic('force_setpoint', 'std_msgs/msg/Float64', 'N', '(user)',
                        ('force_controller',), 'Desired force F_d; until one arrives the '
-                       'parameter `force_setpoint` holds', latched=True)
-SIM_DISTURBANCE = Topic('sim/disturbance', 'std_msgs/msg/Float64', 'N', 'plant_sim', (),
-                        'Ground truth: lumped disturbance d the observer should see')
-SIM_CONTACT_FORCE = Topic('sim/contact_force', 'std_msgs/msg/Float64', 'N', 'plant_sim', (),
-                          'Ground truth: noise-free contact force F_e')
+                       'parameter `force_setpoint` holds. Any publisher QoS matches; the last '
+                       'value of a transient-local publisher reaches a late controller',
+                       latched=True)
+SIM_DISTURBANCE = Topic('sim/disturbance', 'geometry_msgs/msg/WrenchStamped', 'N', 'plant_sim',
+                        (), 'Ground truth: lumped disturbance d the observer should see (on '
+                        '`axis`; stamp of the step)', stamped=True)
+SIM_CONTACT_FORCE = Topic('sim/contact_force', 'geometry_msgs/msg/WrenchStamped', 'N',
+                          'plant_sim', (), 'Ground truth: noise-free contact force F_e (on '
+                          '`axis`; stamp of the step)', stamped=True)
+SIM_JOINT_STATES = Topic('sim/joint_states', 'sensor_msgs/msg/JointState', 'm, m/s',
+                         'plant_sim', (), 'Ground truth: true position and velocity of the '
+                         'stage (stamp of the step)', stamped=True)
 RECORDED_TIME = Topic('recorder/recorded_time', 'std_msgs/msg/Float64', 's', 'bag_recorder',
                       ('plant_sim',), 'Flow control: every message of every step up to this '
                       'sim time is in the bag (transient local, depth 1)', latched=True)
@@ -56,11 +71,11 @@ CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', 's', 'plant_sim',
               ('disturbance_observer', 'force_controller', 'bag_recorder'),
               'Simulation time (lockstep mode only)')
 
-ALL = (FORCE, POSITION, VELOCITY, VOLTAGE_COMMAND, CONTROL_EFFORT, DISTURBANCE_ESTIMATE,
-       FORCE_SETPOINT, SIM_DISTURBANCE, SIM_CONTACT_FORCE, CLOCK)
-"""Every topic the system records, in the README's order."""
+ALL = (FORCE, JOINT_STATES, COMMAND, ESTIMATE_TERMS, FORCE_SETPOINT, SIM_DISTURBANCE,
+       SIM_CONTACT_FORCE, SIM_JOINT_STATES, CLOCK)
+"""Every topic the system records by default, in the README's order."""
 
-DOCUMENTED = ALL + (RECORDED_TIME,)
+DOCUMENTED = ALL + (VOLTAGE_COMMAND, RECORDED_TIME)
 """Every topic of the system, for the README's table."""
 
 
@@ -71,6 +86,8 @@ def markdown_table() -> str:
     for topic in DOCUMENTED:
         qos = ('reliable, transient local, depth 1' if topic.latched
                else f'reliable, volatile, depth {CONTROL_DEPTH}')
+        if topic is FORCE_SETPOINT:
+            qos = 'reliable; transient local and volatile subscriptions (any publisher)'
         subscribers = ', '.join(topic.subscribers) or '(recorder only)'
         lines.append(f'| `{topic.name}` | `{topic.type}` | {topic.unit} | {topic.publisher} | '
                      f'{subscribers} | {qos} | {topic.description} |')

@@ -1,32 +1,33 @@
 """
 ROS 2 node ``plant_sim``: the simulated stage, and the owner of ``/clock`` in lockstep.
 
-Publishes ``force`` (WrenchStamped), ``position``, ``velocity``, ground truth
-``sim/disturbance`` and ``sim/contact_force``; subscribes ``voltage_command``.
+Publishes ``force`` (WrenchStamped) and ``joint_states`` (JointState), ground truth
+``sim/disturbance``, ``sim/contact_force`` and ``sim/joint_states`` (while subscribed), all
+stamped with the sample time; subscribes ``command`` (the controller's stamped answer).
 
-Lockstep (parameter ``lockstep``, the default), one control period k:
+Lockstep (parameter ``lockstep``, the default), one control period k (README, "One lockstep
+period"):
 
-1. plant: publishes ``/clock = t_k``, then ``sim/*``, ``position``, ``velocity`` and last
-   ``force`` (header stamp t_k), all of step k;
-2. observer: with its state from k-1 and ``control_effort`` T_{k-1}, publishes
-   ``disturbance_estimate`` d_hat_k;
-3. controller: from the sensors of step k and d_hat_k publishes ``control_effort`` T_k, then
-   ``voltage_command`` v_k;
-4. observer: holds T_k for its step k+1;
-5. plant: on v_k holds it over [t_k, t_k+1] (zero-order hold), then goes to 1 with k+1.
+1. plant: publishes ``/clock = t_k`` (every ``clock_decimation`` steps), ``sim/*``,
+   ``joint_states`` and ``force``, all stamped t_k;
+2. controller: from the sensors of step k and the observer's terms of d_hat_k (sent after
+   step k-1) publishes ``command`` stamped t_k;
+3. plant: applies the voltage of the command stamped t_k, and only that one
+   (:class:`piezo_force_control.protocol.CommandGate`: a duplicate, late or foreign command is
+   dropped and counted), holds it over [t_k, t_k+1] (zero-order hold) and goes to 1 with k+1;
+   meanwhile the observer integrates step k and sends the terms of d_hat_{k+1}.
 
-Nothing of step k+1 is sent before v_k arrives, so each node can take "the newest value of
-every input" as the inputs of one step (:mod:`piezo_force_control.nodes.sync`). The plant
-starts once every sensor topic has ``startup_subscribers`` subscribers and a
-``voltage_command`` publisher exists; if no command comes within ``resend_timeout`` (a node
-restarted, or discovery was late) it sends step k again, which the other nodes answer without
-integrating twice. With ``wait_for_recorder`` it also waits until ``bag_recorder`` reports on
+The plant starts once ``force`` and ``joint_states`` have ``startup_subscribers`` subscribers
+and a ``command`` publisher exists; if no command comes within ``resend_timeout`` (a node
+restarted, or discovery was late) it sends step k again, which the other nodes answer by
+stamp without integrating twice. With ``wait_for_recorder`` it also waits until ``bag_recorder`` reports on
 ``recorder/recorded_time`` that it is at most ``recorder_window`` steps behind. At
 ``end_time`` it publishes a last ``/clock`` and stops.
 
 Real time (``lockstep: false``): a wall-clock timer at ``control_rate`` advances the stage one
-period per tick with the newest voltage; the achieved rate and period jitter are logged at
-``end_time``.
+period per tick with the voltage of the newest command (by stamp); samples are stamped with the
+system time at which they are taken, so that a sample's age is what the controller's clock
+says. The achieved rate and period jitter are logged at ``end_time``.
 """
 
 from __future__ import annotations
@@ -34,14 +35,16 @@ from __future__ import annotations
 import time
 
 from builtin_interfaces.msg import Time as TimeMsg
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 import numpy as np
-from piezo_force_control import params, topics
+from piezo_force_control import cdr, params, topics
 from piezo_force_control.nodes.common import ParameterBinding, qos, spin_node
+from piezo_force_control.protocol import CommandGate
 from piezo_sim.plant import config_from_params, PiezoPlant, PlantSample
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 
@@ -65,13 +68,17 @@ class PlantNode(Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK.name, qos(topics.CLOCK))
         self._pubs = {topic.name: self.create_publisher(
-            WrenchStamped if topic is topics.FORCE else Float64, topic.name, qos(topic))
-            for topic in (topics.SIM_DISTURBANCE, topics.SIM_CONTACT_FORCE, topics.POSITION,
-                          topics.VELOCITY, topics.FORCE)}
-        self._force_msg = WrenchStamped()
-        self._force_msg.header.frame_id = self.frame_id
-        self.create_subscription(Float64, topics.VOLTAGE_COMMAND.name, self._on_voltage,
-                                 qos(topics.VOLTAGE_COMMAND))
+            JointState if topic.type.startswith('sensor_msgs') else WrenchStamped,
+            topic.name, qos(topic))
+            for topic in (topics.SIM_DISTURBANCE, topics.SIM_CONTACT_FORCE,
+                          topics.SIM_JOINT_STATES, topics.JOINT_STATES, topics.FORCE)}
+        self._frame = self.frame_id.encode()
+        self._joint = values['joint_name'].encode()
+        self._axis = cdr.AXES[self.axis]
+        self.create_subscription(Vector3Stamped, topics.COMMAND.name, self._on_command,
+                                 qos(topics.COMMAND), raw=True)
+        self.gate = CommandGate()
+        self._applied_stamp = -1      # real time: stamp of the newest command applied
         self._voltage = self.plant.voltage
         self._awaiting = False        # lockstep: step k published, command not yet in
         self._started = False
@@ -103,8 +110,8 @@ class PlantNode(Node):
     def _ready(self) -> bool:
         need = self.parameters.values['startup_subscribers']
         sensors = all(self._pubs[t.name].get_subscription_count() >= need
-                      for t in (topics.FORCE, topics.POSITION, topics.VELOCITY))
-        return sensors and self.count_publishers(topics.VOLTAGE_COMMAND.name) >= 1
+                      for t in (topics.FORCE, topics.JOINT_STATES))
+        return sensors and self.count_publishers(topics.COMMAND.name) >= 1
 
     def _recorder_ok(self) -> bool:
         values = self.parameters.values
@@ -141,14 +148,18 @@ class PlantNode(Node):
         if self._started and not self._awaiting and not self._finished:
             self._advance()
 
-    def _on_voltage(self, msg: Float64) -> None:
+    def _on_command(self, data: bytes) -> None:
+        stamp = cdr.stamp(data)
+        voltage = cdr.vector3_values(data)[0]
         if not self.lockstep:
-            self._voltage = msg.data
+            if stamp >= self._applied_stamp:  # the newest answer; an older one is late
+                self._applied_stamp = stamp
+                self._voltage = voltage
             return
-        if not self._awaiting:
-            return  # a duplicate answer to a re-sent step
+        if not self.gate.offer(stamp):
+            return  # not the answer to the step sent: a duplicate, late or foreign command
         self._awaiting = False
-        self.plant.step(msg.data)
+        self.plant.step(voltage)
         self._advance()
 
     def _advance(self) -> None:
@@ -164,6 +175,7 @@ class PlantNode(Node):
         if not self._recorder_ok():
             return  # _on_recorded or _poll resumes
         self._awaiting = True
+        self.gate.expect(self._time_ns())
         self._publish(self.plant.sample())
 
     def finish(self, code: int) -> None:
@@ -186,9 +198,8 @@ class PlantNode(Node):
             if self.parameters.values['exit_at_end']:
                 self.finish(0)
             return
-        # Stamped on the fixed grid start + k period: the stage moves exactly one period per
-        # tick, so a late tick must not look like a longer period to the controller.
-        self._publish(self.plant.sample(), self._start_ns + self._time_ns())
+        # Stamped with the real sample time, on the clock the controller ages samples by.
+        self._publish(self.plant.sample(), self.get_clock().now().nanoseconds)
 
     def timing_report(self) -> str:
         """Return the achieved rate and period jitter of real-time mode."""
@@ -207,21 +218,23 @@ class PlantNode(Node):
         return self.plant.steps * self.period_ns
 
     def _publish(self, sample: PlantSample, stamp_ns: int | None = None) -> None:
-        stamp = _stamp(self._time_ns() if stamp_ns is None else stamp_ns)
+        stamp = self._time_ns() if stamp_ns is None else stamp_ns
         if self.lockstep and self.plant.steps % self.clock_decimation == 0:
-            self._clock_pub.publish(ClockMsg(clock=stamp))
+            self._clock_pub.publish(ClockMsg(clock=_stamp(stamp)))
         pubs = self._pubs
+        frame, axis = self._frame, self._axis
         for topic, value in ((topics.SIM_DISTURBANCE, sample.disturbance),
                              (topics.SIM_CONTACT_FORCE, sample.contact_force)):
             publisher = pubs[topic.name]
             if publisher.get_subscription_count():  # ground truth costs nothing unrecorded
-                publisher.publish(Float64(data=value))
-        pubs[topics.POSITION.name].publish(Float64(data=sample.position))
-        pubs[topics.VELOCITY.name].publish(Float64(data=sample.velocity))
-        msg = self._force_msg
-        msg.header.stamp = stamp
-        setattr(msg.wrench.force, self.axis, sample.force)
-        pubs[topics.FORCE.name].publish(msg)
+                publisher.publish(cdr.wrench(stamp, frame, axis, value))
+        truth = pubs[topics.SIM_JOINT_STATES.name]
+        if truth.get_subscription_count():
+            truth.publish(cdr.joint_state(stamp, frame, self._joint, sample.position,
+                                          sample.velocity))
+        pubs[topics.JOINT_STATES.name].publish(
+            cdr.joint_state(stamp, frame, self._joint, sample.position, sample.velocity))
+        pubs[topics.FORCE.name].publish(cdr.wrench(stamp, frame, axis, sample.force))
         self._sent_at = time.monotonic()
 
 

@@ -3,10 +3,14 @@ Offline closed loop: the same step objects the ROS nodes use, wired in one proce
 
 One control period k (the lockstep order of the ROS nodes, see ``plant_node``):
 
-1. the plant samples its sensors at t_k;
-2. the observer, with its state from k-1 and the effort T_{k-1}, returns d_hat_k;
-3. the controller returns T_k and v_k = H^-1(T_k / k) from sensors_k and d_hat_k;
-4. the plant holds v_k over [t_k, t_k+1].
+1. the plant samples its sensors at t_k (stamp t_k);
+2. the controller, with the observer's terms of d_hat_k (sent after step k-1), returns
+   T_k and v_k = H^-1(T_k / k) from sensors_k;
+3. the plant holds v_k over [t_k, t_k+1]; the observer integrates eq. 33 with sensors_k and
+   T_k and returns the terms of d_hat_{k+1}.
+
+Both loops are the nodes' own objects (``ControlLoop``, ``ObserverLoop``), fed the same
+stamped values the nodes receive.
 """
 
 from __future__ import annotations
@@ -19,10 +23,12 @@ from typing import Any
 import numpy as np
 
 from piezo_force_control import params
+from piezo_force_control.control_loop import ControlLoop
 from piezo_force_control.controllers import ForceController
 from piezo_force_control.evaluation.trace import Trace
-from piezo_force_control.model import Measurement
 from piezo_force_control.observer import DisturbanceObserver
+from piezo_force_control.observer_loop import ObserverLoop
+from piezo_force_control.protocol import CommandGate
 from piezo_force_control.resources import config_path
 from piezo_sim.plant import config_from_params, PiezoPlant
 
@@ -46,12 +52,11 @@ def params_files(scenario: str | None = None,
 
 @dataclass
 class System:
-    """The three parts of the loop, built from their nodes' parameter sets."""
+    """The loop's parts, built from their nodes' parameter sets: the nodes' own step logic."""
 
     plant: PiezoPlant
-    observer: DisturbanceObserver
-    controller: ForceController
-    setpoint: float
+    observer_loop: ObserverLoop
+    control_loop: ControlLoop
     period: float
 
     @classmethod
@@ -64,9 +69,27 @@ class System:
                 raise ValueError(f'{node} control_rate = {values[node]["control_rate"]} Hz '
                                  f'differs from force_controller control_rate = {rate} Hz')
         return cls(PiezoPlant(config_from_params(values[params.NODE_PLANT])),
-                   DisturbanceObserver.from_params(values[params.NODE_OBSERVER]),
-                   ForceController.from_params(controller_values),
-                   float(controller_values['force_setpoint']), 1.0 / rate)
+                   ObserverLoop(values[params.NODE_OBSERVER]), ControlLoop(controller_values),
+                   1.0 / rate)
+
+    @property
+    def observer(self) -> DisturbanceObserver:
+        """The disturbance observer (paper eq. 33) of the observer's loop."""
+        return self.observer_loop.observer
+
+    @property
+    def controller(self) -> ForceController:
+        """The force controller (law and compensation) of the controller's loop."""
+        return self.control_loop.controller
+
+    @property
+    def setpoint(self) -> float:
+        """Desired force F_d (N)."""
+        return self.control_loop.setpoint
+
+    @setpoint.setter
+    def setpoint(self, value: float) -> None:
+        self.control_loop.setpoint = float(value)
 
 
 def load_system_params(scenario: str | None = None, mode: str | None = None,
@@ -109,21 +132,38 @@ def merge_overrides(*parts: Mapping[str, Mapping[str, Any]] | None) -> dict[str,
 
 
 def simulate(system: System, duration: float) -> Trace:
-    """Run the closed loop for ``duration`` (s) and return every sample."""
-    plant, observer, controller = system.plant, system.observer, system.controller
-    period = system.period
-    setpoint = system.setpoint
-    steps = int(round(duration / period))
+    """
+    Run the closed loop for ``duration`` (s) and return every sample.
+
+    Each step goes through the nodes' step logic in the lockstep order (module docstring):
+    the plant's sample stamped t_k to both loops, the controller's answer to the plant
+    (through a :class:`~piezo_force_control.protocol.CommandGate`) and to the observer, whose
+    terms reach the controller before the next sample. The wall clock of the loops' watchdog
+    is simulated time. A run can be continued by calling this again.
+    """
+    plant, observer, controller = system.plant, system.observer_loop, system.control_loop
+    period_ns = int(round(system.period * 1e9))
+    gate = CommandGate()
+    steps = int(round(duration / system.period))
     rows = np.empty((steps, 10))
-    effort = controller.last_effort or 0.0  # continue a run that was paused (mode switch)
     for k in range(steps):
         sample = plant.sample()
-        measurement = Measurement(sample.position, sample.velocity, sample.force)
-        estimate = observer.step(measurement, effort, period)
-        command = controller.step(measurement, setpoint, estimate, period)
-        effort = command.effort
-        rows[k] = (sample.time, setpoint, sample.force, sample.contact_force, sample.position,
-                   sample.velocity, sample.disturbance, estimate, effort, command.voltage)
+        stamp = plant.steps * period_ns
+        now = stamp * 1e-9
+        gate.expect(stamp)
+        observer.on_force(stamp, sample.force)
+        observer.on_state(stamp, sample.position, sample.velocity)
+        answers = controller.on_force(stamp, sample.force, now)
+        answers += controller.on_state(stamp, sample.position, sample.velocity, now)
+        if len(answers) != 1 or not gate.offer(answers[0].stamp):
+            raise RuntimeError(f'step {stamp} ns got {len(answers)} answers: {answers}')
+        answer = answers[0]
+        command = answer.command
+        for terms_stamp, terms in observer.on_command(stamp, command.effort):
+            controller.on_terms(terms_stamp, terms, now)
+        rows[k] = (sample.time, controller.setpoint, sample.force, sample.contact_force,
+                   sample.position, sample.velocity, sample.disturbance, answer.estimate,
+                   command.effort, command.voltage)
         plant.step(command.voltage)
     return Trace(*rows.T)
 

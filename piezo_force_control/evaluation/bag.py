@@ -5,10 +5,10 @@ ROS-free: ``rosbags`` reads and writes any rosbag2 storage (MCAP, sqlite3) with 
 typestore, so this works on a machine without ROS.
 
 * :func:`read_trace`: a bag of the system's topics (``bag_recorder``, ``ros2 bag record``) as a
-  Trace. The time base is the ``force`` header stamps. In lockstep (every per-step topic has
-  as many messages as ``force``) the n-th message of each topic belongs to the n-th sample;
-  otherwise each topic is sampled and held onto the force stamps by its log time. A step the
-  plant sent twice (same force stamp) is kept once.
+  Trace. The time base is the ``force`` header stamps; every per-step message carries the
+  stamp of its step (``piezo_force_control.protocol``), so each signal is matched to its
+  sample by stamp, in lockstep and in real time alike. A step the plant sent twice (same
+  stamp) is kept once; a sample without a message of a topic gives NaN there.
 * :func:`write_trace`: a Trace as such a bag (tests, examples, replay with ``ros2 bag play``).
 * :func:`salvage`: the readable part of an MCAP bag whose recorder was killed (no summary, no
   metadata.yaml) as a proper bag.
@@ -25,21 +25,30 @@ from typing import Any
 
 import numpy as np
 
-from piezo_force_control import topics
+from piezo_force_control import cdr, topics
 from piezo_force_control.evaluation.trace import Trace
 
 AXES = ('x', 'y', 'z')
 
 _SIGNALS = (
-    ('position', topics.POSITION),
-    ('velocity', topics.VELOCITY),
-    ('contact_force', topics.SIM_CONTACT_FORCE),
-    ('disturbance', topics.SIM_DISTURBANCE),
-    ('disturbance_estimate', topics.DISTURBANCE_ESTIMATE),
-    ('effort', topics.CONTROL_EFFORT),
-    ('voltage', topics.VOLTAGE_COMMAND),
+    ('position', topics.JOINT_STATES, 0),
+    ('velocity', topics.JOINT_STATES, 1),
+    ('voltage', topics.COMMAND, 0),
+    ('effort', topics.COMMAND, 1),
+    ('disturbance_estimate', topics.COMMAND, 2),
+    ('contact_force', topics.SIM_CONTACT_FORCE, 0),
+    ('disturbance', topics.SIM_DISTURBANCE, 0),
 )
-"""Trace signal and the Float64 topic it comes from (besides ``force`` and the setpoint)."""
+"""Trace signal, the stamped topic and the index of its value (besides force, setpoint)."""
+
+
+def _values(topic: topics.Topic, data: bytes, axis: int) -> tuple[float, ...]:
+    """Return the values of one stamped message of a system topic (see ``_SIGNALS``)."""
+    if topic.type == 'geometry_msgs/msg/WrenchStamped':
+        return (cdr.wrench_force(data, axis),)
+    if topic.type == 'sensor_msgs/msg/JointState':
+        return cdr.joint_state_values(data)
+    return cdr.vector3_values(data)
 
 
 class BagError(ValueError):
@@ -139,50 +148,42 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
 
     if axis not in AXES:
         raise ValueError(f'axis = {axis!r} must be one of {", ".join(AXES)}')
+    index = AXES.index(axis)
     path = Path(bag_path)
-    wanted = {topic_name(t, namespace): t for t in topics.ALL}
-    series: dict[str, tuple[list[int], list[Any]]] = {name: ([], []) for name in wanted}
-    force_stamps: list[int] = []
+    stamped = {topic_name(t, namespace): t for t in topics.ALL if t.stamped}
+    by_stamp: dict[str, dict[int, tuple[float, ...]]] = {name: {} for name in stamped}
     force_name = topic_name(topics.FORCE, namespace)
     setpoint_name = topic_name(topics.FORCE_SETPOINT, namespace)
+    log: list[int] = []
+    values: list[float] = []
+    sent = 0
     custom = custom_data(path)
     with AnyReader([path], default_typestore=typestore()) as reader:
+        wanted = set(stamped) | {setpoint_name}
         connections = [c for c in reader.connections if c.topic in wanted]
         for connection, timestamp, raw in reader.messages(connections=connections):
-            msg = reader.deserialize(raw, connection.msgtype)
-            log, values = series[connection.topic]
-            log.append(timestamp)
-            if connection.topic == force_name:
-                stamp = msg.header.stamp
-                force_stamps.append(stamp.sec * 1_000_000_000 + stamp.nanosec)
-                values.append(getattr(msg.wrench.force, axis))
-            elif connection.msgtype == 'std_msgs/msg/Float64':
-                values.append(msg.data)
-    if not force_stamps:
+            if connection.topic == setpoint_name:
+                log.append(timestamp)
+                values.append(cdr.float64_value(raw))
+                continue
+            sent += connection.topic == force_name
+            # A step sent twice (the plant's re-send) is kept once: stamps name the step.
+            by_stamp[connection.topic].setdefault(
+                cdr.stamp(raw), _values(stamped[connection.topic], raw, index))
+    forces = by_stamp[force_name]
+    if not forces:
         raise BagError(f'{path}: no {force_name} messages (namespace {namespace!r}?); topics: '
-                       + ', '.join(sorted(name for name, (log, _) in series.items() if log)))
+                       + ', '.join(sorted(name for name, rows in by_stamp.items() if rows)))
 
-    # Samples in stamp order; a step the plant re-sent (same stamp) once.
-    stamps = np.asarray(force_stamps, dtype=np.int64)
-    order = np.argsort(stamps, kind='stable')
-    force = np.asarray(series[force_name][1], dtype=float)
-    n = stamps.size
+    stamps = np.asarray(sorted(forces), dtype=np.int64)
+    force = np.asarray([forces[stamp][0] for stamp in stamps.tolist()])
     aligned: dict[str, np.ndarray] = {}
-    for signal, topic in _SIGNALS:
-        log, values = series[topic_name(topic, namespace)]
-        if len(values) == n:
-            aligned[signal] = np.asarray(values, dtype=float)[order]
-        else:
-            aligned[signal] = _hold(np.asarray(log, dtype=np.int64),
-                                    np.asarray(values, dtype=float), stamps[order])
-    stamps, force = stamps[order], force[order]
-    keep = np.ones(n, dtype=bool)
-    keep[1:] = stamps[1:] != stamps[:-1]
-    time = stamps[keep] / 1e9
-
-    log, values = series[setpoint_name]
-    desired = _hold(np.asarray(log, dtype=np.int64), np.asarray(values, dtype=float),
-                    stamps[keep])
+    for signal, topic, position in _SIGNALS:
+        rows = by_stamp[topic_name(topic, namespace)]
+        aligned[signal] = np.asarray([rows[stamp][position] if stamp in rows else math.nan
+                                      for stamp in stamps.tolist()])
+    time = stamps / 1e9
+    desired = _hold(np.asarray(log, dtype=np.int64), np.asarray(values, dtype=float), stamps)
     before = np.isnan(desired)
     if setpoint is None and custom.get('force_setpoint'):
         setpoint = float(custom['force_setpoint'])  # the controller's, noted by bag_recorder
@@ -197,10 +198,9 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     meta: dict[str, Any] = {'source': str(path)}
     meta.update(names_from_path(path))
     meta.update({key: custom[key] for key in ('scenario', 'controller') if custom.get(key)})
-    if (~keep).any():
-        meta['samples_dropped'] = int((~keep).sum())
-    return Trace(time=time, setpoint=desired, force=force[keep],
-                 **{signal: values[keep] for signal, values in aligned.items()}, meta=meta)
+    if sent > stamps.size:
+        meta['samples_dropped'] = sent - int(stamps.size)
+    return Trace(time=time, setpoint=desired, force=force, **aligned, meta=meta)
 
 
 def _qos(latched: bool) -> list[Any]:
@@ -252,16 +252,11 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
     if axis not in AXES:
         raise ValueError(f'axis = {axis!r} must be one of {", ".join(AXES)}')
     store = typestore()
-    types = store.types
-    Float64, Time = types['std_msgs/msg/Float64'], types['builtin_interfaces/msg/Time']
-    Header, Vector3 = types['std_msgs/msg/Header'], types['geometry_msgs/msg/Vector3']
-    Wrench, WrenchStamped = types['geometry_msgs/msg/Wrench'], types[
-        'geometry_msgs/msg/WrenchStamped']
-    Clock = types['rosgraph_msgs/msg/Clock']
     chosen = list(topics.ALL if topics_to_write is None else topics_to_write)
     stamps = np.rint(np.asarray(trace.time) * 1e9).astype(np.int64)
-    signals = dict(_SIGNALS)
-    by_topic = {topic: name for name, topic in signals.items()}
+    signals = {topic: [name for name, t, _ in _SIGNALS if t is topic] for topic in chosen}
+    frame = frame_id.encode()
+    index = AXES.index(axis)
     out = Path(path)
     writer = Writer(out, version=9, storage_plugin=plugins[storage])
     for key in ('scenario', 'controller'):
@@ -271,37 +266,40 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
     try:
         connections = {}
         for topic in chosen:
-            signal = by_topic.get(topic)
-            if signal is not None and not np.isfinite(getattr(trace, signal)).any():
+            names = signals[topic]
+            if topic is topics.SIM_JOINT_STATES:
+                continue  # the true state is no signal of a Trace
+            if names and not any(np.isfinite(getattr(trace, name)).any() for name in names):
                 continue
             connections[topic] = writer.add_connection(
                 topic_name(topic, namespace), topic.type, typestore=store,
                 offered_qos_profiles=_qos(topic.latched))
-        serialize = store.serialize_cdr
         last_setpoint = math.nan
+        columns = {name: np.asarray(getattr(trace, name), dtype=float).tolist()
+                   for name in ('force', 'setpoint', *(row[0] for row in _SIGNALS))}
         for i, stamp in enumerate(stamps.tolist()):
-            sec, nanosec = divmod(stamp, 1_000_000_000)
-            t = Time(sec=sec, nanosec=nanosec)
-            if topics.CLOCK in connections:
-                writer.write(connections[topics.CLOCK], stamp,
-                             serialize(Clock(clock=t), Clock.__msgtype__))
             for topic, connection in connections.items():
                 if topic is topics.CLOCK:
-                    continue
-                if topic is topics.FORCE:
-                    xyz = {'x': 0.0, 'y': 0.0, 'z': 0.0, axis: float(trace.force[i])}
-                    msg = WrenchStamped(
-                        header=Header(stamp=t, frame_id=frame_id),
-                        wrench=Wrench(force=Vector3(**xyz), torque=Vector3(x=0.0, y=0.0, z=0.0)))
+                    data = cdr.HEADER + cdr.stamp_bytes(stamp)
+                elif topic is topics.FORCE:
+                    data = cdr.wrench(stamp, frame, index, columns['force'][i])
                 elif topic is topics.FORCE_SETPOINT:
-                    value = float(trace.setpoint[i])
+                    value = columns['setpoint'][i]
                     if value == last_setpoint:
                         continue
                     last_setpoint = value
-                    msg = Float64(data=value)
+                    data = cdr.float64(value)
+                elif topic is topics.JOINT_STATES:
+                    data = cdr.joint_state(stamp, frame, b'piezo_' + axis.encode(),
+                                           columns['position'][i], columns['velocity'][i])
+                elif topic is topics.COMMAND:
+                    data = cdr.vector3(stamp, frame, columns['voltage'][i], columns['effort'][i],
+                                       columns['disturbance_estimate'][i])
+                elif topic in (topics.SIM_CONTACT_FORCE, topics.SIM_DISTURBANCE):
+                    data = cdr.wrench(stamp, frame, index, columns[signals[topic][0]][i])
                 else:
-                    msg = Float64(data=float(getattr(trace, by_topic[topic])[i]))
-                writer.write(connection, stamp, serialize(msg, topic.type))
+                    continue  # no signal of the trace for it (sim/joint_states)
+                writer.write(connection, stamp, data)
     except BaseException:
         writer.close()
         raise

@@ -8,9 +8,7 @@ import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params, topics
-from piezo_force_control.nodes.sync import StepInputs
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 import rclpy
@@ -19,7 +17,6 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from std_msgs.msg import Float64
 
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.CONTROL_DEPTH,
@@ -163,63 +160,32 @@ class ParameterBinding:
             self._on_change(self.values, {p.name for p in parameters})
 
 
-SENSORS = ('force', 'position', 'velocity')
-"""The plant's sensor inputs of a step, as named in :class:`StepNode`."""
-
-
-class StepNode(Node):
+class SetpointSubscriptions:
     """
-    A node that runs one control step when the inputs of a step have arrived.
+    ``force_setpoint`` from a publisher of any durability, each message taken once.
 
-    Declares the node's parameters from :mod:`piezo_force_control.params` (``lockstep``,
-    ``control_rate``, ``axis`` among them), subscribes ``force`` (its ``axis`` component and
-    header stamp) and the Float64 ``inputs``, keeps them in a
-    :class:`~piezo_force_control.nodes.sync.StepInputs` and calls :meth:`_try_step` on every
-    message; a subclass decides there whether its step runs. It also owns the ``/diagnostics``
-    publisher.
-
-    Parameters
-    ----------
-    node_name : str
-        Name of the node and of its parameter table.
-    on_parameters : callable
-        ``on_parameters(values, changed_names)`` after every accepted parameter set.
-    inputs : dict of str to Topic
-        The Float64 inputs besides the sensors' force, by the name the step reads them by.
-
+    A transient-local subscription gets the last value a latched publisher sent before the
+    controller started, but never matches a volatile publisher (``ros2 topic pub``, rqt); a
+    volatile one matches both but gets no history. So there are both, and a message that
+    arrives on both (a transient-local publisher matches both) is taken once: by its
+    publication time and sequence number. A message published before the one in use is
+    ignored, so the two queues cannot reorder setpoints.
     """
 
-    def __init__(self, node_name: str,
-                 on_parameters: Callable[[dict[str, Any], set[str]], None],
-                 inputs: dict[str, topics.Topic]) -> None:
-        super().__init__(node_name)
-        self.parameters = ParameterBinding(self, node_name, on_parameters)
-        values = self.parameters.values
-        self.lockstep: bool = values['lockstep']
-        self.period: float = 1.0 / values['control_rate']  # s
-        self.axis: str = values['axis']
-        self.inputs = StepInputs(('force',) + tuple(inputs))
-        self._force_stamp = 0  # ns: header stamp of the newest force sample
-        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                  DIAGNOSTICS_QOS)
-        self.create_subscription(WrenchStamped, topics.FORCE.name, self._on_force,
-                                 qos(topics.FORCE))
-        for name, topic in inputs.items():
-            self.create_subscription(Float64, topic.name,
-                                     lambda msg, name=name: self._on_value(name, msg.data),
-                                     qos(topic))
+    def __init__(self, node: Node, callback: Callable[[float], None]) -> None:
+        self._callback = callback
+        self._newest = (-1, -1)  # (source timestamp ns, publication sequence number)
+        for durability in (DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE):
+            profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                                 reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+            node.create_subscription(Float64, topics.FORCE_SETPOINT.name, self._on, profile)
 
-    def _on_force(self, msg: WrenchStamped) -> None:
-        self._force_stamp = Time.from_msg(msg.header.stamp).nanoseconds
-        self._on_value('force', getattr(msg.wrench.force, self.axis))
-
-    def _on_value(self, name: str, value: float) -> None:
-        self.inputs.put(name, value)
-        self._try_step()
-
-    def _try_step(self) -> None:
-        """Run the step if its inputs are there (see :mod:`piezo_force_control.nodes.sync`)."""
-        raise NotImplementedError
+    def _on(self, msg: Float64, info: Any) -> None:
+        key = (info['source_timestamp'], info.get('publication_sequence_number') or 0)
+        if key <= self._newest:
+            return
+        self._newest = key
+        self._callback(msg.data)
 
 
 def float_message(value: float) -> Float64:

@@ -475,11 +475,8 @@ class BagRecorder(Node):
         clock = next((i for i, t in enumerate(recorded) if t.system is topics.CLOCK), None)
         self._reference = force if force is not None else clock
         for index, topic in enumerate(recorded):
-            if index in (force, clock):
+            if index == clock or (topic.system is not None and topic.system.stamped):
                 topic.rule = OWN
-            elif (force is not None and topic.system is not None and not topic.latched
-                  and topic.system.publisher == topics.FORCE.publisher):
-                topic.rule = NEXT
         return recorded
 
     def _subscription_qos(self, topic: RecordedTopic) -> QoSProfile:

@@ -1,0 +1,303 @@
+"""
+The force controller's loop logic: step matching, safety and the law, fed stamped inputs.
+
+ROS-free. :class:`ControlLoop` takes every input the ``force_controller`` node receives as
+(value, stamp, time) and returns the commands to send; the node only converts messages, and the
+offline runner and the fault tests drive the very same object with a simulated clock. So what
+the node does under a fault is what the offline tests show.
+
+One lockstep step k (stamps in ns, :mod:`piezo_force_control.protocol`):
+
+* the step needs ``force`` and ``joint_states`` stamped t_k, and the observer's
+  :class:`~piezo_force_control.observer.EstimateTerms` stamped t_{k-1} (the step answered
+  before; the first step after start-up needs none: ``d_hat = 0`` there);
+* a latched controller waits for the same inputs, except one older than the watchdog timeout
+  (a dead publisher): the safe voltage never waits for that;
+* a re-sent step (force stamped with the step answered last) is answered again with the same
+  command, or the safe one if a fault latched since; nothing is integrated twice;
+* duplicates and late messages are dropped and counted.
+
+Real time: a step runs on every complete sample with the newest estimate terms; until every
+input has arrived once the controller answers with the safe voltage. The watchdog ages a
+sample by the clock that stamped it: the caller passes ``now`` on that clock (system time);
+in lockstep ``now`` is wall time (simulated time stops with the loop).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+import math
+from typing import Any
+
+from piezo_force_control.controllers import Command, ForceController
+from piezo_force_control.model import Measurement
+from piezo_force_control.observer import EstimateTerms
+from piezo_force_control.protocol import Arrival, StepBook
+from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT
+
+SAMPLE = ('force', 'state')
+"""The two messages of a sample (``force`` and ``joint_states``), in the step book."""
+ESTIMATE = 'disturbance'
+"""The observer's input as the safety layer names it."""
+
+
+@dataclass(frozen=True)
+class Answer:
+    """
+    The controller's answer to one step.
+
+    Attributes
+    ----------
+    stamp : int
+        Stamp (ns) of the step it answers.
+    command : Command
+        Voltage (V) and applied effort (N).
+    estimate : float
+        Disturbance estimate d_hat (N) the step used (0 in the safe state).
+
+    """
+
+    stamp: int
+    command: Command
+    estimate: float
+
+
+@dataclass
+class Window:
+    """Counts of one reporting window of ``/diagnostics``."""
+
+    steps: int = 0
+    clamped: int = 0
+    slew_limited: int = 0
+
+
+Notify = Callable[[str, str], None]
+"""``notify(level, text)``: level ``'error'`` (a fault latched) or ``'warning'``."""
+
+
+class ControlLoop:
+    """
+    The ``force_controller``'s step logic (see the module docstring).
+
+    Parameters
+    ----------
+    values : mapping
+        The ``force_controller`` parameter set (:mod:`piezo_force_control.params`).
+    notify : callable, optional
+        Called with ``(level, text)`` when a fault latches or an input is ignored.
+
+    """
+
+    def __init__(self, values: Mapping[str, Any], notify: Notify | None = None) -> None:
+        self.lockstep: bool = bool(values['lockstep'])
+        self.period: float = 1.0 / float(values['control_rate'])  # s
+        self.controller = ForceController.from_params(values)
+        self.safety = SafetySupervisor(SafetyConfig.from_params(values))
+        self.setpoint: float = float(values['force_setpoint'])
+        self.book = StepBook(SAMPLE)
+        self.window = Window()
+        self.notes: list[str] = []
+        self.last: Answer | None = None
+        self._terms: dict[int, EstimateTerms] = {}
+        self._newest_terms: EstimateTerms | None = None
+        self._notify = notify or (lambda level, text: None)
+
+    # -- parameters and setpoint ---------------------------------------------------------
+
+    def apply_params(self, values: Mapping[str, Any], changed: set[str]) -> None:
+        """Take a validated parameter set; a set that cannot be applied latches the fault."""
+        try:
+            config = SafetyConfig.from_params(values)
+            self.controller.apply_params(values)
+        except ValueError as error:
+            self.trip(f'parameter set could not be applied: {error}', math.nan)
+            return
+        self.safety.apply(config)
+        if 'force_setpoint' in changed or not self.setpoint < config.force_limit:
+            if 'force_setpoint' not in changed:
+                self.note(f'force_setpoint {self.setpoint:g} N is not below the new '
+                          f'force_limit {config.force_limit:g} N: back to the parameter '
+                          f'force_setpoint {values["force_setpoint"]:g} N')
+            self.setpoint = float(values['force_setpoint'])
+
+    def on_setpoint(self, value: float, now: float) -> list[Answer]:
+        """Take a ``force_setpoint`` message (N) received at ``now`` (s)."""
+        if self.safety.observe(SETPOINT, value, now) is not None:
+            return self._tripped(self.safety.reason)
+        if not math.isfinite(value):
+            return []  # latched already; never used
+        limit = self.safety.config.force_limit
+        if not value < limit:
+            self.note(f'force_setpoint message {value:g} N ignored: not below force_limit '
+                      f'{limit:g} N (holding {self.setpoint:g} N)')
+            return []
+        self.setpoint = value
+        return []
+
+    def note(self, text: str) -> None:
+        """Report an ignored input or a changed setting in this diagnostics window."""
+        if text not in self.notes and len(self.notes) < 3:
+            self.notes.append(text)
+        self._notify('warning', text)
+
+    # -- inputs --------------------------------------------------------------------------
+
+    def _sampled(self, stamp: int, now: float) -> float:
+        # Real time: a sample is as old as its stamp says (same clock as now); lockstep: the
+        # wall time it arrived.
+        return now if self.lockstep else stamp * 1e-9
+
+    def on_force(self, stamp: int, force: float, now: float) -> list[Answer]:
+        """Take the ``force`` (N) of the sample stamped ``stamp`` (ns), received at ``now``."""
+        answers = self._observe('force', force, self._sampled(stamp, now))
+        arrival = self.book.put('force', stamp, force)
+        if arrival is Arrival.ANSWERED and self.last is not None:
+            # The plant re-sent the step: the same answer, or the safe one if latched since.
+            command = self._hold() if self.safety.latched else self.last.command
+            return answers + [self._send(stamp, command, self.last.estimate)]
+        return answers + self._try(now)
+
+    def on_state(self, stamp: int, position: float, velocity: float,
+                 now: float) -> list[Answer]:
+        """Take position (m) and velocity (m/s) of the sample stamped ``stamp`` (ns)."""
+        sampled = self._sampled(stamp, now)
+        answers = self._observe('position', position, sampled)
+        answers += self._observe('velocity', velocity, sampled)
+        self.book.put('state', stamp, (position, velocity))
+        return answers + self._try(now)
+
+    def on_terms(self, stamp: int, terms: EstimateTerms, now: float) -> list[Answer]:
+        """Take the observer's terms computed from the step stamped ``stamp`` (ns)."""
+        finite = math.isfinite(terms.offset) and math.isfinite(terms.velocity_gain)
+        answers = self._observe(ESTIMATE, terms.offset if finite else math.nan,
+                                self._sampled(stamp, now))
+        answered = self.book.answered
+        if answered is None or stamp >= answered:
+            self._terms[stamp] = terms
+            if self._newest_terms is None or finite:
+                self._newest_terms = terms
+            for old in [s for s in self._terms if answered is not None and s < answered]:
+                del self._terms[old]
+        return answers + self._try(now)
+
+    def _observe(self, name: str, value: float, sampled: float) -> list[Answer]:
+        if self.safety.observe(name, value, sampled) is not None:
+            return self._tripped(self.safety.reason)
+        return []
+
+    # -- the step ------------------------------------------------------------------------
+
+    def _required(self, now: float) -> tuple[bool, tuple[str, ...]]:
+        """Return whether the step needs the estimate, and which sample parts it needs."""
+        if not self.safety.latched:
+            return True, SAMPLE
+        watchdog = self.safety.watchdog
+        ages = watchdog.ages(now)
+        fresh = {name: ages[name] <= watchdog.timeout for name in ages}
+        parts = ('force',) + (('state',) if fresh['position'] and fresh['velocity'] else ())
+        return fresh[ESTIMATE], parts
+
+    def _try(self, now: float) -> list[Answer]:
+        """Run the newest complete step if its inputs are there."""
+        needs_estimate, parts = self._required(now)
+        stamp = self._complete(parts)
+        if stamp is None:
+            return []
+        previous = self.book.answered
+        terms: EstimateTerms | None
+        if self.lockstep:
+            terms = None if previous is None else self._terms.get(previous)
+            if terms is None and previous is not None and needs_estimate:
+                return []  # this step's estimate is still on its way
+        else:
+            terms = self._newest_terms
+        inputs = self.book.take(stamp)
+        self._terms = {s: t for s, t in self._terms.items() if s >= stamp}
+        safety = self.safety
+        if not safety.latched and not self.lockstep and (terms is None or not safety.armed):
+            # Real-time start-up: no control before every input has arrived once.
+            return [self._send(stamp, self._hold(), 0.0)]
+        if not safety.latched and safety.check_step(now) is not None:
+            self._notify('error', self._latched_text())
+        if safety.latched:
+            return [self._send(stamp, self._hold(), 0.0)]
+        position, velocity = inputs['state']
+        estimate = 0.0 if terms is None else terms.at(velocity)
+        dt = self.period
+        if not self.lockstep and previous is not None:
+            dt = (stamp - previous) * 1e-9
+            if not 0.0 < dt < math.inf:
+                dt = self.period
+        command = self._control(Measurement(position, velocity, inputs['force']), estimate, dt)
+        return [self._send(stamp, command, estimate if command is not None else 0.0)]
+
+    def _complete(self, parts: tuple[str, ...]) -> int | None:
+        names = self.book.names
+        self.book.names = parts
+        try:
+            return self.book.complete()
+        finally:
+            self.book.names = names
+
+    def _control(self, measurement: Measurement, estimate: float, dt: float) -> Command:
+        try:
+            command = self.controller.step(measurement, self.setpoint, estimate, dt)
+        except ValueError as error:  # the compensator refuses a non-finite effort
+            self.trip(f'controller output not finite ({error})', math.nan)
+            return self._hold()
+        if not (math.isfinite(command.voltage) and math.isfinite(command.effort)):
+            self.trip(f'controller output not finite (voltage {command.voltage!r} V, '
+                      f'effort {command.effort!r} N)', math.nan)
+            return self._hold()
+        return command
+
+    def _hold(self) -> Command:
+        """Return the safe command; every integrator is reset (ForceController.hold)."""
+        return self.controller.hold(self.safety.config.safe_voltage)
+
+    def _send(self, stamp: int, command: Command, estimate: float) -> Answer:
+        answer = Answer(stamp, command, estimate)
+        self.last = answer
+        window = self.window
+        window.steps += 1
+        window.clamped += command.clamped
+        window.slew_limited += command.slew_limited
+        return answer
+
+    # -- faults --------------------------------------------------------------------------
+
+    def _latched_text(self) -> str:
+        return (f'fault latched: {self.safety.reason}; commanding safe_voltage '
+                f'{self.safety.config.safe_voltage:g} V until reset_fault')
+
+    def trip(self, reason: str, now: float) -> list[Answer]:
+        """Latch the fault with ``reason`` (unless latched) and return what to send now."""
+        if self.safety.trip(reason, now) is None:
+            return []
+        return self._tripped(reason)
+
+    def _tripped(self, reason: str) -> list[Answer]:
+        self._notify('error', self._latched_text())
+        if self.lockstep:
+            return []  # the pending step is answered safe once its inputs are in
+        return [self._send(self.book.answered or 0, self._hold(), 0.0)]
+
+    def on_tick(self, now: float) -> list[Answer]:
+        """Check the watchdog at ``now`` (s); answer a step waiting for a dead input."""
+        if self.safety.check_watchdog(now) is not None:
+            answers = self._tripped(self.safety.reason)
+            return answers + (self._try(now) if self.lockstep else [])
+        if self.lockstep and self.safety.latched:
+            return self._try(now)
+        return []
+
+    def keep_safe(self) -> list[Answer]:
+        """Real time: the safe command again while latched and no input comes."""
+        if self.lockstep or not self.safety.latched:
+            return []
+        return [self._send(self.book.answered or 0, self._hold(), 0.0)]
+
+    def reset_fault(self, now: float) -> tuple[bool, str]:
+        """Clear the latched fault if no unsafe condition holds at ``now`` (s)."""
+        return self.safety.reset(now)

@@ -1,0 +1,138 @@
+"""
+The disturbance observer's loop logic: step matching, holding and gap bridging (ROS-free).
+
+:class:`ObserverLoop` takes what the ``disturbance_observer`` node receives as stamped values
+and returns the :class:`~piezo_force_control.observer.EstimateTerms` to publish; the offline
+runner and the fault tests drive the same object.
+
+Step k (stamps in ns, :mod:`piezo_force_control.protocol`) needs ``force`` and
+``joint_states`` of sample k and the controller's ``command`` answering it (the effort T_k
+applied over [k, k+1]). It then integrates eq. 33 over that period and publishes the terms
+of ``d_hat[k+1]`` stamped t_k, before sample k+1 exists: the observer is off the loop's
+critical path (the controller completes ``d_hat[k+1] = z1 + L m x'[k+1]``).
+
+* A step with a non-finite input is never integrated: the terms hold the estimate of the last
+  good sample (velocity gain 0), so the loop still gets one answer per step; at the next good
+  sample the gap is bridged period by period with the last good sample held and the efforts
+  that were applied (an outage longer than :data:`MAX_BRIDGED_PERIODS` is not bridged).
+* A re-sent step (force stamped with the step answered last) is answered again.
+* A non-finite estimate of its own restarts the observer from ``d_hat = 0``.
+
+The period of each Euler step is the control period, in real time too (the next sample's
+time is not known when the terms are sent).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+import math
+from typing import Any
+
+from piezo_force_control.model import Measurement
+from piezo_force_control.observer import DisturbanceObserver, EstimateTerms
+from piezo_force_control.protocol import Arrival, StepBook
+
+MAX_BRIDGED_PERIODS = 1000
+"""Longest gap (periods) bridged step by step; after a longer one the state just goes on."""
+
+STEP = ('force', 'state', 'command')
+"""The messages of one observer step: the sample and the command that answers it."""
+
+
+@dataclass
+class Health:
+    """What the observer did in one reporting window of ``/diagnostics``."""
+
+    held: int = 0
+    held_inputs: set[str] = field(default_factory=set)
+    restarts: int = 0
+
+
+class ObserverLoop:
+    """
+    The ``disturbance_observer``'s step logic (see the module docstring).
+
+    Parameters
+    ----------
+    values : mapping
+        The ``disturbance_observer`` parameter set (:mod:`piezo_force_control.params`).
+
+    """
+
+    def __init__(self, values: Mapping[str, Any]) -> None:
+        self.period: float = 1.0 / float(values['control_rate'])  # s
+        self.observer = DisturbanceObserver.from_params(values)
+        self.book = StepBook(STEP)
+        self.health = Health()
+        self.held_total = 0
+        self.last: tuple[int, EstimateTerms] | None = None
+        self._good: Measurement | None = None   # last integrated sample
+        self._bridge: list[float] = []          # efforts of the held steps since then
+        self._good_effort = 0.0                 # effort applied after the last good sample
+
+    def apply_params(self, values: Mapping[str, Any]) -> None:
+        """Take a validated parameter set; the estimate stays continuous."""
+        self.observer.apply_params(values)
+
+    def on_force(self, stamp: int, force: float) -> list[tuple[int, EstimateTerms]]:
+        """Take the ``force`` (N) of the sample stamped ``stamp`` (ns)."""
+        if self.book.put('force', stamp, force) is Arrival.ANSWERED and self.last is not None:
+            return [self.last]  # a re-sent step: the same answer again
+        return self._try()
+
+    def on_state(self, stamp: int, position: float,
+                 velocity: float) -> list[tuple[int, EstimateTerms]]:
+        """Take position (m) and velocity (m/s) of the sample stamped ``stamp`` (ns)."""
+        self.book.put('state', stamp, (position, velocity))
+        return self._try()
+
+    def on_command(self, stamp: int, effort: float) -> list[tuple[int, EstimateTerms]]:
+        """Take the applied effort T (N) of the command answering the step ``stamp`` (ns)."""
+        self.book.put('command', stamp, effort)
+        return self._try()
+
+    def _try(self) -> list[tuple[int, EstimateTerms]]:
+        stamp = self.book.complete()
+        if stamp is None:
+            return []
+        inputs = self.book.take(stamp)
+        position, velocity = inputs['state']
+        measurement = Measurement(position, velocity, inputs['force'])
+        effort = inputs['command']
+        bad = [name for name, value in (('force', measurement.force), ('position', position),
+                                        ('velocity', velocity), ('effort', effort))
+               if not math.isfinite(value)]
+        if bad:
+            terms = self._hold(bad, effort)
+        else:
+            terms = self._integrate(measurement, effort)
+        self.last = (stamp, terms)
+        return [self.last]
+
+    def _hold(self, bad: list[str], effort: float) -> EstimateTerms:
+        """Skip a step with non-finite inputs: keep the state, answer the held estimate."""
+        self.health.held += 1
+        self.health.held_inputs.update(bad)
+        self.held_total += 1
+        if self._good is not None:
+            last = self._bridge[-1] if self._bridge else self._good_effort
+            self._bridge.append(effort if math.isfinite(effort) else last)
+        return EstimateTerms(self.observer.estimate, 0.0)
+
+    def _integrate(self, measurement: Measurement, effort: float) -> EstimateTerms:
+        observer = self.observer
+        if self._good is not None and len(self._bridge) <= MAX_BRIDGED_PERIODS:
+            for held_effort in self._bridge:  # zero-order hold of the last good sample
+                observer.advance(self._good, held_effort, self.period)
+        self._bridge = []
+        terms = observer.advance(measurement, effort, self.period)
+        if not (math.isfinite(terms.offset) and math.isfinite(terms.velocity_gain)
+                and math.isfinite(observer.estimate)):
+            self.health.restarts += 1
+            observer.reset()
+            self._good = None
+            return EstimateTerms(0.0, 0.0)
+        self._good = measurement
+        self._good_effort = effort
+        return terms

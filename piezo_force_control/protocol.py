@@ -1,0 +1,161 @@
+"""
+The step protocol: which stamped message belongs to which control step (ROS-free).
+
+Every per-step message carries the sample time t_k of the step it belongs to (its header
+stamp, in ns). DDS keeps the order of messages within a topic, not across topics, and a
+re-sent, duplicated, delayed or reordered message must never be taken for another step's. So
+every decision here is made by stamp, never by arrival order:
+
+* :class:`StepBook` gathers the inputs of a step (all stamped ``t_k``) and says when a step
+  is complete, whether a message is a duplicate, belongs to a step already answered (a re-sent
+  one, to be answered again) or to an older one (late: dropped);
+* :class:`CommandGate` is the plant's side: it applies a command only to the step it answers.
+
+Stamps are integers (ns); the lockstep grid is ``t_k = k * period``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+import enum
+from typing import Any
+
+
+class Arrival(enum.Enum):
+    """What a stamped message is to the step it names."""
+
+    NEW = 'new'                # an input of a step not answered yet
+    DUPLICATE = 'duplicate'    # the same input of the same pending step again: ignored
+    ANSWERED = 'answered'      # an input of the step answered last (a re-sent step)
+    LATE = 'late'              # an input of a step older than the last answered: dropped
+
+
+@dataclass
+class Counts:
+    """How many messages of each kind a book or gate has seen (for ``/diagnostics``)."""
+
+    duplicate: int = 0
+    answered: int = 0
+    late: int = 0
+
+    def add(self, arrival: Arrival) -> None:
+        """Count one message that was not new."""
+        if arrival is Arrival.DUPLICATE:
+            self.duplicate += 1
+        elif arrival is Arrival.ANSWERED:
+            self.answered += 1
+        elif arrival is Arrival.LATE:
+            self.late += 1
+
+
+class StepBook:
+    """
+    The pending inputs of control steps, by stamp.
+
+    Parameters
+    ----------
+    names : iterable of str
+        The inputs every step needs (each one message per step, stamped with the step).
+
+    Notes
+    -----
+    A step is complete when every input with its stamp is in. Steps are answered in stamp
+    order; when a newer step is complete, an older incomplete one can never be (in lockstep
+    the plant publishes step k+1 only after step k was answered; in real time the newer
+    sample supersedes it), so :meth:`take` drops it.
+
+    """
+
+    def __init__(self, names: Iterable[str]) -> None:
+        self.names = tuple(names)
+        self.answered: int | None = None  # stamp (ns) of the step answered last
+        self.counts = Counts()
+        self._pending: dict[int, dict[str, Any]] = {}
+
+    def put(self, name: str, stamp: int, value: Any) -> Arrival:
+        """
+        File input ``name`` of the step stamped ``stamp`` (ns).
+
+        Returns
+        -------
+        Arrival
+            NEW if it was filed; otherwise what it is (and it is not filed).
+
+        """
+        answered = self.answered
+        if answered is not None and stamp <= answered:
+            arrival = Arrival.ANSWERED if stamp == answered else Arrival.LATE
+        else:
+            inputs = self._pending.setdefault(stamp, {})
+            if name in inputs:
+                arrival = Arrival.DUPLICATE
+            else:
+                inputs[name] = value
+                return Arrival.NEW
+        self.counts.add(arrival)
+        return arrival
+
+    def complete(self) -> int | None:
+        """Return the stamp of the newest complete pending step, or None."""
+        names = self.names
+        ready = [stamp for stamp, inputs in self._pending.items()
+                 if all(name in inputs for name in names)]
+        return max(ready) if ready else None
+
+    def pending(self, stamp: int) -> dict[str, Any]:
+        """Return the inputs of step ``stamp`` that are in so far (a copy)."""
+        return dict(self._pending.get(stamp, {}))
+
+    def take(self, stamp: int) -> dict[str, Any]:
+        """
+        Mark step ``stamp`` answered and return its inputs; drop every older pending step.
+
+        The inputs that are not in (an input that went stale) are missing from the result.
+        """
+        inputs = self._pending.pop(stamp, {})
+        for older in [s for s in self._pending if s < stamp]:
+            del self._pending[older]
+        self.answered = stamp
+        return inputs
+
+    def reset(self) -> None:
+        """Forget every pending step and the last answered one (a restart of the loop)."""
+        self._pending.clear()
+        self.answered = None
+
+
+class CommandGate:
+    """
+    The plant's side of the protocol: apply a command only to the step it answers.
+
+    The plant publishes step k, then waits (:meth:`expect`). A command stamped ``t_k`` is
+    applied once; any other (a duplicate of an answered step, a late one, one for a step never
+    sent) is counted and dropped.
+    """
+
+    def __init__(self) -> None:
+        self.expected: int | None = None  # stamp (ns) of the step waiting for its command
+        self.answered: int | None = None  # stamp (ns) of the step applied last
+        self.counts = Counts()
+        self.foreign = 0  # commands for a step that was never sent
+
+    def expect(self, stamp: int) -> None:
+        """Wait for the command of the step stamped ``stamp`` (ns)."""
+        self.expected = stamp
+
+    def offer(self, stamp: int) -> bool:
+        """Return True if a command stamped ``stamp`` (ns) is the awaited one (then no more)."""
+        expected = self.expected
+        if expected is not None and stamp == expected:
+            self.expected = None
+            self.answered = stamp
+            return True
+        answered = self.answered
+        if answered is not None and stamp == answered:
+            self.counts.add(Arrival.ANSWERED)
+        elif answered is not None and stamp < answered:
+            self.counts.add(Arrival.LATE)
+        else:
+            self.foreign += 1
+        return False
