@@ -266,15 +266,31 @@ class PiezoPlant:
         """Amplifier voltage held over the current period (V), after clipping."""
         return self._voltage
 
-    def _in_contact(self, position: float, velocity: float) -> bool:
-        env = self.config.environment
-        return (position > env.contact_position
-                and env.damping * velocity + env.stiffness * (position - env.contact_position)
-                >= 0.0)
+    def _in_contact(self, position: float, velocity: float, load: float) -> bool:
+        """
+        Return True when the tip presses on the object: touching, and a force >= 0.
 
-    def contact_force(self, position: float, velocity: float, acceleration: float) -> float:
-        """Return the true contact force F_e (N) for a state."""
-        if not self._in_contact(position, velocity):
+        ``load`` (N) is the force on the stage besides its own and the object's reaction (the
+        drive k H(v) plus the external disturbance). The object never pulls (no adhesion):
+        contact ends where its force ``m_e x'' + c_e x' + k_e (x - x_c)``, with the
+        acceleration of the joint motion, would be negative.
+        """
+        env = self.config.environment
+        if not position > env.contact_position:
+            return False
+        spring = env.damping * velocity + env.stiffness * (position - env.contact_position)
+        if env.mass == 0.0:
+            return spring >= 0.0
+        true = self._true
+        acceleration = (load - (true.damping + env.damping) * velocity - true.stiffness * position
+                        - env.stiffness * (position - env.contact_position)
+                        ) / (true.mass + env.mass)
+        return env.mass * acceleration + spring >= 0.0
+
+    def contact_force(self, position: float, velocity: float, acceleration: float,
+                      load: float) -> float:
+        """Return the true contact force F_e (N) of a state under ``load`` (N, see above)."""
+        if not self._in_contact(position, velocity, load):
             return 0.0
         env = self.config.environment
         return (env.mass * acceleration + env.damping * velocity
@@ -288,13 +304,13 @@ class PiezoPlant:
         x, xd = self.position, self.velocity
         external = cfg.disturbance(self.time)
         drive = true.stiffness * self._drive
-        if self._in_contact(x, xd):
+        if self._in_contact(x, xd, drive + external):
             acceleration = (drive + external - (true.damping + env.damping) * xd
                             - true.stiffness * x - env.stiffness * (x - env.contact_position)
                             ) / (true.mass + env.mass)
         else:
             acceleration = (drive + external - true.damping * xd - true.stiffness * x) / true.mass
-        contact = self.contact_force(x, xd, acceleration)
+        contact = self.contact_force(x, xd, acceleration, drive + external)
         nominal = cfg.model
         believed = self._drive if self._reference is None else (
             self._reference.applied_displacement)
@@ -323,7 +339,7 @@ class PiezoPlant:
         x, xd = self.position, self.velocity
         for i in range(cfg.substeps):
             u = drive + cfg.disturbance(t0 + (i + 0.5) * h)
-            if self._in_contact(x, xd):
+            if self._in_contact(x, xd, u):
                 p11, p12, p21, p22, g1, g2 = self._contact
                 u += env.stiffness * env.contact_position
             else:

@@ -61,6 +61,20 @@ def test_the_object_never_pulls_on_the_tip():
     assert forces[-1] == 0.0   # retracted: out of contact
 
 
+def test_an_object_with_mass_never_pulls_and_lets_go_while_still_overlapping():
+    # A heavy object (m_e = m) on a fast retract: its inertia m_e x'' would pull (a negative
+    # force) if contact lasted while the tip overlaps it. Contact must end at F_e = 0 first.
+    env = Environment(2000.0, 1.0, 0.02, 20e-6)
+    plant = _plant(environment=env)
+    _hold(plant, 20.0, 3000)   # press hard
+    samples = [(plant.step(-20.0), plant.sample())[1] for _ in range(3000)]
+    forces = np.array([s.contact_force for s in samples])
+    overlap = np.array([s.position > env.contact_position for s in samples])
+    assert forces.min() >= 0.0
+    assert np.any(overlap & (forces == 0.0))   # let go before the tip left the object
+    assert forces[-1] == 0.0
+
+
 def test_sensor_noise_is_seeded_and_has_the_given_deviation():
     def forces(seed):
         plant = _plant(force_noise=1e-3, force_bias=2e-3, seed=seed)
