@@ -23,6 +23,7 @@ setup(
         ('share/' + package_name + '/launch', _files('launch/*.launch.py')),
         ('share/' + package_name + '/config', _files('config/*.yaml')),
         ('share/' + package_name + '/config/scenarios', _files('config/scenarios/*.yaml')),
+        ('share/' + package_name + '/config/viewers', _files('config/viewers/*')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

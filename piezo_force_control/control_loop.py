@@ -40,6 +40,8 @@ SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
 ESTIMATE = 'disturbance'
 """The observer's input as the safety layer names it."""
+FAULT_MARK = 'fault latched: '
+"""Start of the log line of a latching fault (``bringup`` reads it from the log)."""
 
 
 @dataclass(frozen=True)
@@ -268,7 +270,7 @@ class ControlLoop:
     # -- faults --------------------------------------------------------------------------
 
     def _latched_text(self) -> str:
-        return (f'fault latched: {self.safety.reason}; commanding safe_voltage '
+        return (f'{FAULT_MARK}{self.safety.reason}; commanding safe_voltage '
                 f'{self.safety.config.safe_voltage:g} V until reset_fault')
 
     def trip(self, reason: str, now: float) -> list[Answer]:

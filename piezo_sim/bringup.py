@@ -10,12 +10,21 @@ code is non-zero if a node died or failed to stop.
 
 The plant ends the run itself: with ``exit_at_end`` it leaves when ``end_time`` is reached
 (exit code 0) or when the nodes do not connect within ``startup_timeout`` (exit code 3).
+
+Processes: SIGINT or SIGTERM to ``bringup`` stop every node (SIGINT to each, SIGKILL after
+the stop timeout) before it exits; a node never outlives ``bringup``, even one killed with
+SIGKILL: each node is started with ``PR_SET_PDEATHSIG`` (Linux), so the kernel sends it SIGTERM
+when ``bringup`` dies.
+
+Faults: the controller's log is read at the end; a run during which it latched a fault
+reports the reason and fails (exit code 1) unless ``--expect-fault``.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+import ctypes
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
@@ -25,6 +34,7 @@ import sys
 import time
 
 from piezo_force_control import params
+from piezo_force_control.control_loop import FAULT_MARK
 from piezo_force_control.controllers import MODES
 from piezo_force_control.resources import config_path
 from piezo_sim.runner import params_files, SCENARIOS
@@ -46,11 +56,39 @@ class Result:
     sim_time: float = 0.0
     wall_time: float = 0.0
     error: str = ''
+    faults: list[str] = field(default_factory=list)
+    expect_fault: bool = False
 
     @property
     def ok(self) -> bool:
-        """Return True when the run reached its end and every node stopped cleanly."""
-        return not self.error and all(code == 0 for code in self.returncodes.values())
+        """Return True when the run reached its end, every node stopped cleanly, no fault."""
+        return (not self.error and all(code == 0 for code in self.returncodes.values())
+                and (self.expect_fault or not self.faults))
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: get SIGTERM when the parent dies (Linux prctl)."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass  # not Linux: the signal handlers of run() still stop the nodes
+
+
+class Stop(Exception):
+    """SIGINT or SIGTERM arrived: stop the nodes and leave."""
+
+
+def _raise_stop(signum: int, frame: object) -> None:
+    raise Stop(signal.Signals(signum).name)
+
+
+def latched_faults(log_text: str) -> list[str]:
+    """Return the reasons of every fault the controller's log says latched."""
+    return [line.split(FAULT_MARK, 1)[1].split('; commanding')[0]
+            for line in log_text.splitlines() if FAULT_MARK in line]
 
 
 def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> list[str]:
@@ -67,7 +105,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         extra_files: Sequence[str] = (), bag: str | None = None,
         log_dir: str | None = None, startup_timeout: float = 60.0,
         run_timeout: float | None = None, progress: bool = False,
-        overrides: dict[str, Sequence[str]] | None = None, realtime: bool = False) -> Result:
+        overrides: dict[str, Sequence[str]] | None = None, realtime: bool = False,
+        expect_fault: bool = False) -> Result:
     """
     Run the system once; see the module docstring.
 
@@ -91,6 +130,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         ``{node: ['name:=value', ...]}`` extra ``-p`` arguments per node.
     realtime : bool
         Real-time mode (``config/realtime.yaml``: 1 kHz wall-clock loop, no sim time).
+    expect_fault : bool
+        A latched controller fault does not fail the run (it is still reported).
 
     """
     if realtime:
@@ -106,13 +147,14 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     if bag is not None:
         per_node[params.NODE_RECORDER] = [f'bag_path:={bag}', f'scenario:={scenario}',
                                           f'controller:={mode or "pi"}']
-        per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'startup_subscribers:=3',
-                                        'recorder_window:=40']
+        per_node[params.NODE_PLANT] += ['startup_subscribers:=3']
+        if not realtime:  # flow control: lockstep waits for the recorder; real time cannot
+            per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'recorder_window:=40']
     for node, assignments in (overrides or {}).items():
         per_node.setdefault(node, []).extend(assignments)
     order = [n for n in (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,
                          params.NODE_PLANT) if n in per_node]
-    result = Result()
+    result = Result(expect_fault=expect_fault)
     procs: dict[str, subprocess.Popen] = {}
     logs = []
     start = time.monotonic()
@@ -125,7 +167,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
                 logs.append(out)
             procs[node] = subprocess.Popen(
                 node_command(node, files, common + per_node[node]), stdout=out,
-                stderr=subprocess.STDOUT if out else None, env=os.environ.copy())
+                stderr=subprocess.STDOUT if out else None, env=os.environ.copy(),
+                preexec_fn=_die_with_parent)
         plant = procs[params.NODE_PLANT]
         while plant.poll() is None:
             time.sleep(0.05)
@@ -146,12 +189,31 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         if progress:
             print(f'  {scenario} / {mode}: {result.sim_time:g} s of sim time in '
                   f'{time.monotonic() - start:.1f} s', file=sys.stderr)
+    except Stop as stopped:
+        result.error = f'stopped by {stopped}'
     finally:
         result.wall_time = time.monotonic() - start
-        result.returncodes = stop(procs)
+        with _signals_deferred():
+            result.returncodes = stop(procs)
         for out in logs:
             out.close()
+    if log_dir is not None:
+        log = Path(log_dir) / f'{params.NODE_CONTROLLER}.log'
+        if log.is_file():
+            result.faults = latched_faults(log.read_text(encoding='utf-8', errors='replace'))
     return result
+
+
+class _signals_deferred:
+    """While stopping the nodes, a second SIGINT / SIGTERM must not abandon them."""
+
+    def __enter__(self) -> None:
+        self._old = {sig: signal.signal(sig, signal.SIG_IGN)
+                     for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
 
 
 def stop(procs: dict[str, subprocess.Popen], timeout: float = 15.0) -> dict[str, int | None]:
@@ -195,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='real-time mode (config/realtime.yaml: 1 kHz, no lockstep)')
     parser.add_argument('--timeout', type=float, default=None,
                         help='wall-time limit of the whole run (s)')
+    parser.add_argument('--expect-fault', action='store_true',
+                        help='a fault latched by the controller does not fail the run')
     args = parser.parse_args(argv)
     if args.bag and os.path.exists(args.bag):
         parser.error(f'--bag {args.bag} exists; choose a new path')
@@ -206,12 +270,29 @@ def main(argv: list[str] | None = None) -> int:
                          f'{", ".join(NODES)}')
         overrides.setdefault(node, []).append(assignment)
     mode = args.mode or (None if args.realtime else 'proposed')
-    result = run(args.scenario, mode, args.duration, args.params, args.bag, args.log_dir,
-                 run_timeout=args.timeout, progress=True, overrides=overrides,
-                 realtime=args.realtime)
-    print(f'{args.scenario} / {mode or "pi"}: {result.sim_time:.4f} s of sim time in '
+    log_dir = args.log_dir
+    temporary = None
+    if log_dir is None:  # the controller's log tells whether a fault latched
+        import tempfile
+        temporary = tempfile.TemporaryDirectory(prefix='bringup-')
+        log_dir = temporary.name
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _raise_stop)
+    try:
+        result = run(args.scenario, mode, args.duration, args.params, args.bag, log_dir,
+                     run_timeout=args.timeout, progress=True, overrides=overrides,
+                     realtime=args.realtime, expect_fault=args.expect_fault)
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_DFL)
+    print(f'{args.scenario} / {mode or "proposed"}: {result.sim_time:.4f} s of sim time in '
           f'{result.wall_time:.1f} s wall; exit codes {result.returncodes}'
           + (f'; ERROR: {result.error}' if result.error else ''), file=sys.stderr)
+    for reason in result.faults:
+        print(f'controller fault latched: {reason}'
+              + (' (expected)' if args.expect_fault else ''), file=sys.stderr)
+    if temporary is not None:
+        temporary.cleanup()
     return 0 if result.ok else 1
 
 

@@ -145,7 +145,7 @@ class PlantNode(Node):
 
     def _on_recorded(self, msg: Float64) -> None:
         self._recorded_time = msg.data
-        if self._started and not self._awaiting and not self._finished:
+        if self.lockstep and self._started and not self._awaiting and not self._finished:
             self._advance()
 
     def _on_command(self, data: bytes) -> None:
