@@ -38,6 +38,8 @@ from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT
 
 SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
+_SAMPLE = frozenset(SAMPLE)
+_FORCE = frozenset(('force',))
 ESTIMATE = 'disturbance'
 """The observer's input as the safety layer names it."""
 FAULT_MARK = 'fault latched: '
@@ -190,20 +192,20 @@ class ControlLoop:
 
     # -- the step ------------------------------------------------------------------------
 
-    def _required(self, now: float) -> tuple[bool, tuple[str, ...]]:
+    def _required(self, now: float) -> tuple[bool, frozenset[str]]:
         """Return whether the step needs the estimate, and which sample parts it needs."""
         if not self.safety.latched:
-            return True, SAMPLE
+            return True, _SAMPLE
         watchdog = self.safety.watchdog
         ages = watchdog.ages(now)
         fresh = {name: ages[name] <= watchdog.timeout for name in ages}
-        parts = ('force',) + (('state',) if fresh['position'] and fresh['velocity'] else ())
+        parts = _SAMPLE if fresh['position'] and fresh['velocity'] else _FORCE
         return fresh[ESTIMATE], parts
 
     def _try(self, now: float) -> list[Answer]:
         """Run the newest complete step if its inputs are there."""
         needs_estimate, parts = self._required(now)
-        stamp = self._complete(parts)
+        stamp = self.book.complete(parts)
         if stamp is None:
             return []
         previous = self.book.answered
@@ -215,7 +217,8 @@ class ControlLoop:
         else:
             terms = self._newest_terms
         inputs = self.book.take(stamp)
-        self._terms = {s: t for s, t in self._terms.items() if s >= stamp}
+        for old in [s for s in self._terms if s < stamp]:
+            del self._terms[old]
         safety = self.safety
         if not safety.latched and not self.lockstep and (terms is None or not safety.armed):
             # Real-time start-up: no control before every input has arrived once.
@@ -233,14 +236,6 @@ class ControlLoop:
                 dt = self.period
         command = self._control(Measurement(position, velocity, inputs['force']), estimate, dt)
         return [self._send(stamp, command, estimate if command is not None else 0.0)]
-
-    def _complete(self, parts: tuple[str, ...]) -> int | None:
-        names = self.book.names
-        self.book.names = parts
-        try:
-            return self.book.complete()
-        finally:
-            self.book.names = names
 
     def _control(self, measurement: Measurement, estimate: float, dt: float) -> Command:
         try:

@@ -69,6 +69,7 @@ class StepBook:
 
     def __init__(self, names: Iterable[str]) -> None:
         self.names = tuple(names)
+        self._names = frozenset(self.names)
         self.answered: int | None = None  # stamp (ns) of the step answered last
         self.counts = Counts()
         self._pending: dict[int, dict[str, Any]] = {}
@@ -96,12 +97,18 @@ class StepBook:
         self.counts.add(arrival)
         return arrival
 
-    def complete(self) -> int | None:
-        """Return the stamp of the newest complete pending step, or None."""
-        names = self.names
-        ready = [stamp for stamp, inputs in self._pending.items()
-                 if all(name in inputs for name in names)]
-        return max(ready) if ready else None
+    def complete(self, names: frozenset[str] | None = None) -> int | None:
+        """
+        Return the stamp of the newest complete pending step, or None.
+
+        ``names`` (default: every input of the book) are the inputs a step needs now.
+        """
+        need = self._names if names is None else names
+        best = None
+        for stamp, inputs in self._pending.items():
+            if inputs.keys() >= need and (best is None or stamp > best):
+                best = stamp
+        return best
 
     def pending(self, stamp: int) -> dict[str, Any]:
         """Return the inputs of step ``stamp`` that are in so far (a copy)."""
