@@ -18,10 +18,10 @@ import math
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.hysteresis import FitReport, identify, PrandtlIshlinskii, to_params
+from piezo_force_control.hysteresis import (FitReport, identify, PARAM_PREFIX,
+                                            PrandtlIshlinskii, write_params_file)
 from piezo_force_control.resources import config_path
 from piezo_sim.plant import config_from_params, Environment, PiezoPlant, REFERENCE_PREFIX
-import yaml
 
 
 def excitation(duration: float, rate: float, voltage_min: float, voltage_max: float,
@@ -78,20 +78,14 @@ def main(argv: list[str] | None = None) -> int:
 
 def write_params(model: PrandtlIshlinskii, report: FitReport, out: str) -> None:
     """Write the model for force_controller (and, as ground-truth reference, plant_sim)."""
-    def block() -> dict:  # a fresh copy per section: no YAML anchors, which ROS cannot read
-        return {key.split('.', 1)[1]: value for key, value in to_params(model).items()}
-
-    doc = {params.NODE_CONTROLLER: {'ros__parameters': {'hysteresis': block()}},
-           params.NODE_PLANT: {'ros__parameters': {REFERENCE_PREFIX: block()}}}
-    body = yaml.safe_dump(doc, default_flow_style=None, sort_keys=False)
-    with open(out, 'w', encoding='utf-8') as stream:
-        stream.write('# Written by `identify_hysteresis` (piezo_sim/identify.py) from a simulated '
-                     'decaying-sine\n# sweep of the stage; do not edit by hand. Fit on the sweep: '
-                     f'RMS {report.rms_error_pct_of_stroke:.3f} %,\n# max '
-                     f'{report.max_error_pct_of_stroke:.3f} % of the {report.stroke_m * 1e6:.1f} '
-                     f'um stroke, {model.n_operators} operators.\n'
-                     '# plant_sim gets the same model only to compute its ground-truth '
-                     'disturbance.\n' + body)
+    comment = ('Written by `identify_hysteresis` (piezo_sim/identify.py) from a simulated '
+               'decaying-sine\nsweep of the stage; do not edit by hand. Fit on the sweep: '
+               f'RMS {report.rms_error_pct_of_stroke:.3f} %,\nmax '
+               f'{report.max_error_pct_of_stroke:.3f} % of the {report.stroke_m * 1e6:.1f} '
+               f'um stroke, {model.n_operators} operators.\n'
+               'plant_sim gets the same model only to compute its ground-truth disturbance.')
+    write_params_file(out, {params.NODE_CONTROLLER: {PARAM_PREFIX: model},
+                            params.NODE_PLANT: {REFERENCE_PREFIX: model}}, comment)
 
 
 if __name__ == '__main__':

@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
-from piezo_force_control.hysteresis import HysteresisCompensator, PrandtlIshlinskii
+from piezo_force_control.hysteresis import HysteresisState, PrandtlIshlinskii
 from piezo_force_control.model import ActuatorModel
 from scipy.linalg import expm
 
@@ -232,23 +232,28 @@ class PiezoPlant:
         self._contact = _discretise(true.mass + env.mass, true.damping + env.damping,
                                     true.stiffness + env.stiffness, h)
         self._true = true
-        self._hysteresis = HysteresisCompensator(config.hysteresis, config.voltage_min,
-                                                 config.voltage_max, config.initial_voltage)
-        self._reference = (None if config.reference_hysteresis is None else HysteresisCompensator(
-            config.reference_hysteresis, config.voltage_min, config.voltage_max,
-            config.initial_voltage))
+        # The stage's true hysteresis and (ground truth only) the controller's identified one,
+        # each a forward model with its play state; the amplifier clip is the plant's.
+        v0 = self._clip(config.initial_voltage)
+        self._hysteresis = HysteresisState(config.hysteresis, v0)
+        self._reference = (None if config.reference_hysteresis is None
+                           else HysteresisState(config.reference_hysteresis, v0))
         self.reset()
+
+    def _clip(self, voltage: float) -> float:
+        """Return ``voltage`` (V) clipped to the amplifier range."""
+        low, high = self.config.voltage_min, self.config.voltage_max
+        return low if voltage < low else (high if voltage > high else voltage)
 
     def reset(self) -> None:
         """Return to rest at the initial voltage, time 0, and re-seed the sensor noise."""
         cfg = self.config
         self._rng = np.random.default_rng(cfg.seed)
         self._noise: list[float] = []
-        self._hysteresis.reset(cfg.initial_voltage)
-        self._voltage = self._hysteresis.voltage
-        self._drive = self._hysteresis.applied_displacement
+        self._voltage = self._clip(cfg.initial_voltage)
+        self._drive = self._hysteresis.reset(self._voltage)
         if self._reference is not None:
-            self._reference.reset(cfg.initial_voltage)
+            self._reference.reset(self._voltage)
         self.position = self._drive  # at rest: k x = k H(v0)
         self.velocity = 0.0
         self.steps = 0
@@ -296,8 +301,7 @@ class PiezoPlant:
             acceleration = (drive + external - true.damping * xd - true.stiffness * x) / true.mass
         contact = self.contact_force(x, xd, acceleration)
         nominal = cfg.model
-        believed = self._drive if self._reference is None else (
-            self._reference.applied_displacement)
+        believed = self._drive if self._reference is None else self._reference.displacement
         disturbance = (nominal.mass * acceleration + nominal.damping * xd + nominal.stiffness * x
                        + contact - nominal.stiffness * believed)
         measured = contact + cfg.force_bias
@@ -312,10 +316,10 @@ class PiezoPlant:
         if not math.isfinite(voltage):
             raise ValueError(f'voltage command {voltage!r} is not finite')
         cfg = self.config
-        self._drive = self._hysteresis.advance(voltage)  # H(v), v clipped to the amplifier
-        self._voltage = self._hysteresis.voltage
+        self._voltage = self._clip(voltage)
+        self._drive = self._hysteresis.step(self._voltage)  # H(v), v clipped to the amplifier
         if self._reference is not None:
-            self._reference.advance(self._voltage)
+            self._reference.step(self._voltage)
         drive = self._true.stiffness * self._drive
         env = cfg.environment
         h = cfg.period / cfg.substeps
