@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from piezo_force_control.hysteresis import representative_model
+from piezo_force_control.hysteresis import HysteresisCompensator, representative_model
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.observer import DisturbanceObserver, observer_stability_limit
 from piezo_sim.plant import Environment, HarmonicDisturbance, PiezoPlant, PlantConfig
@@ -69,18 +69,40 @@ def test_harmonic_disturbance_is_filtered_as_first_order_low_pass():
     assert abs(phase_error) < 1.5, phase_error
 
 
+def _next_estimate(previous: float, model: ActuatorModel, gain: float, last: Measurement,
+                   now: Measurement, effort: float) -> float:
+    """
+    Return ``d_hat[k] = (1 - L dt) d_hat[k-1] + L dt r[k-1]`` (DEVELOPERS.md, discrete time).
+
+    ``r[k-1] = m (x'_k - x'_{k-1}) / dt + c x'_{k-1} + k x_{k-1} - T_{k-1} + F_{k-1}`` is what
+    the forward-Euler observer takes for the disturbance; the identity holds for any history
+    as long as the estimate ``d_hat[k-1]`` it starts from is the one last returned.
+    """
+    residual = (model.mass * (now.velocity - last.velocity) / PERIOD
+                + model.damping * last.velocity + model.stiffness * last.position
+                - effort + last.force)
+    return (1.0 - gain * PERIOD) * previous + gain * PERIOD * residual
+
+
 def test_gain_change_keeps_the_estimate_continuous():
     observer = DisturbanceObserver(MODEL, 1000.0)
-    sample = Measurement(1e-6, 2e-3, 0.0)
-    observer.step(sample, 0.0, PERIOD)
-    before = observer.step(Measurement(1.1e-6, 2.5e-3, 0.0), 0.1, PERIOD)
+    samples = [Measurement(1e-6, 2e-3, 0.0), Measurement(1.1e-6, 2.5e-3, 0.0),
+               Measurement(1.3e-6, 2.8e-3, 0.01), Measurement(1.4e-6, 2.2e-3, 0.02)]
+    observer.step(samples[0], 0.0, PERIOD)
+    before = observer.step(samples[1], 0.1, PERIOD)
+    # A new gain takes effect on the next step, starting from the estimate already returned:
+    # a jump of d_hat = z1 + L m x' with L would show as (L_old - L_new) m x' (1 - L dt).
     observer.gain = 3000.0
-    # d_hat = z1 + L m x' at the last sample must not jump with L.
-    assert observer._z1 + observer.gain * MODEL.mass * 2.5e-3 == pytest.approx(before)
-    values = {'model.mass': 0.03, 'model.damping': MODEL.damping,
-              'model.stiffness': MODEL.stiffness, 'observer_gain': 2000.0}
+    after = observer.step(samples[2], 0.2, PERIOD)
+    assert after == pytest.approx(_next_estimate(before, MODEL, 3000.0, samples[1], samples[2],
+                                                 0.2), rel=1e-12, abs=1e-15)
+    heavier = ActuatorModel(0.03, MODEL.damping, MODEL.stiffness)
+    values = {'model.mass': heavier.mass, 'model.damping': heavier.damping,
+              'model.stiffness': heavier.stiffness, 'observer_gain': 2000.0}
     observer.apply_params(values)  # a new mass and gain together: still no jump
-    assert observer._z1 + 2000.0 * 0.03 * 2.5e-3 == pytest.approx(before)
+    last = observer.step(samples[3], 0.3, PERIOD)
+    assert last == pytest.approx(_next_estimate(after, heavier, 2000.0, samples[2], samples[3],
+                                                0.3), rel=1e-12, abs=1e-15)
     with pytest.raises(ValueError, match='observer_gain'):
         observer.gain = -1.0
     with pytest.raises(ValueError, match='observer_gain'):
@@ -99,19 +121,40 @@ def test_discrete_observer_diverges_beyond_its_stability_limit():
 
 
 def test_known_control_effort_is_not_mistaken_for_a_disturbance():
-    """A voltage ramp with the exact model: T = k H(v) explains all motion, so d_hat ~ 0."""
-    from piezo_force_control.hysteresis import HysteresisCompensator
+    """
+    A voltage ramp with the exact model: T = k H(v) explains all motion but the Euler residue.
+
+    With d = 0 the observer is ``d_hat[k] = (1 - L dt) d_hat[k-1] + L dt r[k-1]``
+    (:func:`_next_estimate`). Against the exact (zero-order-hold) stage, forward Euler leaves
+    the residue ``r[k-1] = -(1/dt) int (c (x' - x'_{k-1}) + k (x - x_{k-1})) dt`` over the
+    period, by the trapezoid rule ``-(c dx' + k dx) / 2`` of the sampled motion, no T in it.
+    As ``0 < L dt <= 1`` the filter is a convex combination: ``|d_hat| <= max |r|``, and the
+    filtered residue is the estimate itself. Margin 5 %: the trapezoid misses ``dt^2 / 12``
+    times the second derivative of the integrand (about 3 % at the ramp's corners here).
+    A wrong sign of T would add 2 T (35 N), an effort one period late would add ``k dx``
+    (as large as the residue, of the other sign).
+    """
+    gain = 2000.0
     plant = _free_plant(HarmonicDisturbance())
     believed = HysteresisCompensator(representative_model(), -20.0, 120.0)
-    observer = DisturbanceObserver(MODEL, 2000.0)
-    effort, worst = 0.0, 0.0
+    observer = DisturbanceObserver(MODEL, gain)
+    effort, rows = 0.0, []
     for k in range(3000):
         sample = plant.sample()
         estimate = observer.step(Measurement(sample.position, sample.velocity, sample.force),
                                  effort, PERIOD)
-        worst = max(worst, abs(estimate))
+        rows.append((estimate, sample.position, sample.velocity))
         voltage = -20.0 + 60.0 * min(1.0, k / 1000)
         effort = MODEL.stiffness * believed.advance(voltage)
         plant.step(voltage)
-    assert effort > 10.0  # the stage really was driven (about 12 N of effort)
-    assert worst < 0.01 * effort, worst
+    # The stage really was driven: to k H(40 V) on the initial loading curve from -20 V.
+    assert effort == pytest.approx(
+        MODEL.stiffness * representative_model()([-20.0, 40.0])[-1], rel=1e-12)
+    estimate, position, velocity = np.array(rows).T
+    residue = -0.5 * (MODEL.damping * np.diff(velocity) + MODEL.stiffness * np.diff(position))
+    filtered = np.zeros_like(estimate)
+    for k in range(1, estimate.size):
+        filtered[k] = (1.0 - gain * PERIOD) * filtered[k - 1] + gain * PERIOD * residue[k - 1]
+    bound = float(np.max(np.abs(residue)))
+    assert np.max(np.abs(estimate)) <= 1.05 * bound, (np.max(np.abs(estimate)), bound)
+    assert np.max(np.abs(estimate - filtered)) <= 0.05 * bound, np.max(np.abs(estimate - filtered))

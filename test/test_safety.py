@@ -1,11 +1,12 @@
 """The safety layer's core: limits, watchdog, fault latch, slew limit and anti-windup (no ROS)."""
 
+import copy
 import math
 
 import numpy as np
 from piezo_force_control import params
+from piezo_force_control.controllers import PIForceController, RobustImpedanceController
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
-from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.model import Measurement
 from piezo_force_control.params import ParameterError
 from piezo_force_control.safety import (Level, SafetyConfig, SafetySupervisor, SlewLimiter,
@@ -100,8 +101,15 @@ def test_force_above_the_limit_latches_and_blocks_the_reset_while_it_lasts():
 def test_stale_inputs_trip_only_once_every_input_has_arrived():
     supervisor = SafetySupervisor(_config())
     supervisor.observe('force', 0.0, 0.0)
-    assert supervisor.check_watchdog(10.0) is None  # not armed: nothing is sent yet
-    assert not supervisor.reset(10.0)[0] or not supervisor.latched
+    # Not armed (nothing is sent yet): a force 10 s old trips nothing, latches nothing.
+    assert supervisor.check_watchdog(10.0) is None
+    assert not supervisor.latched and supervisor.faults == 0
+    assert not any(reason.startswith('stale') for reason in supervisor.conditions(10.0))
+    # The last missing input arms it: the same old force now trips at once.
+    for name in ('position', 'velocity', 'disturbance'):
+        supervisor.observe(name, 0.0, 10.0)
+    reason = supervisor.check_watchdog(10.0)
+    assert supervisor.latched and reason.startswith('stale force') and '1e+04 ms' in reason
     supervisor = _armed()
     for name in ('force', 'position', 'disturbance'):
         supervisor.observe(name, 0.0, 0.009)
@@ -204,11 +212,9 @@ def _system(mode='proposed', scenario='nominal', **controller):
 
 
 def _replayed_efforts(values, voltages):
-    """Return k H(v) of the identified model for the voltages sent, from a fresh state."""
-    compensator = HysteresisCompensator(hysteresis_from_params(values), values['voltage_min'],
-                                        values['voltage_max'])
-    stiffness = values['model.stiffness']
-    return np.array([stiffness * compensator.advance(v) for v in voltages])
+    """Return k H(v) of the identified forward model for the voltages sent, from a fresh state."""
+    model = hysteresis_from_params(values)
+    return values['model.stiffness'] * model(voltages, model.initial_state(values['voltage_min']))
 
 
 @pytest.mark.parametrize('mode', ['proposed', 'pi'])
@@ -243,16 +249,33 @@ def test_slew_limit_off_changes_nothing():
     assert np.array_equal(plain.voltage, off.voltage)
 
 
+def _restarts_from_scratch(law, measurement):
+    """
+    Tell from a copy's next step whether a law's state is that of a reset.
+
+    A reset robust law starts with S = 0 (z2 = -m x'); a reset PI law starts with a zero
+    integrator that the first step does not advance (there is no previous error yet).
+    """
+    probe = copy.deepcopy(law)
+    probe.step(measurement, F_D, 0.0, 0.0, PERIOD)
+    if isinstance(probe, RobustImpedanceController):
+        return probe.sliding_surface == 0.0
+    if isinstance(probe, PIForceController):
+        return probe.integral == 0.0
+    return True  # the impedance law has no state
+
+
 @pytest.mark.parametrize('mode', ['proposed', 'pi'])
 def test_hold_resets_every_integrator_and_keeps_the_hysteresis_state_true(mode):
     system = _system(mode)
     simulate(system, 0.1)  # in contact, integrators loaded
     controller = system.controller
-    robust, pi = controller.laws['proposed'], controller.laws['pi']
-    assert pi.integral != 0.0 or robust._last is not None
+    sample = system.plant.sample()
+    measurement = Measurement(sample.position, sample.velocity, sample.force)
+    assert not _restarts_from_scratch(controller.laws[mode], measurement)
     command = controller.hold(-20.0)
     assert command.voltage == -20.0 and not command.clamped
-    assert pi.integral == 0.0 and pi._last is None and robust._last is None
+    assert all(_restarts_from_scratch(law, measurement) for law in controller.laws.values())
     assert controller.last_effort == command.effort
     # The forward state followed the voltage: holding again changes nothing.
     assert controller.hold(-20.0).effort == command.effort
@@ -282,15 +305,20 @@ def test_apply_params_is_all_or_nothing():
 
 
 def test_a_new_voltage_range_keeps_the_hysteresis_memory():
-    system = _system('impedance')
+    system, twin = _system('impedance'), _system('impedance')
     simulate(system, 0.2)
+    simulate(twin, 0.2)
     values = dict(load_system_params('nominal', 'impedance')[params.NODE_CONTROLLER])
     state = system.controller.compensator.state
     system.controller.apply_params(dict(values, voltage_max=100.0))
     assert system.controller.compensator.voltage_max == 100.0
     assert np.array_equal(system.controller.compensator.state, state)
-    # Impedance-only control has no integral action: losing the memory would lose contact.
-    assert simulate(system, 0.2).contact_force[-1] == pytest.approx(0.0519, rel=1e-2)
+    # The loop never asks for 100 V, so it goes on exactly as a twin that kept the old range.
+    # Impedance-only control has no integral action: a demagnetised compensator (the memory
+    # lost) would apply another effort and settle on another force.
+    trace, reference = simulate(system, 0.2), simulate(twin, 0.2)
+    assert reference.voltage.max() < 100.0
+    assert np.array_equal(trace.contact_force, reference.contact_force)
 
 
 # -- anti-windup: every integrator sees the applied effort -------------------------------------
