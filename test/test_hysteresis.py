@@ -6,15 +6,18 @@ import numpy as np
 from piezo_force_control.hysteresis import (
     from_params,
     HysteresisCompensator,
+    HysteresisState,
     identify,
     InversePrandtlIshlinskii,
     load_yaml,
     play,
+    play_bank,
     PrandtlIshlinskii,
     representative_model,
     save_yaml,
     TanhEnvelope,
     to_params,
+    write_params_file,
 )
 import pytest
 import yaml
@@ -81,6 +84,18 @@ def test_play_sequence_has_memory():
         z = play(u, r, z)
     down = z                                # came up from -3: holds at 0
     assert up == pytest.approx(2.0) and down == pytest.approx(0.0)
+
+
+def test_play_bank_over_a_history_is_bit_identical_to_stepping_play():
+    # identification builds its regressors with the prefix scan; min/max only, so no rounding
+    u = _voltage_histories(n=5000)['random_jumps']
+    r = np.arange(14) * 5.0
+    z = np.full(r.size, u[0])
+    expected = np.empty((u.size, r.size))
+    for k, uk in enumerate(u):
+        z = play(uk, r, z)
+        expected[k] = z
+    np.testing.assert_array_equal(play_bank(u, r, np.full(r.size, u[0])), expected)
 
 
 def test_envelope_properties():
@@ -316,6 +331,44 @@ def test_compensator_peek_and_reset(model):
         HysteresisCompensator(model, 10.0, -10.0)
 
 
+def test_the_compensator_runs_the_tested_inverse(model):
+    """One inverse: each command equals one step of the batch inverse from the same state."""
+    comp = HysteresisCompensator(model, V_MIN, V_MAX)
+    inv = model.inverse()
+    stroke = model.stroke(V_MIN, V_MAX)
+    rng = np.random.default_rng(3)
+    ref = comp.applied_displacement + stroke * np.clip(
+        np.cumsum(rng.normal(0.02, 0.05, 400)), 0.0, 0.9)
+    for y in ref:
+        expected, _ = inv.evaluate([y], model.inverse_state(comp.state))
+        assert comp.command(y) == min(max(expected[0], V_MIN), V_MAX)
+
+
+def test_hysteresis_state_is_the_forward_model_with_its_memory(model):
+    v = _voltage_histories(n=600)['random_walk']
+    stage = HysteresisState(model, v[0])
+    np.testing.assert_array_equal(stage.state, model.initial_state(v[0]))
+    assert stage.displacement == pytest.approx(model.output(model.initial_state(v[0])),
+                                               rel=1e-15)
+    y = []
+    for vk in v:
+        before = stage.state
+        peeked = stage.peek(vk)
+        np.testing.assert_array_equal(stage.state, before)  # peeking changes nothing
+        y.append(stage.step(vk))
+        assert y[-1] == peeked
+    y_model, z = model.evaluate(v)
+    np.testing.assert_array_equal(y, y_model)
+    np.testing.assert_array_equal(stage.state, z)
+    # the memory matters: back at the first voltage, the displacement is another one
+    assert abs(stage.step(v[0]) - y_model[0]) > 1e-3 * model.stroke(V_MIN, V_MAX)
+    assert stage.reset(v[0]) == pytest.approx(y_model[0], rel=1e-12)
+    with pytest.raises(ValueError, match='voltage'):
+        stage.step(float('nan'))
+    with pytest.raises(ValueError, match='model'):
+        HysteresisState(model.inverse(), 0.0)
+
+
 # ---------------------------------------------------------------------------
 # identification
 # ---------------------------------------------------------------------------
@@ -425,6 +478,44 @@ def test_yaml_round_trip(model, tmp_path):
     empty.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'gain': 1.0}}}))
     with pytest.raises(ValueError, match='hysteresis'):
         load_yaml(empty)
+
+
+def test_params_file_writer_is_the_one_the_identification_tool_uses(model, tmp_path):
+    from piezo_sim import identify as tool
+    from piezo_sim.plant import REFERENCE_PREFIX
+    other = PrandtlIshlinskii(GOOD_R, GOOD_P, 1e-6, TanhEnvelope(0.01, 30.0))
+    path = tmp_path / 'two.yaml'
+    write_params_file(path, {'a': {'hysteresis': model}, 'b': {'hysteresis': other}},
+                      comment='first line\nsecond line')
+    text = path.read_text()
+    assert text.startswith('# first line\n# second line\n')
+    assert '&' not in text and '*' not in text  # no YAML anchors: ROS cannot read them
+    assert load_yaml(path, node_name='a') == model and load_yaml(path, node_name='b') == other
+    with pytest.raises(ValueError, match='several different'):
+        load_yaml(path)
+    # identify_hysteresis writes the controller's model and the plant's reference through it
+    report = identify(_sweep(n=300), model(_sweep(n=300)), n_operators=4)[1]
+    out = tmp_path / 'identified.yaml'
+    tool.write_params(other, report, str(out))
+    doc = yaml.safe_load(out.read_text())
+    controller = doc['force_controller']['ros__parameters']
+    plant = doc['plant_sim']['ros__parameters']
+    assert from_params({f'hysteresis.{k}': v for k, v in controller['hysteresis'].items()}) == other
+    assert from_params({f'{REFERENCE_PREFIX}.{k}': v for k, v in
+                        plant[REFERENCE_PREFIX].items()}, REFERENCE_PREFIX) == other
+
+
+@pytest.mark.parametrize('changes, words', [
+    ({'weights': [1e-6, -2e-7, 1e-7]}, r'reference_hysteresis\.weights\[1\] = -2e-07'),
+    ({'thresholds': [0.0, 10.0]}, r'reference_hysteresis\.weights has 3 elements'),
+    ({'envelope_rate': 0.06}, r'reference_hysteresis\.envelope_rate = 0\.06'),
+    ({'envelope_center': float('nan')}, r'reference_hysteresis\.envelope_center'),
+])
+def test_parameter_errors_name_the_prefixed_parameter(changes, words):
+    values = to_params(PrandtlIshlinskii(GOOD_R, GOOD_P), 'reference_hysteresis')
+    values.update({f'reference_hysteresis.{k}': v for k, v in changes.items()})
+    with pytest.raises(ValueError, match=words):
+        from_params(values, 'reference_hysteresis')
 
 
 # ---------------------------------------------------------------------------
