@@ -500,7 +500,8 @@ def test_params_file_writer_is_the_one_the_identification_tool_uses(model, tmp_p
     doc = yaml.safe_load(out.read_text())
     controller = doc['force_controller']['ros__parameters']
     plant = doc['plant_sim']['ros__parameters']
-    assert from_params({f'hysteresis.{k}': v for k, v in controller['hysteresis'].items()}) == other
+    block = controller['hysteresis']
+    assert from_params({f'hysteresis.{k}': v for k, v in block.items()}) == other
     assert from_params({f'{REFERENCE_PREFIX}.{k}': v for k, v in
                         plant[REFERENCE_PREFIX].items()}, REFERENCE_PREFIX) == other
 
