@@ -151,7 +151,9 @@ def test_config_rejects_inconsistent_limits_and_builds_from_params():
         with pytest.raises(ValueError, match=words):
             _config(**kw)
     values = params.defaults(params.NODE_CONTROLLER)
-    assert SafetyConfig.from_params(values).watchdog_timeout == 2.0  # lockstep: wall s
+    assert values['lockstep']  # lockstep: wall seconds from watchdog_lockstep_timeout
+    lockstep = dict(values, watchdog_lockstep_timeout=3.5)
+    assert SafetyConfig.from_params(lockstep).watchdog_timeout == 3.5
     values.update(lockstep=False, control_rate=1000.0, watchdog_periods=20)
     config = SafetyConfig.from_params(values)
     assert config.watchdog_timeout == pytest.approx(0.02)
