@@ -166,25 +166,28 @@ class SetpointSubscriptions:
 
     A transient-local subscription gets the last value a latched publisher sent before the
     controller started, but never matches a volatile publisher (``ros2 topic pub``, rqt); a
-    volatile one matches both but gets no history. So there are both, and a message that
-    arrives on both (a transient-local publisher matches both) is taken once: by its
-    publication time and sequence number. A message published before the one in use is
-    ignored, so the two queues cannot reorder setpoints.
+    volatile one matches both but gets no history. So there are both: every live message
+    arrives on the volatile one, and the transient-local one is heard only until the first
+    live message (after that it could only repeat live messages, possibly late). rclpy's
+    EventsExecutor cannot pass message info (publication time) to a callback, which would
+    otherwise tell the two copies of a message apart.
     """
 
     def __init__(self, node: Node, callback: Callable[[float], None]) -> None:
         self._callback = callback
-        self._newest = (-1, -1)  # (source timestamp ns, publication sequence number)
-        for durability in (DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE):
+        self.live = False  # a message arrived on the volatile subscription
+        for durability, on in ((DurabilityPolicy.TRANSIENT_LOCAL, self._on_latched),
+                               (DurabilityPolicy.VOLATILE, self._on_live)):
             profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                                  reliability=ReliabilityPolicy.RELIABLE, durability=durability)
-            node.create_subscription(Float64, topics.FORCE_SETPOINT.name, self._on, profile)
+            node.create_subscription(Float64, topics.FORCE_SETPOINT.name, on, profile)
 
-    def _on(self, msg: Float64, info: Any) -> None:
-        key = (info['source_timestamp'], info.get('publication_sequence_number') or 0)
-        if key <= self._newest:
-            return
-        self._newest = key
+    def _on_latched(self, msg: Float64) -> None:
+        if not self.live:
+            self._callback(msg.data)
+
+    def _on_live(self, msg: Float64) -> None:
+        self.live = True
         self._callback(msg.data)
 
 

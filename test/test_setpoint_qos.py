@@ -1,0 +1,109 @@
+"""``force_setpoint`` reaches the controller from any publisher QoS (ros2 topic pub, rqt)."""
+
+from pathlib import Path
+import subprocess
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from piezo_force_control import params, topics
+from piezo_force_control.nodes.common import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC
+from piezo_sim import bringup
+from piezo_sim.runner import params_files
+import pytest
+
+pytest.importorskip('rclpy')
+import rclpy  # noqa: E402, I100
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+class Listener:
+    """Spins a node in a thread that keeps the controller's newest force_setpoint_N."""
+
+    def __init__(self):
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('setpoint_probe', context=self.context)
+        self.setpoints = []
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on,
+                                      DIAGNOSTICS_QOS)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _on(self, msg):
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.endswith('safety') and 'force_setpoint_N' in values:
+                self.setpoints.append(float(values['force_setpoint_N']))
+
+    def _spin(self):
+        while not self._stop and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def wait_for_setpoint(self, value, timeout=30.0):
+        deadline = time.monotonic() + timeout
+        while not (self.setpoints and self.setpoints[-1] == value):
+            assert time.monotonic() < deadline, (
+                f'the controller never reported force_setpoint {value} N: {self.setpoints[-5:]}')
+            time.sleep(0.01)
+
+    def close(self):
+        self._stop = True
+        self._thread.join()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def _controller(log):
+    out = open(log, 'w', encoding='utf-8')
+    proc = subprocess.Popen(bringup.node_command(params.NODE_CONTROLLER, params_files('nominal'),
+                                                 ['use_sim_time:=false']),
+                            stdout=out, stderr=subprocess.STDOUT)
+    out.close()
+    return proc
+
+
+def _publisher(listener, durability):
+    profile = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=durability)
+    return listener.node.create_publisher(Float64, topics.FORCE_SETPOINT.name, profile)
+
+
+def test_a_volatile_publisher_like_ros2_topic_pub_sets_the_setpoint(tmp_path):
+    listener = Listener()
+    proc = _controller(tmp_path / 'force_controller.log')
+    try:
+        listener.wait_for_setpoint(0.05)  # the parameter, until a message arrives
+        publisher = _publisher(listener, DurabilityPolicy.VOLATILE)  # the default profile
+        deadline = time.monotonic() + 30.0
+        while publisher.get_subscription_count() < 1:  # what `ros2 topic pub` waits for
+            assert time.monotonic() < deadline, 'the controller never matched a volatile writer'
+            time.sleep(0.01)
+        publisher.publish(Float64(data=0.03))
+        listener.wait_for_setpoint(0.03)
+    finally:
+        listener.close()
+        codes = bringup.stop({params.NODE_CONTROLLER: proc})
+    assert codes[params.NODE_CONTROLLER] == 0, Path(tmp_path / 'force_controller.log').read_text()
+
+
+def test_a_latched_setpoint_reaches_a_controller_started_later(tmp_path):
+    listener = Listener()
+    publisher = _publisher(listener, DurabilityPolicy.TRANSIENT_LOCAL)
+    publisher.publish(Float64(data=0.04))  # before any controller exists
+    proc = _controller(tmp_path / 'force_controller.log')
+    try:
+        listener.wait_for_setpoint(0.04)
+    finally:
+        listener.close()
+        codes = bringup.stop({params.NODE_CONTROLLER: proc})
+    assert codes[params.NODE_CONTROLLER] == 0, Path(tmp_path / 'force_controller.log').read_text()
