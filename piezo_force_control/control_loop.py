@@ -33,6 +33,8 @@ from typing import Any
 from piezo_force_control.controllers import Command, ForceController
 from piezo_force_control.model import Measurement
 from piezo_force_control.observer import EstimateTerms
+from piezo_force_control.profiles import from_params as profile_from_params
+from piezo_force_control.profiles import Profile
 from piezo_force_control.protocol import Arrival, StepBook
 from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT
 
@@ -99,6 +101,8 @@ class ControlLoop:
         self.controller = ForceController.from_params(values)
         self.safety = SafetySupervisor(SafetyConfig.from_params(values))
         self.setpoint: float = float(values['force_setpoint'])
+        self.profile: Profile | None = profile_from_params(values)
+        self.profile_start: int | None = None  # stamp (ns) of the profile's t = 0
         self.book = StepBook(SAMPLE)
         self.window = Window()
         self.notes: list[str] = []
@@ -118,6 +122,9 @@ class ControlLoop:
             self.trip(f'parameter set could not be applied: {error}', math.nan)
             return
         self.safety.apply(config)
+        if any(name.startswith('profile.') for name in changed):
+            self.profile = profile_from_params(values)  # validated: params.cross_check
+            self.profile_start = None  # restarts at the next step
         if 'force_setpoint' in changed or not self.setpoint < config.force_limit:
             if 'force_setpoint' not in changed:
                 self.note(f'force_setpoint {self.setpoint:g} N is not below the new '
@@ -136,8 +143,19 @@ class ControlLoop:
             self.note(f'force_setpoint message {value:g} N ignored: not below force_limit '
                       f'{limit:g} N (holding {self.setpoint:g} N)')
             return []
+        if self.profile is not None:
+            self.note(f'force_setpoint message {value:g} N ends the setpoint profile')
+            self.profile = None
         self.setpoint = value
         return []
+
+    def profile_setpoint(self, stamp: int) -> float:
+        """Return F_d (N) of the step stamped ``stamp`` (ns): the profile's, or the held one."""
+        if self.profile is None:
+            return self.setpoint
+        if self.profile_start is None:
+            self.profile_start = stamp
+        return self.profile((stamp - self.profile_start) * 1e-9)
 
     def note(self, text: str) -> None:
         """Report an ignored input or a changed setting in this diagnostics window."""
@@ -234,6 +252,7 @@ class ControlLoop:
             dt = (stamp - previous) * 1e-9
             if not 0.0 < dt < math.inf:
                 dt = self.period
+        self.setpoint = self.profile_setpoint(stamp)
         command = self._control(Measurement(position, velocity, inputs['force']), estimate, dt)
         return [self._send(stamp, command, estimate if command is not None else 0.0)]
 

@@ -19,7 +19,7 @@ from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.safety import SlewLimiter
 
-MODES = ('proposed', 'impedance', 'pi')
+MODES = ('proposed', 'impedance', 'pi', 'proposed_2dof')
 """Names of the control laws, as the ``mode`` parameter spells them."""
 
 
@@ -323,6 +323,8 @@ class ForceController:
             'pi': PIForceController(values['pi.proportional_gain'], values['pi.integral_gain'],
                                     values['pi.antiwindup_gain']),
         }
+        from piezo_force_control.two_dof import TwoDofController  # it builds on this module
+        laws['proposed_2dof'] = TwoDofController.from_params(model, values)
         return cls(model, laws, compensator, values['mode'], values.get('slew_rate', 0.0))
 
     def apply_params(self, values: Mapping[str, Any]) -> None:
@@ -361,6 +363,11 @@ class ForceController:
             law.__dict__.update({key: value for key, value in vars(new).items()
                                  if key in law.GAINS})
         robust.impedance = impedance
+        two_dof, fresh_two_dof = self.laws['proposed_2dof'], fresh.laws['proposed_2dof']
+        for (part, names), (new_part, _) in zip(two_dof.gain_parts(),  # type: ignore[attr-defined]
+                                                fresh_two_dof.gain_parts()):  # type: ignore
+            part.__dict__.update({key: vars(new_part)[key] for key in names})
+        two_dof.reference.model = fresh.model  # type: ignore[attr-defined]
         if replace:
             self.compensator = new_compensator
         self.slew = fresh.slew

@@ -204,6 +204,27 @@ PLANT: tuple[ParamSpec, ...] = (
     _p('disturbance.phase', 0.0, 'rad', 'Harmonic input disturbance phase'),
     _p('sensor.force_noise', 0.0, 'N', 'Force-sensor white noise (standard deviation)', low=0.0),
     _p('sensor.force_bias', 0.0, 'N', 'Force-sensor offset'),
+    # Time-varying scenario elements (piezo_sim/disturbances.py); empty: none.
+    _p('disturbance.harmonic_amplitudes', [], 'N', 'Extra input harmonics: amplitudes A_i',
+       low=0.0),
+    _p('disturbance.harmonic_frequencies', [], 'Hz', 'Extra input harmonics: frequencies f_i',
+       low=0.0),
+    _p('disturbance.harmonic_phases', [], 'rad', 'Extra input harmonics: phases phi_i (empty: '
+       'all 0)'),
+    _p('disturbance.sweep', [], '', 'Linear frequency sweep added to the input: [amplitude N, '
+       'f0 Hz, f1 Hz, start s, duration s] (empty: none)'),
+    _p('disturbance.step_times', [], 's', 'Input disturbance steps: from each time on ...'),
+    _p('disturbance.step_values', [], 'N', '... this value is added to the input'),
+    _p('environment.motion_times', [], 's', 'Object motion: breakpoint times'),
+    _p('environment.motion_offsets', [], 'm', 'Object motion: contact-position offsets at '
+       'motion_times (linear between; > 0 moves the object away)'),
+    _p('environment.stiffness_times', [], 's', 'Object stiffness changes: from each time on ...'),
+    _p('environment.stiffness_values', [], 'N/m', '... the object stiffness is this', low=0.0,
+       low_open=True),
+    _p('sensor.fault', 'none', '', 'Force-sensor fault inside sensor.fault_window: stuck at the '
+       'last reading, or an extra offset', choices=('none', 'stuck', 'offset')),
+    _p('sensor.fault_window', [], 's', 'Force-sensor fault interval [start, stop]', low=0.0),
+    _p('sensor.fault_offset', 0.0, 'N', 'Extra reading of an offset fault'),
 )
 
 OBSERVER: tuple[ParamSpec, ...] = (
@@ -212,7 +233,8 @@ OBSERVER: tuple[ParamSpec, ...] = (
 )
 
 CONTROLLER: tuple[ParamSpec, ...] = (
-    _p('mode', 'proposed', '', 'Control law', choices=('proposed', 'impedance', 'pi')),
+    _p('mode', 'proposed', '', 'Control law',
+       choices=('proposed', 'impedance', 'pi', 'proposed_2dof')),
     _p('force_setpoint', 0.05, 'N', 'Desired force F_d until a force_setpoint message arrives'),
     _p('desired_mass', 0.01, 'kg', 'Desired impedance mass M_c (eq. 19)', low=0.0,
        low_open=True),
@@ -222,6 +244,14 @@ CONTROLLER: tuple[ParamSpec, ...] = (
     _p('switching_gain', 0.02, 'N', 'Switching gain eta2 (eq. 34)', low=0.0),
     _p('boundary_layer', 1e-5, 'N s', 'Boundary layer eps of sat(S/eps) (Remark 2)',
        low=0.0, low_open=True),
+    _p('proposed_2dof.environment_stiffness', 2000.0, 'N/m', 'proposed_2dof: expected object '
+       'stiffness k_e_hat that sizes M_c, C_c and the reference motion', low=0.0, low_open=True),
+    _p('proposed_2dof.bandwidth', 250.0, 'Hz', 'proposed_2dof: closed-loop natural frequency '
+       'w_n / 2 pi on the object (M_c = k_e_hat / w_n^2)', low=0.0, low_open=True),
+    _p('proposed_2dof.damping_ratio', 1.0, '', 'proposed_2dof: closed-loop damping ratio zeta '
+       '(C_c = 2 zeta sqrt(M_c k_e_hat))', low=0.0, low_open=True),
+    _p('proposed_2dof.prefilter_bandwidth', 400.0, 'Hz', 'proposed_2dof: bandwidth of the '
+       'critically damped setpoint prefilter', low=0.0, low_open=True),
     _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
     _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
     _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),
@@ -238,6 +268,17 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        'which the fault latches (sim time stops with the loop); keep it above the plant\'s '
        'resend_timeout', low=0.0, low_open=True, high=3600.0),
     _p('slew_rate', 0.0, 'V/s', 'Largest slope of the voltage command (0: no limit)', low=0.0),
+    # Setpoint profile (piezo_force_control/profiles.py).
+    _p('profile.times', [], 's', 'Setpoint profile breakpoint times from the first controlled '
+       'step (non-decreasing; equal neighbours make a step; empty: constant force_setpoint)',
+       low=0.0),
+    _p('profile.forces', [], 'N', 'Setpoint profile forces at profile.times (linear between, '
+       'end values held)', low=0.0),
+    _p('profile.sine_amplitude', 0.0, 'N', 'Sine added to the profile (alone: around '
+       'force_setpoint)', low=0.0),
+    _p('profile.sine_frequency', 0.0, 'Hz', 'Frequency of the profile sine', low=0.0),
+    _p('profile.max_rate', 5.0, 'N/s', 'Fastest force ramp the stage follows: a profile '
+       'ramping faster is rejected', low=0.0, low_open=True),
 )
 
 
@@ -320,6 +361,10 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
             raise ParameterError('safe_voltage', values['safe_voltage'],
                                  f'must lie inside the amplifier range [voltage_min, '
                                  f'voltage_max] = [{low:g}, {high:g}] V')
+        from piezo_force_control.profiles import check as check_profile
+        reason = check_profile(values)
+        if reason is not None:
+            raise ParameterError('profile.forces', values['profile.forces'], reason)
         linear_rate = values['sliding_gain'] + values['switching_gain'] / values['boundary_layer']
         limit = 2.0 * rate
         if not linear_rate < limit:

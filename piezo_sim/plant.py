@@ -22,6 +22,8 @@ import numpy as np
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisState, PrandtlIshlinskii
 from piezo_force_control.model import ActuatorModel
+from piezo_sim.disturbances import (environment_schedule, EnvironmentSchedule, input_disturbance,
+                                    InputDisturbance, sensor_fault, SensorFault)
 from scipy.linalg import expm
 
 
@@ -132,6 +134,12 @@ class PlantConfig:
     reference_hysteresis : PrandtlIshlinskii or None
         The controller's identified hysteresis, used only for the ground-truth disturbance
         (see :class:`PlantSample`); None: use the true hysteresis.
+    extra_disturbance : InputDisturbance or None
+        Harmonics, sweep and steps added to ``disturbance`` (:mod:`piezo_sim.disturbances`).
+    schedule : EnvironmentSchedule or None
+        The object's motion and stiffness changes over time.
+    sensor_fault : SensorFault or None
+        A force-sensor fault interval.
 
     """
 
@@ -149,6 +157,9 @@ class PlantConfig:
     seed: int = 0
     initial_voltage: float = -20.0
     reference_hysteresis: PrandtlIshlinskii | None = None
+    extra_disturbance: InputDisturbance | None = None
+    schedule: EnvironmentSchedule | None = None
+    sensor_fault: SensorFault | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.period) and self.period > 0.0):
@@ -231,7 +242,11 @@ class PiezoPlant:
         self._free = _discretise(true.mass, true.damping, true.stiffness, h)
         self._contact = _discretise(true.mass + env.mass, true.damping + env.damping,
                                     true.stiffness + env.stiffness, h)
+        self._contact_by_stiffness = {env.stiffness: self._contact}
         self._true = true
+        # The object now (x_c, k_e): the configured one unless a schedule moves or changes it.
+        self._contact_position = env.contact_position
+        self._stiffness = env.stiffness
         # The stage's true hysteresis and (ground truth only) the controller's identified one,
         # each a forward model with its play state; the amplifier clip is the plant's.
         v0 = self._clip(config.initial_voltage)
@@ -257,6 +272,8 @@ class PiezoPlant:
         self.position = self._drive  # at rest: k x = k H(v0)
         self.velocity = 0.0
         self.steps = 0
+        self._reading = 0.0  # last force reading (a stuck sensor holds it)
+        self._environment_at(0.0)
         if self.position > cfg.environment.contact_position:
             raise ValueError('the stage must start out of contact: H(initial_voltage) = '
                              f'{self.position:.3e} m is beyond environment.contact_position')
@@ -271,6 +288,31 @@ class PiezoPlant:
         """Amplifier voltage held over the current period (V), after clipping."""
         return self._voltage
 
+    def _environment_at(self, time: float) -> None:
+        """Set the object's contact position and stiffness (and matrices) at ``time`` (s)."""
+        schedule = self.config.schedule
+        if schedule is None:
+            return
+        env = self.config.environment
+        self._contact_position = env.contact_position + schedule.offset(time)
+        stiffness = schedule.stiffness(time, env.stiffness)
+        if stiffness != self._stiffness:
+            self._stiffness = stiffness
+            if stiffness not in self._contact_by_stiffness:
+                true = self._true
+                self._contact_by_stiffness[stiffness] = _discretise(
+                    true.mass + env.mass, true.damping + env.damping, true.stiffness + stiffness,
+                    self.config.period / self.config.substeps)
+            self._contact = self._contact_by_stiffness[stiffness]
+
+    def _input_disturbance(self, time: float) -> float:
+        """Return the external input disturbance d(t) (N): harmonic plus the extra one."""
+        cfg = self.config
+        value = cfg.disturbance(time)
+        if cfg.extra_disturbance is not None:
+            value += cfg.extra_disturbance(time)
+        return value
+
     def _in_contact(self, position: float, velocity: float, load: float) -> bool:
         """
         Return True when the tip presses on the object: touching, and a force >= 0.
@@ -281,14 +323,14 @@ class PiezoPlant:
         acceleration of the joint motion, would be negative.
         """
         env = self.config.environment
-        if not position > env.contact_position:
+        if not position > self._contact_position:
             return False
-        spring = env.damping * velocity + env.stiffness * (position - env.contact_position)
+        spring = env.damping * velocity + self._stiffness * (position - self._contact_position)
         if env.mass == 0.0:
             return spring >= 0.0
         true = self._true
         acceleration = (load - (true.damping + env.damping) * velocity - true.stiffness * position
-                        - env.stiffness * (position - env.contact_position)
+                        - self._stiffness * (position - self._contact_position)
                         ) / (true.mass + env.mass)
         return env.mass * acceleration + spring >= 0.0
 
@@ -299,7 +341,7 @@ class PiezoPlant:
             return 0.0
         env = self.config.environment
         return (env.mass * acceleration + env.damping * velocity
-                + env.stiffness * (position - env.contact_position))
+                + self._stiffness * (position - self._contact_position))
 
     def sample(self) -> PlantSample:
         """Return the sensors and ground truth at the current time."""
@@ -307,11 +349,12 @@ class PiezoPlant:
         true = self._true
         env = cfg.environment
         x, xd = self.position, self.velocity
-        external = cfg.disturbance(self.time)
+        self._environment_at(self.time)
+        external = self._input_disturbance(self.time)
         drive = true.stiffness * self._drive
         if self._in_contact(x, xd, drive + external):
             acceleration = (drive + external - (true.damping + env.damping) * xd
-                            - true.stiffness * x - env.stiffness * (x - env.contact_position)
+                            - true.stiffness * x - self._stiffness * (x - self._contact_position)
                             ) / (true.mass + env.mass)
         else:
             acceleration = (drive + external - true.damping * xd - true.stiffness * x) / true.mass
@@ -325,6 +368,10 @@ class PiezoPlant:
             if not self._noise:
                 self._noise = self._rng.standard_normal(self._NOISE_BLOCK).tolist()[::-1]
             measured += cfg.force_noise * self._noise.pop()
+        fault = cfg.sensor_fault
+        if fault is not None and fault.active(self.time):
+            measured = self._reading if fault.kind == 'stuck' else measured + fault.offset
+        self._reading = measured
         return PlantSample(self.time, x, xd, measured, contact, disturbance)
 
     def step(self, voltage: float) -> None:
@@ -342,10 +389,11 @@ class PiezoPlant:
         t0 = self.time
         x, xd = self.position, self.velocity
         for i in range(cfg.substeps):
-            u = drive + cfg.disturbance(t0 + (i + 0.5) * h)
+            self._environment_at(t0 + i * h)
+            u = drive + self._input_disturbance(t0 + (i + 0.5) * h)
             if self._in_contact(x, xd, u):
                 p11, p12, p21, p22, g1, g2 = self._contact
-                u += env.stiffness * env.contact_position
+                u += self._stiffness * self._contact_position
             else:
                 p11, p12, p21, p22, g1, g2 = self._free
             x, xd = p11 * x + p12 * xd + g1 * u, p21 * x + p22 * xd + g2 * u
@@ -384,4 +432,7 @@ def config_from_params(values: Mapping[str, Any]) -> PlantConfig:
         initial_voltage=values['initial_voltage'],
         reference_hysteresis=(hysteresis_from_params(values, REFERENCE_PREFIX)
                               if values[REFERENCE_PREFIX + '.weights'] else None),
+        extra_disturbance=input_disturbance(values),
+        schedule=environment_schedule(values),
+        sensor_fault=sensor_fault(values),
     )

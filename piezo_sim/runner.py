@@ -35,6 +35,14 @@ from piezo_sim.plant import config_from_params, PiezoPlant
 SCENARIOS = ('nominal', 'deviation_20', 'disturbance_1hz', 'disturbance_20hz')
 """The paper's four scenarios; each has ``config/scenarios/<id>.yaml``."""
 
+TASK_SCENARIOS = ('setpoint_step', 'setpoint_ramp', 'load_hold_unload', 'setpoint_sine',
+                  'contact_loss', 'stiffness_change', 'disturbance_multi', 'disturbance_sweep',
+                  'disturbance_steps', 'sensor_stuck', 'sensor_offset', 'approach')
+"""Force-task scenarios (profiles, moving or changing objects, richer disturbances, faults)."""
+
+ALL_SCENARIOS = SCENARIOS + TASK_SCENARIOS
+"""Every scenario file under ``config/scenarios/``."""
+
 BASE_FILES = ('hysteresis_identified.yaml', 'pi_tuned.yaml')
 """Params files under ``config/`` that every run loads first (identification, PI tuning)."""
 
@@ -44,8 +52,9 @@ def params_files(scenario: str | None = None,
     """Return the params files of a run, in load order: base files, scenario, ``extra``."""
     files = [str(config_path(name)) for name in BASE_FILES if config_path(name).is_file()]
     if scenario is not None:
-        if scenario not in SCENARIOS:
-            raise ValueError(f'scenario = {scenario!r} must be one of {", ".join(SCENARIOS)}')
+        if scenario not in ALL_SCENARIOS:
+            raise ValueError(f'scenario = {scenario!r} must be one of '
+                             f'{", ".join(ALL_SCENARIOS)}')
         files.append(str(config_path('scenarios', f'{scenario}.yaml')))
     return files + [str(path) for path in extra]
 

@@ -1,0 +1,8 @@
+# Task scenario: three input harmonics of 5, 20 and 50 Hz, 0.1 N each (together about the
+# paper's 0.2275 N single harmonic in peak).
+plant_sim:
+  ros__parameters:
+    disturbance:
+      harmonic_amplitudes: [0.1, 0.1, 0.1]
+      harmonic_frequencies: [5.0, 20.0, 50.0]
+      harmonic_phases: [0.0, 1.0, 2.0]
