@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import math
 from typing import Any
 
+from piezo_force_control.contact import ContactConfig, ContactSupervisor
 from piezo_force_control.controllers import Command, ForceController
 from piezo_force_control.model import Measurement
 from piezo_force_control.observer import EstimateTerms
@@ -103,6 +104,8 @@ class ControlLoop:
         self.setpoint: float = float(values['force_setpoint'])
         self.profile: Profile | None = profile_from_params(values)
         self.profile_start: int | None = None  # stamp (ns) of the profile's t = 0
+        self.contact = ContactSupervisor(ContactConfig.from_params(values),
+                                         self.controller.model)
         self.book = StepBook(SAMPLE)
         self.window = Window()
         self.notes: list[str] = []
@@ -125,6 +128,9 @@ class ControlLoop:
         if any(name.startswith('profile.') for name in changed):
             self.profile = profile_from_params(values)  # validated: params.cross_check
             self.profile_start = None  # restarts at the next step
+        if any(name.startswith(('contact.', 'model.')) for name in changed):
+            self.contact = ContactSupervisor(ContactConfig.from_params(values),
+                                             self.controller.model)
         if 'force_setpoint' in changed or not self.setpoint < config.force_limit:
             if 'force_setpoint' not in changed:
                 self.note(f'force_setpoint {self.setpoint:g} N is not below the new '
@@ -256,9 +262,21 @@ class ControlLoop:
         command = self._control(Measurement(position, velocity, inputs['force']), estimate, dt)
         return [self._send(stamp, command, estimate if command is not None else 0.0)]
 
+    def retract(self) -> str:
+        """Command a retract (contact supervision, :mod:`.contact`); return what happens."""
+        return self.contact.retract()
+
+    def approach(self) -> str:
+        """Command an approach after a retract; return what happens."""
+        return self.contact.approach()
+
     def _control(self, measurement: Measurement, estimate: float, dt: float) -> Command:
+        contact = self.contact
+        if contact.update(measurement, dt):
+            self.controller.hand_over()  # contact detected: the force law takes over
+        law = contact.servo if contact.servo_active else None
         try:
-            command = self.controller.step(measurement, self.setpoint, estimate, dt)
+            command = self.controller.step(measurement, self.setpoint, estimate, dt, law)
         except ValueError as error:  # the compensator refuses a non-finite effort
             self.trip(f'controller output not finite ({error})', math.nan)
             return self._hold()
@@ -270,6 +288,7 @@ class ControlLoop:
 
     def _hold(self) -> Command:
         """Return the safe command; every integrator is reset (ForceController.hold)."""
+        self.contact.restart()
         return self.controller.hold(self.safety.config.safe_voltage)
 
     def _send(self, stamp: int, command: Command, estimate: float) -> Answer:

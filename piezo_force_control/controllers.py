@@ -406,10 +406,17 @@ class ForceController:
         self.last_effort: float | None = None
         self._handover = False
 
+    def hand_over(self) -> None:
+        """Let the active law take over bumplessly from the last effort at the next step."""
+        self._handover = True
+
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
-             dt: float) -> Command:
-        """Return the amplifier command for this sample."""
-        law = self.laws[self._mode]
+             dt: float, law: ForceLaw | None = None) -> Command:
+        """Return the amplifier command for this sample (``law``: instead of the mode's)."""
+        if law is None:
+            law = self.laws[self._mode]
+        else:
+            self._handover = False  # the mode's law takes over only when handed over again
         previous = self.last_effort
         if self._handover and previous is not None:
             law.start_from(previous, measurement, setpoint)

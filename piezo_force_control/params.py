@@ -268,6 +268,20 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        'which the fault latches (sim time stops with the loop); keep it above the plant\'s '
        'resend_timeout', low=0.0, low_open=True, high=3600.0),
     _p('slew_rate', 0.0, 'V/s', 'Largest slope of the voltage command (0: no limit)', low=0.0),
+    # Approach and contact supervision (piezo_force_control/contact.py).
+    _p('contact.enabled', False, '', 'Approach at a limited speed, detect contact, hand over to '
+       'the force law, re-approach after a contact loss, retract on command (false: the force '
+       'law from the first step)'),
+    _p('contact.approach_speed', 2e-3, 'm/s', 'Approach, re-approach and retract speed',
+       low=0.0, low_open=True),
+    _p('contact.detect_force', 5e-3, 'N', 'Measured force that declares contact (must lie '
+       'below force_setpoint)', low=0.0, low_open=True),
+    _p('contact.release_force', 1e-3, 'N', 'Force below which, for contact.release_time, '
+       'contact counts as lost (below contact.detect_force: hysteresis)', low=0.0),
+    _p('contact.release_time', 5e-4, 's', 'Time below contact.release_force that declares a '
+       'contact loss', low=0.0),
+    _p('contact.servo_bandwidth', 300.0, 'Hz', 'Bandwidth of the approach/retract position '
+       'servo', low=0.0, low_open=True),
     # Setpoint profile (piezo_force_control/profiles.py).
     _p('profile.times', [], 's', 'Setpoint profile breakpoint times from the first controlled '
        'step (non-decreasing; equal neighbours make a step; empty: constant force_setpoint)',
@@ -365,6 +379,10 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
         reason = check_profile(values)
         if reason is not None:
             raise ParameterError('profile.forces', values['profile.forces'], reason)
+        from piezo_force_control.contact import check as check_contact
+        reason = check_contact(values)
+        if reason is not None:
+            raise ParameterError('contact.detect_force', values['contact.detect_force'], reason)
         linear_rate = values['sliding_gain'] + values['switching_gain'] / values['boundary_layer']
         limit = 2.0 * rate
         if not linear_rate < limit:
