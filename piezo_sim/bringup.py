@@ -37,7 +37,7 @@ from piezo_force_control import params
 from piezo_force_control.control_loop import FAULT_MARK
 from piezo_force_control.controllers import MODES
 from piezo_force_control.resources import config_path
-from piezo_sim.runner import params_files, SCENARIOS
+from piezo_sim.runner import ALL_SCENARIOS, params_files
 
 NODES = {
     params.NODE_PLANT: 'piezo_sim.plant_node',
@@ -243,7 +243,7 @@ def stop(procs: dict[str, subprocess.Popen], timeout: float = 15.0) -> dict[str,
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point of ``bringup``."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--scenario', default='nominal', choices=SCENARIOS)
+    parser.add_argument('--scenario', default='nominal', choices=ALL_SCENARIOS)
     parser.add_argument('--mode', default=None, choices=MODES,
                         help='control law (default: proposed; pi with --realtime)')
     parser.add_argument('--duration', type=float, default=2.0, help='sim time to run (s)')

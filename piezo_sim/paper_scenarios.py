@@ -15,18 +15,20 @@ import time
 
 from piezo_force_control.controllers import MODES
 from piezo_force_control.evaluation import table
-from piezo_sim.runner import run_scenario, SCENARIOS
+from piezo_sim.runner import ALL_SCENARIOS, default_duration, run_scenario, SCENARIOS
 
 
 def run_all(scenarios: tuple[str, ...] = SCENARIOS, controllers: tuple[str, ...] = MODES,
-            duration: float = 2.0, files: tuple[str, ...] = (),
+            duration: float | None = 2.0, files: tuple[str, ...] = (),
             progress: bool = False) -> list[dict]:
-    """Return one record per (scenario, controller) run."""
+    """Return one record per (scenario, controller) run (``duration`` None: per scenario)."""
     records = []
     for scenario in scenarios:
         for controller in controllers:
             start = time.perf_counter()
-            trace = run_scenario(scenario, controller, duration, files)
+            trace = run_scenario(scenario, controller,
+                                 default_duration(scenario) if duration is None else duration,
+                                 files)
             records.append(table.record(trace, wall_time_s=time.perf_counter() - start))
             if progress:
                 print(f'  {scenario:17s} {controller:9s} {records[-1]["wall_time_s"]:.2f} s',
@@ -37,11 +39,13 @@ def run_all(scenarios: tuple[str, ...] = SCENARIOS, controllers: tuple[str, ...]
 def main(argv: list[str] | None = None) -> int:
     """Print the table; ``--json PATH`` also writes the records."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--scenario', action='append', choices=SCENARIOS,
-                        help='run only this scenario (repeatable; default all)')
+    parser.add_argument('--scenario', action='append', choices=ALL_SCENARIOS,
+                        help='run this scenario (repeatable; default the paper\'s four; task '
+                        'scenarios: config/scenarios/)')
     parser.add_argument('--controller', action='append', choices=MODES,
                         help='run only this controller (repeatable; default all)')
-    parser.add_argument('--duration', type=float, default=2.0, help='simulated time (s)')
+    parser.add_argument('--duration', type=float, default=None, help='simulated time (s; '
+                        'default 2 s for the paper scenarios, 0.6 s for task scenarios)')
     parser.add_argument('--params', action='append', default=[], metavar='FILE',
                         help='extra ROS params file (repeatable), loaded last')
     parser.add_argument('--json', metavar='PATH', help='write the records as JSON')
@@ -52,7 +56,9 @@ def main(argv: list[str] | None = None) -> int:
                       args.duration, tuple(args.params), progress=not args.quiet)
     print(table.markdown(records))
     print()
-    print(table.caption(args.duration))
+    scenarios = tuple(args.scenario or SCENARIOS)
+    for duration in sorted({args.duration or default_duration(s) for s in scenarios}):
+        print(table.caption(duration))
     print(f'{len(records)} runs in {time.perf_counter() - start:.1f} s')
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as stream:

@@ -273,7 +273,10 @@ class PiezoPlant:
         self.velocity = 0.0
         self.steps = 0
         self._reading = 0.0  # last force reading (a stuck sensor holds it)
-        self._environment_at(0.0)
+        self._rest_shift = 0.0  # contact-position shift of force-continuous stiffness changes
+        self._stiffness = cfg.environment.stiffness
+        self._contact = self._contact_by_stiffness[self._stiffness]
+        self._environment_at(0.0, self.position)
         if self.position > cfg.environment.contact_position:
             raise ValueError('the stage must start out of contact: H(initial_voltage) = '
                              f'{self.position:.3e} m is beyond environment.contact_position')
@@ -288,15 +291,23 @@ class PiezoPlant:
         """Amplifier voltage held over the current period (V), after clipping."""
         return self._voltage
 
-    def _environment_at(self, time: float) -> None:
-        """Set the object's contact position and stiffness (and matrices) at ``time`` (s)."""
+    def _environment_at(self, time: float, position: float) -> None:
+        """
+        Set the object's contact position and stiffness (and matrices) at ``time`` (s).
+
+        A stiffness change under load keeps the spring force: the object's rest position moves
+        by ``(x - x_c) (1 - k_old / k_new)`` at the change (a layer that stiffens or gives
+        way under the tip), so the force changes through the dynamics, not by a jump.
+        """
         schedule = self.config.schedule
         if schedule is None:
             return
         env = self.config.environment
-        self._contact_position = env.contact_position + schedule.offset(time)
         stiffness = schedule.stiffness(time, env.stiffness)
         if stiffness != self._stiffness:
+            penetration = position - self._contact_position
+            if penetration > 0.0:
+                self._rest_shift += penetration * (1.0 - self._stiffness / stiffness)
             self._stiffness = stiffness
             if stiffness not in self._contact_by_stiffness:
                 true = self._true
@@ -304,6 +315,7 @@ class PiezoPlant:
                     true.mass + env.mass, true.damping + env.damping, true.stiffness + stiffness,
                     self.config.period / self.config.substeps)
             self._contact = self._contact_by_stiffness[stiffness]
+        self._contact_position = env.contact_position + schedule.offset(time) + self._rest_shift
 
     def _input_disturbance(self, time: float) -> float:
         """Return the external input disturbance d(t) (N): harmonic plus the extra one."""
@@ -349,7 +361,7 @@ class PiezoPlant:
         true = self._true
         env = cfg.environment
         x, xd = self.position, self.velocity
-        self._environment_at(self.time)
+        self._environment_at(self.time, x)
         external = self._input_disturbance(self.time)
         drive = true.stiffness * self._drive
         if self._in_contact(x, xd, drive + external):
@@ -389,7 +401,7 @@ class PiezoPlant:
         t0 = self.time
         x, xd = self.position, self.velocity
         for i in range(cfg.substeps):
-            self._environment_at(t0 + i * h)
+            self._environment_at(t0 + i * h, x)
             u = drive + self._input_disturbance(t0 + (i + 0.5) * h)
             if self._in_contact(x, xd, u):
                 p11, p12, p21, p22, g1, g2 = self._contact

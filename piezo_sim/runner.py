@@ -40,6 +40,12 @@ TASK_SCENARIOS = ('setpoint_step', 'setpoint_ramp', 'load_hold_unload', 'setpoin
                   'disturbance_steps', 'sensor_stuck', 'sensor_offset', 'approach')
 """Force-task scenarios (profiles, moving or changing objects, richer disturbances, faults)."""
 
+TASK_DURATION = 0.6
+"""Sim time (s) of a task-scenario run: its events lie in the window [0.3, 0.6) s."""
+
+TASK_CONTROLLERS = ('proposed', 'proposed_2dof', 'pi')
+"""Controllers the report compares on the task scenarios."""
+
 ALL_SCENARIOS = SCENARIOS + TASK_SCENARIOS
 """Every scenario file under ``config/scenarios/``."""
 
@@ -175,6 +181,11 @@ def simulate(system: System, duration: float) -> Trace:
                    command.effort, command.voltage)
         plant.step(command.voltage)
     return Trace(*rows.T)
+
+
+def default_duration(scenario: str) -> float:
+    """Return the sim time (s) of a run of ``scenario``: 2 s (paper) or :data:`TASK_DURATION`."""
+    return TASK_DURATION if scenario in TASK_SCENARIOS else 2.0
 
 
 def run_scenario(scenario: str, mode: str, duration: float = 2.0,

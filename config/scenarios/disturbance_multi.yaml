@@ -1,5 +1,4 @@
-# Task scenario: three input harmonics of 5, 20 and 50 Hz, 0.1 N each (together about the
-# paper's 0.2275 N single harmonic in peak).
+# Task scenario (0.6 s run): three input harmonics of 5, 20 and 50 Hz, 0.1 N each.
 plant_sim:
   ros__parameters:
     disturbance:

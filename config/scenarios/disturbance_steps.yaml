@@ -1,6 +1,6 @@
-# Task scenario: input force steps of +0.1 N at 1.2 s and back to -0.05 N at 1.6 s.
+# Task scenario (0.6 s run): input force steps: +0.1 N from 0.35 s, -0.05 N from 0.45 s.
 plant_sim:
   ros__parameters:
     disturbance:
-      step_times: [1.2, 1.6]
+      step_times: [0.35, 0.45]
       step_values: [0.1, -0.05]

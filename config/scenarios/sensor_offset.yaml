@@ -1,7 +1,8 @@
-# Task scenario: the force sensor reads 5 mN too high over [1.3, 1.6] s (a drifting offset).
+# Task scenario (0.6 s run): the force sensor reads 5 mN too high over [0.35, 0.5] s (a
+# drifting offset): every controller then holds 5 mN too little on the object.
 plant_sim:
   ros__parameters:
     sensor:
       fault: offset
-      fault_window: [1.3, 1.6]
+      fault_window: [0.35, 0.5]
       fault_offset: 0.005
