@@ -42,6 +42,7 @@ setup(
             'paper_scenarios = piezo_sim.paper_scenarios:main',
             'identify_hysteresis = piezo_sim.identify:main',
             'tune_pi = piezo_sim.tuning:main',
+            'tune_2dof = piezo_sim.tune_2dof:main',
             'evaluate = piezo_force_control.evaluation.cli:main',
             'demo = piezo_sim.demo:main',
         ],

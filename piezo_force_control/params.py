@@ -246,12 +246,15 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        low=0.0, low_open=True),
     _p('proposed_2dof.environment_stiffness', 2000.0, 'N/m', 'proposed_2dof: expected object '
        'stiffness k_e_hat that sizes M_c, C_c and the reference motion', low=0.0, low_open=True),
-    _p('proposed_2dof.bandwidth', 250.0, 'Hz', 'proposed_2dof: closed-loop natural frequency '
+    _p('proposed_2dof.bandwidth', 150.0, 'Hz', 'proposed_2dof: closed-loop natural frequency '
        'w_n / 2 pi on the object (M_c = k_e_hat / w_n^2)', low=0.0, low_open=True),
     _p('proposed_2dof.damping_ratio', 1.0, '', 'proposed_2dof: closed-loop damping ratio zeta '
        '(C_c = 2 zeta sqrt(M_c k_e_hat))', low=0.0, low_open=True),
-    _p('proposed_2dof.prefilter_bandwidth', 400.0, 'Hz', 'proposed_2dof: bandwidth of the '
+    _p('proposed_2dof.prefilter_bandwidth', 300.0, 'Hz', 'proposed_2dof: bandwidth of the '
        'critically damped setpoint prefilter', low=0.0, low_open=True),
+    _p('proposed_2dof.estimator_time', 0.005, 's', 'proposed_2dof: forgetting time constant '
+       'of the online k_e estimate (0: k_e_hat stays proposed_2dof.environment_stiffness)',
+       low=0.0),
     _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
     _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
     _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),

@@ -20,6 +20,12 @@ RobustImpedanceController`) and changes only the desired dynamics T':
    (from the characteristic polynomial ``M_c s^2 + C_c s + k_e``, eq. 23).
 
 T' then enters eq. 34 unchanged: ``T = T' - d_hat - eta1 S - eta2 sat(S / eps)``.
+
+4. k_e_hat starts at the ``proposed_2dof.environment_stiffness`` prior and, with
+   ``proposed_2dof.estimator_time`` > 0, follows the object online (:class:`StiffnessEstimator`:
+   exponentially weighted least squares of the force increments on the position and
+   velocity increments while in contact and moving), so M_c, C_c and the reference motion track a stiffening or
+   softening object.
 """
 
 from __future__ import annotations
@@ -57,6 +63,71 @@ def impedance_for(stiffness: float, natural_frequency: float,
     return mass, 2.0 * damping_ratio * math.sqrt(mass * stiffness)
 
 
+class StiffnessEstimator:
+    """
+    Online object stiffness k_e_hat (N/m) from ``dF = k_e dx + c_e dv`` over sample increments.
+
+    Exponentially weighted least squares of the force increments on the position and velocity
+    increments (the object's damping c_e is estimated alongside, so that it does not bias
+    k_e_hat during fast transients), the weight of a sample decaying with time constant
+    ``time_constant`` (s). Only samples in contact (F above ``min_force``) with ``|dx|``
+    above ``min_step`` (m) count, so a tip at rest or in free space keeps the last estimate;
+    the result is kept inside ``[prior / range_factor, prior * range_factor]``.
+
+    Parameters
+    ----------
+    prior : float
+        Initial k_e_hat (N/m), > 0.
+    time_constant : float
+        Forgetting time constant (s), > 0.
+    min_step : float
+        Smallest position increment (m) that counts.
+    min_force : float
+        Smallest force (N) that counts as contact.
+    range_factor : float
+        Bound on the estimate relative to the prior.
+
+    """
+
+    def __init__(self, prior: float, time_constant: float, min_step: float = 1e-10,
+                 min_force: float = 1e-3, range_factor: float = 10.0) -> None:
+        self.prior = _positive('proposed_2dof.environment_stiffness', prior)
+        self.time_constant = _positive('proposed_2dof.estimator_time', time_constant)
+        self.min_step = min_step
+        self.min_force = min_force
+        self.range_factor = range_factor
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the data; the estimate returns to the prior."""
+        self.stiffness = self.prior
+        self._last: tuple[float, float, float] | None = None  # (x, x', F)
+        self._sums = [0.0] * 5  # weighted sums of dx^2, dx dv, dv^2, dx dF, dv dF
+
+    def update(self, measurement: Measurement, dt: float) -> float:
+        """Take one sample after ``dt`` (s); return k_e_hat (N/m)."""
+        last = self._last
+        x, v, force = measurement.position, measurement.velocity, measurement.force
+        self._last = (x, v, force)
+        if last is None or force < self.min_force or last[2] < self.min_force:
+            return self.stiffness
+        dx, dv, df = x - last[0], v - last[1], force - last[2]
+        if abs(dx) < self.min_step:
+            return self.stiffness
+        keep = math.exp(-dt / self.time_constant)
+        sums = self._sums
+        for i, term in enumerate((dx * dx, dx * dv, dv * dv, dx * df, dv * df)):
+            sums[i] = keep * sums[i] + term
+        xx, xv, vv, xf, vf = sums
+        determinant = xx * vv - xv * xv
+        if not determinant > 1e-9 * xx * vv:
+            return self.stiffness  # increments not yet independent: keep the estimate
+        estimate = (vv * xf - xv * vf) / determinant  # normal equations, Cramer's rule
+        low, high = self.prior / self.range_factor, self.prior * self.range_factor
+        self.stiffness = low if estimate < low else (high if estimate > high else estimate)
+        return self.stiffness
+
+
 class ReferenceImpedanceLaw:
     """
     Prefiltered setpoint and the desired impedance around its reference motion (steps 1-3).
@@ -73,17 +144,23 @@ class ReferenceImpedanceLaw:
         zeta, > 0.
     prefilter_bandwidth : float
         w_f / (2 pi) (Hz), > 0.
+    estimator_time : float
+        Forgetting time constant (s) of the online k_e estimate; 0: k_e_hat stays the prior.
 
     """
 
-    GAINS = ('environment_stiffness', 'bandwidth', 'damping_ratio', 'prefilter_bandwidth')
+    GAINS = ('environment_stiffness', 'estimator', 'bandwidth', 'damping_ratio',
+             'prefilter_bandwidth')
     """Attributes that :meth:`ForceController.apply_params` may change at run time."""
 
     def __init__(self, model: ActuatorModel, environment_stiffness: float, bandwidth: float,
-                 damping_ratio: float, prefilter_bandwidth: float) -> None:
+                 damping_ratio: float, prefilter_bandwidth: float,
+                 estimator_time: float = 0.0) -> None:
         self.model = model
         self.environment_stiffness = _positive('proposed_2dof.environment_stiffness',
                                                environment_stiffness)
+        self.estimator = (StiffnessEstimator(environment_stiffness, estimator_time)
+                          if estimator_time > 0.0 else None)
         self.bandwidth = _positive('proposed_2dof.bandwidth', bandwidth)
         self.damping_ratio = _positive('proposed_2dof.damping_ratio', damping_ratio)
         self.prefilter_bandwidth = _positive('proposed_2dof.prefilter_bandwidth',
@@ -95,13 +172,24 @@ class ReferenceImpedanceLaw:
         self.reference: float | None = None  # r (N)
         self.rate = 0.0  # r' (N/s)
         self.acceleration = 0.0  # r'' (N/s^2)
+        if self.estimator is not None:
+            self.estimator.reset()
 
     def start_from(self, force: float) -> None:
         """Start the prefilter at rest at ``force`` (N): a hand-over without a jump."""
         self.reference, self.rate, self.acceleration = force, 0.0, 0.0
 
-    def advance(self, setpoint: float, measured_force: float, dt: float) -> None:
-        """Advance the prefilter by ``dt`` (s) toward ``setpoint`` (N) (semi-implicit Euler)."""
+    @property
+    def stiffness(self) -> float:
+        """Return k_e_hat (N/m): the online estimate, or the prior."""
+        return (self.environment_stiffness if self.estimator is None
+                else self.estimator.stiffness)
+
+    def advance(self, setpoint: float, measurement: Measurement, dt: float) -> None:
+        """Advance the k_e estimate and the prefilter toward ``setpoint`` (N) by ``dt`` (s)."""
+        measured_force = measurement.force
+        if self.estimator is not None:
+            self.estimator.update(measurement, dt)
         if self.reference is None:
             self.start_from(measured_force)
             return
@@ -113,7 +201,7 @@ class ReferenceImpedanceLaw:
     def desired_effort(self, measurement: Measurement, setpoint: float) -> float:
         """Return T' (N): eq. 17 with the reference-motion impedance of step 2."""
         model = self.model
-        stiffness = self.environment_stiffness
+        stiffness = self.stiffness
         mass, damping = impedance_for(stiffness, 2.0 * math.pi * self.bandwidth,
                                       self.damping_ratio)
         reference = setpoint if self.reference is None else self.reference
@@ -152,7 +240,7 @@ class TwoDofController:
         reference = ReferenceImpedanceLaw(
             model, values['proposed_2dof.environment_stiffness'],
             values['proposed_2dof.bandwidth'], values['proposed_2dof.damping_ratio'],
-            values['proposed_2dof.prefilter_bandwidth'])
+            values['proposed_2dof.prefilter_bandwidth'], values['proposed_2dof.estimator_time'])
         return cls(reference, values['sliding_gain'], values['switching_gain'],
                    values['boundary_layer'])
 
@@ -174,6 +262,6 @@ class TwoDofController:
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
              previous_effort: float, dt: float) -> float:
         """Return the robust effort T (N): prefilter, then eq. 34 with this T'."""
-        self.reference.advance(setpoint, measurement.force, dt)
+        self.reference.advance(setpoint, measurement, dt)
         return self.robust.step(measurement, setpoint, disturbance_estimate, previous_effort,
                                 dt)

@@ -49,7 +49,7 @@ TASK_CONTROLLERS = ('proposed', 'proposed_2dof', 'pi')
 ALL_SCENARIOS = SCENARIOS + TASK_SCENARIOS
 """Every scenario file under ``config/scenarios/``."""
 
-BASE_FILES = ('hysteresis_identified.yaml', 'pi_tuned.yaml')
+BASE_FILES = ('hysteresis_identified.yaml', 'pi_tuned.yaml', 'two_dof_tuned.yaml')
 """Params files under ``config/`` that every run loads first (identification, PI tuning)."""
 
 
