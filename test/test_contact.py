@@ -1,0 +1,84 @@
+"""Approach, contact detection, hand-over, contact loss and retract (contact.py)."""
+
+import numpy as np
+from piezo_force_control import params
+from piezo_sim.runner import load_system_params, simulate, System
+import pytest
+
+F_D = 0.05
+SPEED = 2e-3  # m/s, the contact.approach_speed default
+
+
+def _system(scenario, mode, **controller):
+    return System.from_params(load_system_params(
+        scenario, mode, overrides={params.NODE_CONTROLLER: controller}))
+
+
+@pytest.mark.parametrize('mode', ['proposed', 'pi', 'proposed_2dof'])
+def test_approach_from_20_um_at_the_speed_limit_lands_without_a_force_spike(mode):
+    system = _system('approach', mode)
+    trace = simulate(system, 0.1)
+    first = int(np.flatnonzero(trace.contact_force > 0.0)[0])
+    # Free space at the servo's speed once it has caught up (the model-based servo's speed
+    # error stays within 5 %, its mean within 1 %), and the impact at that speed.
+    moving = (trace.time > 0.003) & (trace.time < trace.time[first])
+    assert np.all(np.abs(trace.velocity[moving] - SPEED) < 0.05 * SPEED)
+    assert np.mean(trace.velocity[moving]) == pytest.approx(SPEED, rel=0.01)
+    assert abs(trace.velocity[first] - SPEED) < 0.05 * SPEED
+    assert trace.contact_force.max() <= 1.1 * F_D  # the issue's target
+    assert trace.contact_force[-1] == pytest.approx(F_D, rel=1e-3)
+    contact = system.control_loop.contact
+    assert (contact.phase, contact.contacts, contact.losses) == ('contact', 1, 0)
+
+
+def test_without_supervision_the_impedance_law_hits_faster_than_the_limit():
+    """The paper's free-space behaviour the supervisor exists for: x' -> F_d / C_c."""
+    system = _system('approach', 'proposed', **{'contact.enabled': False})
+    trace = simulate(system, 0.02)
+    first = int(np.flatnonzero(trace.contact_force > 0.0)[0])
+    assert trace.velocity[first] > 2 * SPEED
+
+
+def test_a_lost_contact_is_detected_and_re_approached_at_the_limited_speed():
+    system = _system('contact_loss', 'proposed_2dof')
+    trace = simulate(system, 0.45)
+    contact = system.control_loop.contact
+    assert (contact.contacts, contact.losses, contact.phase) == (2, 1, 'contact')
+    again = (trace.time > 0.33) & (trace.contact_force > 0.0)
+    second = int(np.flatnonzero(again)[0])
+    assert abs(trace.velocity[second] - SPEED) < 0.05 * SPEED
+    assert trace.contact_force[trace.time > 0.33].max() <= 1.1 * F_D
+    assert trace.contact_force[-1] == pytest.approx(F_D, rel=1e-3)
+
+
+def test_retract_goes_home_and_approach_comes_back():
+    system = _system('approach', 'pi')
+    loop = system.control_loop
+    simulate(system, 0.06)
+    home = loop.contact.home
+    assert loop.retract() == 'retracting'
+    trace = simulate(system, 0.06)  # 25 um back at 2 mm/s: 12.5 ms
+    assert loop.contact.phase == 'retracted'
+    # Home is the rest position at voltage_min; the amplifier clamp and the hysteresis model
+    # error leave the tip a few um short of it, far clear of the object 20 um away.
+    assert home <= trace.position[-1] < home + 6e-6
+    assert np.all(trace.contact_force[-100:] == 0.0)
+    assert loop.approach() == 'approaching'
+    trace = simulate(system, 0.06)
+    assert loop.contact.phase == 'contact' and loop.contact.contacts == 2
+    assert trace.contact_force.max() <= 1.1 * F_D
+
+
+def test_commands_say_when_supervision_is_off():
+    system = _system('nominal', 'pi')
+    assert 'contact.enabled false' in system.control_loop.retract()
+
+
+@pytest.mark.parametrize('values, words', [
+    ({'contact.enabled': True, 'contact.release_force': 0.005}, 'hysteresis'),
+    ({'contact.enabled': True, 'contact.detect_force': 0.06}, 'below force_setpoint'),
+])
+def test_thresholds_without_hysteresis_are_rejected(values, words):
+    merged = dict(params.defaults(params.NODE_CONTROLLER), **values)
+    with pytest.raises(params.ParameterError, match=words):
+        params.validate(params.NODE_CONTROLLER, merged)

@@ -1,0 +1,89 @@
+"""The proposed_2dof law (two_dof.py): derivations of its parts, and the paper law untouched."""
+
+import math
+
+import numpy as np
+from piezo_force_control import params
+from piezo_force_control.controllers import ForceController, MODES
+from piezo_force_control.evaluation.task_metrics import task_metrics
+from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.two_dof import impedance_for, ReferenceImpedanceLaw, StiffnessEstimator
+from piezo_sim.runner import load_system_params, run_scenario, simulate, System
+import pytest
+
+
+def test_impedance_places_a_double_root_at_minus_w_n():
+    mass, damping = impedance_for(2000.0, 1000.0, 1.0)
+    roots = np.roots([mass, damping, 2000.0])
+    assert roots == pytest.approx([-1000.0, -1000.0], rel=1e-6)
+
+
+def test_stiffness_estimate_recovers_k_e_and_ignores_the_damping_term():
+    """Samples of F = k_e (x - x_c) + c_e x' along a decaying oscillation."""
+    estimator = StiffnessEstimator(2000.0, 0.005)
+    k_e, c_e, x_c, dt = 5000.0, 1.0, 20e-6, 1e-4
+    for k in range(400):
+        t = k * dt
+        x = 30e-6 + 5e-6 * math.exp(-20 * t) * math.sin(300 * t)
+        v = 5e-6 * math.exp(-20 * t) * (300 * math.cos(300 * t) - 20 * math.sin(300 * t))
+        estimate = estimator.update(Measurement(x, v, k_e * (x - x_c) + c_e * v), dt)
+    assert estimate == pytest.approx(k_e, rel=1e-6)
+    held = estimator.update(Measurement(x, 0.0, 0.0), dt)  # out of contact: keeps it
+    assert held == estimate
+
+
+def test_prefilter_is_critically_damped():
+    """r'' = w^2 (F_d - r) - 2 w r': reaches F_d without overshoot, 1 - (1 + w t) e^(-w t)."""
+    law = ReferenceImpedanceLaw(ActuatorModel(0.02, 4.47, 1e5), 2000.0, 150.0, 1.0, 100.0)
+    law.start_from(0.0)
+    w, dt = 2 * math.pi * 100.0, 1e-5
+    values = []
+    for _ in range(5000):
+        law.advance(1.0, Measurement(0.0, 0.0, 0.0), dt)
+        values.append(law.reference)
+    assert max(values) <= 1.0 + 1e-9
+    t = 2.0 / w
+    assert values[int(round(t / dt)) - 1] == pytest.approx(1 - 3 * math.exp(-2), abs=2e-3)
+
+
+def test_the_mode_is_listed_and_runs_through_force_controller_step():
+    assert 'proposed_2dof' in MODES
+    values = params.validate(params.NODE_CONTROLLER, dict(
+        params.defaults(params.NODE_CONTROLLER), mode='proposed_2dof'))
+    controller = ForceController.from_params(values)
+    command = controller.step(Measurement(0.0, 0.0, 0.0), 0.05, 0.0, 1e-4)
+    assert math.isfinite(command.voltage) and controller.mode == 'proposed_2dof'
+
+
+def test_on_the_nominal_object_a_ramp_lags_only_by_the_prefilter():
+    """
+    The reference motion ``x_r' = r' / k_e`` makes F_e follow the prefiltered r (step 2).
+
+    So the lag behind a ramp of rate a is the prefilter's, ``2 zeta a / w_f = 2 a / w_f``,
+    less the ``a dt`` its semi-implicit Euler step (r advanced with the new r') gains; a plain
+    impedance would lag by ``a (C_c + c_e) / k_e`` on top.
+    """
+    rate, prefilter = 1.0, 325.0
+    ramp = {'profile.times': [0.0, 0.1, 0.14], 'profile.forces': [0.05, 0.05, 0.09],
+            'proposed_2dof.prefilter_bandwidth': prefilter}
+    system = System.from_params(load_system_params('nominal', 'proposed_2dof', overrides={
+        params.NODE_CONTROLLER: ramp}))
+    trace = simulate(system, 0.14)
+    late = (trace.time > 0.125) & (trace.time < 0.14)
+    lag = trace.setpoint[late] - trace.contact_force[late]
+    assert lag == pytest.approx(2 * rate / (2 * math.pi * prefilter) - rate * 1e-4, rel=0.02)
+
+
+def test_proposed_2dof_gains_do_not_touch_the_paper_law():
+    """Twin run: the paper's proposed mode with and without other proposed_2dof values."""
+    a = run_scenario('disturbance_20hz', 'proposed', 0.05)
+    b = run_scenario('disturbance_20hz', 'proposed', 0.05, overrides={params.NODE_CONTROLLER: {
+        'proposed_2dof.bandwidth': 40.0, 'proposed_2dof.estimator_time': 0.0}})
+    assert np.array_equal(a.contact_force, b.contact_force)
+    assert np.array_equal(a.voltage, b.voltage)
+
+
+def test_twenty_hertz_result_stays_within_twice_the_paper_law():
+    proposed = task_metrics(run_scenario('disturbance_20hz', 'proposed', 0.2))
+    two_dof = task_metrics(run_scenario('disturbance_20hz', 'proposed_2dof', 0.2))
+    assert two_dof.rms_force_error_N <= 2.0 * proposed.rms_force_error_N
