@@ -266,6 +266,17 @@ class ControlLoop:
         """Command a retract (contact supervision, :mod:`.contact`); return what happens."""
         return self.contact.retract()
 
+    def task_state(self) -> dict[str, str]:
+        """Return the task state for ``/diagnostics``: contact phase and counts, profile."""
+        contact = self.contact
+        return {
+            'contact_phase': (contact.phase or 'starting') if contact.config.enabled else 'off',
+            'contacts': str(contact.contacts),
+            'contact_losses': str(contact.losses),
+            'profile': 'off' if self.profile is None else (
+                'waiting' if self.profile_start is None else 'playing'),
+        }
+
     def approach(self) -> str:
         """Command an approach after a retract; return what happens."""
         return self.contact.approach()

@@ -34,7 +34,7 @@ from piezo_force_control.evaluation import table
 from piezo_force_control.evaluation.cli import evaluate
 from piezo_sim import bringup, rate_sweep
 from piezo_sim.paper_scenarios import run_all
-from piezo_sim.runner import SCENARIOS
+from piezo_sim.runner import SCENARIOS, TASK_CONTROLLERS, TASK_DURATION, TASK_SCENARIOS
 
 COMPARED = ('rms_force_error_N', 'max_force_error_N', 'mean_force_error_N', 'settling_time_s',
             'overshoot_pct', 'rms_disturbance_error_N', 'peak_voltage_V')
@@ -79,7 +79,9 @@ def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[
         f'processes in lockstep over DDS for {duration:g} s of sim time at 10 kHz, recorded '
         'by `bag_recorder` (MCAP, one bag per run in `bags/`), then read back by `evaluate`.',
         '', '## Table (from the bags)', '', table.markdown(ros), '', table.caption(duration),
-        '',
+        f'Task scenarios (config/scenarios/, README "Force tasks"): {TASK_DURATION:g} s runs, '
+        f'window [{TASK_DURATION / 2:g}, {TASK_DURATION:g}) s, where their events are; their '
+        'overshoot column is relative to the final setpoint.', '',
         ('The same runs through the offline runner give the same numbers: largest relative '
          f'difference {worst:.1e} over every metric of every run.' if worst < 1e-6 else
          f'**The bags and the offline runner disagree** (largest relative difference '
@@ -119,38 +121,43 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--controller', action='append', choices=MODES,
                         help='only this controller (repeatable; default all three)')
     parser.add_argument('--no-sweep', action='store_true', help='skip the control-rate sweep')
+    parser.add_argument('--no-tasks', action='store_true', help='skip the task scenarios '
+                        f'({TASK_DURATION:g} s each with {", ".join(TASK_CONTROLLERS)}; also '
+                        'skipped with --scenario)')
     args = parser.parse_args(argv)
     scenarios = tuple(args.scenario or SCENARIOS)
     controllers = tuple(args.controller or MODES)
+    tasks = () if args.no_tasks or args.scenario else TASK_SCENARIOS
+    jobs = ([(s, c, args.duration) for s in scenarios for c in controllers]
+            + [(s, c, TASK_DURATION) for s in tasks for c in TASK_CONTROLLERS])
     out = Path(args.out).resolve()
     if out.exists():
         shutil.rmtree(out)
     (out / 'bags').mkdir(parents=True)
     start = time.monotonic()
 
-    _say(f'[1/4] offline runner: {len(scenarios) * len(controllers)} runs')
+    _say(f'[1/4] offline runner: {len(jobs)} runs')
     offline = run_all(scenarios, controllers, args.duration)
+    offline += run_all(tasks, TASK_CONTROLLERS, TASK_DURATION) if tasks else []
     (out / 'offline.json').write_text(json.dumps(offline, indent=2) + '\n', encoding='utf-8')
 
     _say(f'[2/4] ROS nodes in lockstep with bag_recorder ({args.duration:g} s sim each)')
     runs, bags, failed = [], [], []
-    total = len(scenarios) * len(controllers)
-    for scenario in scenarios:
-        for controller in controllers:
-            name = f'{scenario}_{controller}'
-            bag = out / 'bags' / name
-            result = bringup.run(scenario, controller, args.duration, bag=str(bag),
-                                 log_dir=str(out / 'logs' / name))
-            steps = args.duration * 1e4
-            runs.append({'name': name, 'scenario': scenario, 'controller': controller,
-                         'wall_s': result.wall_time, 'steps_per_s': steps / result.wall_time})
-            status = 'ok' if result.ok else f'FAILED: {result.error or result.returncodes}'
-            _say(f'      {len(runs):2d}/{total} {scenario:17s} {controller:9s} '
-                 f'{result.wall_time:6.1f} s wall  {status}')
-            if result.ok:
-                bags.append(str(bag))
-            else:
-                failed.append(name)
+    for scenario, controller, duration in jobs:
+        name = f'{scenario}_{controller}'
+        bag = out / 'bags' / name
+        result = bringup.run(scenario, controller, duration, bag=str(bag),
+                             log_dir=str(out / 'logs' / name))
+        steps = duration * 1e4
+        runs.append({'name': name, 'scenario': scenario, 'controller': controller,
+                     'wall_s': result.wall_time, 'steps_per_s': steps / result.wall_time})
+        status = 'ok' if result.ok else f'FAILED: {result.error or result.returncodes}'
+        _say(f'      {len(runs):2d}/{len(jobs)} {scenario:17s} {controller:13s} '
+             f'{result.wall_time:6.1f} s wall  {status}')
+        if result.ok:
+            bags.append(str(bag))
+        else:
+            failed.append(name)
 
     _say('[3/4] evaluate the bags')
     evaluated = evaluate(bags, str(out / 'figures'))

@@ -69,6 +69,15 @@ def test_retract_goes_home_and_approach_comes_back():
     assert trace.contact_force.max() <= 1.1 * F_D
 
 
+def test_diagnostics_show_the_task_state():
+    system = _system('contact_loss', 'pi')
+    loop = system.control_loop
+    assert loop.task_state()['contact_phase'] == 'starting'
+    simulate(system, 0.33)
+    assert loop.task_state() == {'contact_phase': 'approach', 'contacts': '1',
+                                 'contact_losses': '1', 'profile': 'off'}
+
+
 def test_commands_say_when_supervision_is_off():
     system = _system('nominal', 'pi')
     assert 'contact.enabled false' in system.control_loop.retract()

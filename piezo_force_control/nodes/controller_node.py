@@ -6,7 +6,8 @@ Subscribes ``force``, ``joint_states``, ``estimate_terms`` and ``force_setpoint`
 ``voltage_command`` (V) while something subscribes to it. All step logic, the safety layer
 included, is :class:`piezo_force_control.control_loop.ControlLoop`; this node converts
 messages (serialized CDR, :mod:`piezo_force_control.cdr`) and runs two wall-clock timers: the
-watchdog and ``/diagnostics``. It offers ``~/reset_fault`` (std_srvs/Trigger).
+watchdog and ``/diagnostics``. It offers ``~/reset_fault``, ``~/retract`` and ``~/approach``
+(std_srvs/Trigger; the last two command the contact supervision, :mod:`.contact`).
 """
 
 from __future__ import annotations
@@ -61,6 +62,8 @@ class ForceControllerNode(Node):
                                  qos(topics.ESTIMATE_TERMS), raw=True)
         SetpointSubscriptions(self, self._on_setpoint)
         self.create_service(Trigger, '~/reset_fault', self._on_reset)
+        self.create_service(Trigger, '~/retract', self._on_retract)
+        self.create_service(Trigger, '~/approach', self._on_approach)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)  # ticks when sim time stops
         self._tick = watchdog_tick(self.loop.safety.config.watchdog_timeout)
         self._watchdog_timer = self.create_timer(self._tick, self._on_watchdog, clock=self._wall)
@@ -128,6 +131,20 @@ class ForceControllerNode(Node):
         self._report()
         return response
 
+    def _on_retract(self, request: Trigger.Request, response: Trigger.Response
+                    ) -> Trigger.Response:
+        response.message = self.loop.retract()
+        response.success = response.message == 'retracting'
+        self.get_logger().info(f'retract: {response.message}')
+        return response
+
+    def _on_approach(self, request: Trigger.Request, response: Trigger.Response
+                     ) -> Trigger.Response:
+        response.message = self.loop.approach()
+        response.success = response.message == 'approaching'
+        self.get_logger().info(f'approach: {response.message}')
+        return response
+
     # -- diagnostics -----------------------------------------------------------------------
 
     def _on_diagnostics_timer(self) -> None:
@@ -171,6 +188,7 @@ class ForceControllerNode(Node):
             'duplicate_messages': str(counts.duplicate),
             'late_messages': str(counts.late),
         }
+        values.update(loop.task_state())
         for name, age in safety.watchdog.ages(self._now()).items():
             values[f'age_{name}_ms'] = f'{age * 1e3:.4g}'
         return diagnostic_array(self, status.level, 'safety', status.message, values)
