@@ -4,11 +4,12 @@ Launch the simulated stage, the disturbance observer and the force controller (R
     ros2 launch piezo_force_control force_control.launch.py scenario:=disturbance_20hz mode:=pi
 
 Arguments: ``scenario`` (nominal, deviation_20, disturbance_1hz, disturbance_20hz or a task
-scenario: any config/scenarios/<id>.yaml), ``mode`` (proposed, impedance, pi, proposed_2dof), ``duration`` (s of sim time, 0: run until stopped), ``record``
-(true: also start bag_recorder) and ``bag_path``. The params files are the ones the offline
-runner and ``bringup`` load: config/hysteresis_identified.yaml, config/pi_tuned.yaml,
-config/two_dof_tuned.yaml and config/scenarios/<scenario>.yaml. This file mirrors ``bringup`` (piezo_sim/bringup.py),
-which does the same where ``ros2 launch`` is not installed.
+scenario: any config/scenarios/<id>.yaml), ``mode`` (proposed, impedance, pi, proposed_2dof),
+``duration`` (s of sim time, 0: run until stopped), ``record`` (true: also start bag_recorder)
+and ``bag_path``. The params files are the ones the offline runner and ``bringup`` load:
+config/hysteresis_identified.yaml, config/pi_tuned.yaml, config/two_dof_tuned.yaml and
+config/scenarios/<scenario>.yaml. This file mirrors ``bringup`` (piezo_sim/bringup.py), which
+does the same where ``ros2 launch`` is not installed.
 """
 
 import os

@@ -160,7 +160,7 @@ class ContactSupervisor:
         return self.config.enabled and self.phase != CONTACT
 
     def retract(self) -> str:
-        """Command a retract to ``home``; return what happens."""
+        """Back away to ``home``; return what happens."""
         if not self.config.enabled:
             return 'contact supervision is off (contact.enabled false)'
         self.phase = RETRACT
@@ -169,7 +169,7 @@ class ContactSupervisor:
         return 'retracting'
 
     def approach(self) -> str:
-        """Command an approach (after a retract); return what happens."""
+        """Start a new approach after a retract; return what happens."""
         if not self.config.enabled:
             return 'contact supervision is off (contact.enabled false)'
         if self.phase in (RETRACT, RETRACTED):

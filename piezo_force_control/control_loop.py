@@ -263,7 +263,7 @@ class ControlLoop:
         return [self._send(stamp, command, estimate if command is not None else 0.0)]
 
     def retract(self) -> str:
-        """Command a retract (contact supervision, :mod:`.contact`); return what happens."""
+        """Back away to the start position (:mod:`.contact`); return what happens."""
         return self.contact.retract()
 
     def task_state(self) -> dict[str, str]:
@@ -278,7 +278,7 @@ class ControlLoop:
         }
 
     def approach(self) -> str:
-        """Command an approach after a retract; return what happens."""
+        """Start a new approach after a retract; return what happens."""
         return self.contact.approach()
 
     def _control(self, measurement: Measurement, estimate: float, dt: float) -> Command:

@@ -24,8 +24,8 @@ T' then enters eq. 34 unchanged: ``T = T' - d_hat - eta1 S - eta2 sat(S / eps)``
 4. k_e_hat starts at the ``proposed_2dof.environment_stiffness`` prior and, with
    ``proposed_2dof.estimator_time`` > 0, follows the object online (:class:`StiffnessEstimator`:
    exponentially weighted least squares of the force increments on the position and
-   velocity increments while in contact and moving), so M_c, C_c and the reference motion track a stiffening or
-   softening object.
+   velocity increments while in contact and moving), so M_c, C_c and the reference motion
+   track a stiffening or softening object.
 """
 
 from __future__ import annotations

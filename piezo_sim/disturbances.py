@@ -122,7 +122,7 @@ class EnvironmentSchedule:
                              'must all be > 0 N/m')
 
     def offset(self, time: float) -> float:
-        """Return the contact-position offset (m) at ``time`` (s)."""
+        """Return how far (m) the object has moved at ``time`` (s), linear between breakpoints."""
         if not self.motion_times:
             return 0.0
         return float(np.interp(time, self.motion_times, self.motion_offsets))

@@ -396,7 +396,6 @@ class PiezoPlant:
         if self._reference is not None:
             self._reference.step(self._voltage)
         drive = self._true.stiffness * self._drive
-        env = cfg.environment
         h = cfg.period / cfg.substeps
         t0 = self.time
         x, xd = self.position, self.velocity

@@ -10,7 +10,8 @@ picked by hand. The procedure, on runs that are not the report's task scenarios:
    absolute force errors (IAE) after the step (the prefilter sets the nominal response, the
    feedback bandwidth how much of it survives on the other objects);
 2. admissible: on every object the force never exceeds the largest setpoint of the last
-   20 ms by more than ``MAX_OVERSHOOT`` of the step (:mod:`piezo_force_control.evaluation.task_metrics`), and
+   20 ms by more than ``MAX_OVERSHOOT`` of the step
+   (:mod:`piezo_force_control.evaluation.task_metrics`), and
    the RMS error under the paper's 20 Hz disturbance (``disturbance_20hz``, second half of a
    ``horizon`` run) is not above the paper's proposed law's on the same run;
 3. a logarithmic grid over (bandwidth, prefilter_bandwidth), refined once around the best.

@@ -58,7 +58,8 @@ def test_the_loop_plays_the_profile_by_step_stamp():
     system = System.from_params(values)
     trace = simulate(system, 0.04)
     expected = profiles.Profile(tuple(shape['profile.times']), tuple(shape['profile.forces']))
-    assert np.array_equal(trace.setpoint, [expected(k * 100_000 * 1e-9) for k in range(len(trace))])
+    stamps = [k * 100_000 for k in range(len(trace))]  # ns
+    assert np.array_equal(trace.setpoint, [expected(stamp * 1e-9) for stamp in stamps])
 
 
 def test_a_setpoint_message_ends_the_profile_and_a_nan_message_changes_nothing():

@@ -33,7 +33,7 @@ def test_stiffness_estimate_recovers_k_e_and_ignores_the_damping_term():
 
 
 def test_prefilter_is_critically_damped():
-    """r'' = w^2 (F_d - r) - 2 w r': reaches F_d without overshoot, 1 - (1 + w t) e^(-w t)."""
+    """The prefilter r'' = w^2 (F_d - r) - 2 w r' reaches F_d as 1 - (1 + w t) e^(-w t)."""
     law = ReferenceImpedanceLaw(ActuatorModel(0.02, 4.47, 1e5), 2000.0, 150.0, 1.0, 100.0)
     law.start_from(0.0)
     w, dt = 2 * math.pi * 100.0, 1e-5
