@@ -39,6 +39,21 @@ def test_lockstep_trace_equals_the_offline_runner(tmp_path):
     assert offline.contact_force[-1] == pytest.approx(0.05, rel=1e-3)  # it reached F_d
 
 
+@pytest.mark.parametrize('scenario, mode, duration', [
+    ('approach', 'proposed_2dof', 0.03),  # servo approach, contact detection, hand-over
+    ('setpoint_step', 'pi', 0.36),  # the profile's step at 0.35 s, keyed by the step stamp
+])
+def test_task_scenarios_play_identically_through_the_nodes(tmp_path, scenario, mode, duration):
+    ros = _recorded(tmp_path, f'{scenario}_{mode}', scenario, mode, duration)
+    offline = run_scenario(scenario, mode, duration)
+    assert len(ros) == len(offline)
+    for name in SIGNALS:
+        a, b = getattr(ros, name), getattr(offline, name)
+        scale = max(np.max(np.abs(b)), 1e-300)
+        assert np.max(np.abs(a - b)) <= 1e-9 * scale, name
+    assert offline.contact_force.max() > 0.04  # it pressed
+
+
 def test_two_lockstep_runs_are_identical(tmp_path):
     first = _recorded(tmp_path, 'a_disturbance_20hz_pi', 'disturbance_20hz', 'pi', 0.05)
     second = _recorded(tmp_path, 'b_disturbance_20hz_pi', 'disturbance_20hz', 'pi', 0.05)

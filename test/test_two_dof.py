@@ -87,3 +87,15 @@ def test_twenty_hertz_result_stays_within_twice_the_paper_law():
     proposed = task_metrics(run_scenario('disturbance_20hz', 'proposed', 0.2))
     two_dof = task_metrics(run_scenario('disturbance_20hz', 'proposed_2dof', 0.2))
     assert two_dof.rms_force_error_N <= 2.0 * proposed.rms_force_error_N
+
+
+def test_gains_change_live_and_a_bad_one_changes_nothing():
+    values = params.validate(params.NODE_CONTROLLER, dict(
+        params.defaults(params.NODE_CONTROLLER), mode='proposed_2dof'))
+    controller = ForceController.from_params(values)
+    law = controller.law
+    controller.apply_params(dict(values, **{'proposed_2dof.bandwidth': 99.0}))
+    assert controller.law is law and law.reference.bandwidth == 99.0
+    with pytest.raises(ValueError, match='proposed_2dof.damping_ratio'):
+        controller.apply_params(dict(values, **{'proposed_2dof.damping_ratio': -1.0}))
+    assert law.reference.damping_ratio == values['proposed_2dof.damping_ratio']
