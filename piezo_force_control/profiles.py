@@ -23,6 +23,10 @@ from typing import Any
 
 import numpy as np
 
+PARAMETERS = ('profile.times', 'profile.forces', 'profile.sine_amplitude',
+              'profile.sine_frequency')
+"""The ``force_controller`` parameters that define a profile (``bag_recorder`` notes them)."""
+
 
 @dataclass(frozen=True)
 class Profile:

@@ -17,6 +17,7 @@ typestore, so this works on a machine without ROS.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+import json
 import math
 import os
 from pathlib import Path
@@ -25,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from piezo_force_control import cdr, topics
+from piezo_force_control import cdr, profiles, topics
 from piezo_force_control.evaluation.trace import Trace
 
 AXES = ('x', 'y', 'z')
@@ -124,7 +125,9 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
         Desired force F_d (N) before the first ``force_setpoint`` message (the controller's
         parameter ``force_setpoint``). Default: the value ``bag_recorder`` noted in the
         bag's custom metadata; without either, samples before the first message are an
-        error.
+        error. A setpoint profile noted there (``profile``) gives those samples the
+        profile's value at their stamp, t = 0 at the first recorded step (the controller's
+        first in lockstep), as the controller's loop computed it.
     namespace : str
         Namespace the system ran in (its relative topic names are resolved in it).
     axis : str
@@ -194,6 +197,13 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
                            f'{setpoint_name} message ({first}): pass the setpoint (N) the '
                            'controller started with (evaluate --setpoint, read_trace(setpoint=))')
         desired[before] = setpoint
+        if custom.get('profile'):
+            shape = profiles.from_params(dict(json.loads(custom['profile']),
+                                              force_setpoint=setpoint))
+            if shape is not None:
+                start = int(stamps[0])
+                desired[before] = [shape((int(stamp) - start) * 1e-9)
+                                   for stamp in stamps[before].tolist()]
 
     meta: dict[str, Any] = {'source': str(path)}
     meta.update(names_from_path(path))

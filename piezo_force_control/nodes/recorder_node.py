@@ -87,6 +87,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 import importlib
+import json
 import math
 from pathlib import Path
 import signal
@@ -99,6 +100,7 @@ from typing import Any
 from piezo_force_control import params, topics
 from piezo_force_control.nodes.common import ParameterBinding
 from piezo_force_control.nodes.common import qos as topic_qos
+from piezo_force_control.profiles import PARAMETERS as PROFILE
 from rcl_interfaces.msg import ParameterType
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -442,6 +444,7 @@ class BagRecorder(Node):
         # evaluate needs no --setpoint (parameter changes during the run are not recorded).
         self._controller = AsyncParameterClient(self, params.NODE_CONTROLLER)
         self._controller_asked = False
+        self._sine: dict[str, float] = {}
         self.writer.start()
         if not self.writer.opened.wait(10.0) or self.writer.error is not None:
             raise ValueError(f'cannot open bag {self.bag_path}: {self.writer.error!r}')
@@ -604,12 +607,12 @@ class BagRecorder(Node):
         if self._controller_asked or not self._controller.services_are_ready():
             return
         self._controller_asked = True
-        future = self._controller.get_parameters(['mode', 'force_setpoint'])
+        future = self._controller.get_parameters(['mode', 'force_setpoint', *PROFILE[2:]])
         future.add_done_callback(self._on_controller_parameters)
 
     def _on_controller_parameters(self, future: Any) -> None:
         try:
-            mode, setpoint = future.result().values
+            mode, setpoint, *sine = future.result().values
         except Exception as error:  # an older controller, or gone: nothing to note
             self.get_logger().debug(f'controller parameters not read: {error!r}')
             return
@@ -619,6 +622,21 @@ class BagRecorder(Node):
             writer.set_custom_data('controller', mode.string_value)
         if setpoint.type == ParameterType.PARAMETER_DOUBLE:
             writer.set_custom_data('force_setpoint', repr(setpoint.double_value))
+        # The breakpoint arrays apart: an unset (empty) array makes the whole request fail.
+        self._sine = {name: value.double_value for name, value in zip(PROFILE[2:], sine)}
+        self._controller.get_parameters(list(PROFILE[:2])).add_done_callback(self._on_profile)
+
+    def _on_profile(self, future: Any) -> None:
+        try:
+            arrays = future.result().values
+        except Exception as error:  # gone: nothing to note
+            self.get_logger().debug(f'controller profile not read: {error!r}')
+            return
+        shape = dict(self._sine, **{name: list(value.double_array_value)
+                                    for name, value in zip(PROFILE[:2], arrays)})
+        if shape.get('profile.times') or shape.get('profile.sine_amplitude'):
+            # The setpoint profile the controller plays (read_trace evaluates it by stamp).
+            self.writer.writer.set_custom_data('profile', json.dumps(shape))
 
     def _on_timer(self) -> None:
         if self.writer.error is not None:
