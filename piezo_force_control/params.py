@@ -24,6 +24,7 @@ NODE_PLANT = 'plant_sim'
 NODE_OBSERVER = 'disturbance_observer'
 NODE_CONTROLLER = 'force_controller'
 NODE_RECORDER = 'bag_recorder'
+NODE_BRIDGE = 'stage_bridge'
 
 
 class ParameterError(ValueError):
@@ -239,6 +240,69 @@ CONTROLLER: tuple[ParamSpec, ...] = (
 )
 
 
+BRIDGE: tuple[ParamSpec, ...] = (
+    # stage_bridge (piezo_force_control/hardware/, nodes/bridge_node.py): a real or emulated
+    # stage in real time.
+    _p('driver', 'pi_gcs', '', 'Stage driver: pi_gcs (PI GCS controller over TCP), sim (the '
+       'simulated plant in real time); +netft: force from a Net F/T RDT stream',
+       choices=('pi_gcs', 'sim', 'pi_gcs+netft', 'sim+netft'), read_only=True),
+    _p('control_rate', 1000.0, 'Hz', 'Wall-clock loop rate: one sample read, published and one '
+       'voltage written per period', low=1.0, high=20000.0, read_only=True),
+    _p('axis', 'z', '', 'Axis of the `force` WrenchStamped that carries the contact force',
+       choices=('x', 'y', 'z'), read_only=True),
+    _p('frame_id', 'piezo_tip', '', 'frame_id of the force and joint_states headers',
+       read_only=True),
+    _p('joint_name', 'piezo_axis', '', 'Name of the stage axis in joint_states',
+       read_only=True),
+    _p('voltage_min', -20.0, 'V', 'Lowest voltage the bridge applies; must lie inside the '
+       "device's output range", read_only=True),
+    _p('voltage_max', 120.0, 'V', 'Highest voltage the bridge applies; must lie inside the '
+       "device's output range", read_only=True),
+    _p('safe_voltage', -20.0, 'V', 'Voltage on start, on shutdown, on a device error and when '
+       'no fresh command arrives (default: full retract); inside [voltage_min, voltage_max]',
+       read_only=True),
+    _p('command_timeout', 0.05, 's', 'Watchdog: a command older than this (receipt time) is '
+       'replaced by safe_voltage', low=0.0, low_open=True, high=10.0, read_only=True),
+    _p('duration', 0.0, 's', 'Leave with exit code 0 after this wall time (0: run until a '
+       'signal)', low=0.0, read_only=True),
+    _p('reconnect_attempts', 0, '', 'Reconnections tried after a lost connection before the '
+       'node exits with code 4 (0: exit at once)', low=0, high=1000, read_only=True),
+    _p('reconnect_period', 0.5, 's', 'Wait before each reconnection attempt', low=0.0,
+       high=60.0, read_only=True),
+    _p('host', '127.0.0.1', '', 'pi_gcs: address of the controller', read_only=True),
+    _p('port', 50000, '', 'pi_gcs: TCP port of the controller (PI: 50000)', low=1, high=65535,
+       read_only=True),
+    _p('connect_timeout', 2.0, 's', 'pi_gcs: longest wait for the TCP connection', low=0.0,
+       low_open=True, high=60.0, read_only=True),
+    _p('reply_timeout', 0.2, 's', 'pi_gcs: longest wait for an answer (then the connection '
+       'counts as lost)', low=0.0, low_open=True, high=60.0, read_only=True),
+    _p('stage_axis', '1', '', 'pi_gcs: GCS axis identifier; must be one of SAI?',
+       read_only=True),
+    _p('output_channel', 1, '', 'pi_gcs: piezo output channel of the axis (VMI?/VMA?)',
+       low=1, high=64, read_only=True),
+    _p('position_unit', 'um', '', 'pi_gcs: position unit the controller must report (PUN?)',
+       choices=('um', 'nm', 'mm', 'm'), read_only=True),
+    _p('force_channel', 1, '', 'pi_gcs: analog input line of the force sensor (TAV?)', low=1,
+       high=64, read_only=True),
+    _p('force_gain', 0.1, 'N/V', 'pi_gcs: force = force_gain * TAV? + force_offset',
+       read_only=True),
+    _p('force_offset', 0.0, 'N', 'pi_gcs: force at 0 V on the analog input', read_only=True),
+    _p('netft.host', '127.0.0.1', '', '+netft: address of the Net F/T sensor', read_only=True),
+    _p('netft.port', 49152, '', '+netft: RDT UDP port (ATI: 49152)', low=1, high=65535,
+       read_only=True),
+    _p('netft.axis', 'z', '', '+netft: sensor force component that is the contact force',
+       choices=('x', 'y', 'z'), read_only=True),
+    _p('netft.counts_per_force', 1000000.0, 'counts/N', '+netft: calibration of the RDT '
+       'counts (netftapi2.xml cfgcpf)', low=0.0, low_open=True, read_only=True),
+    _p('netft.bias', 0.0, 'N', '+netft: force subtracted from the sensor value',
+       read_only=True),
+    _p('netft.max_age', 0.01, 's', '+netft: a force older than this is stale and the sample is '
+       'not published', low=0.0, low_open=True, high=10.0, read_only=True),
+    _p('sim.params_file', '', '', 'sim: plant_sim params file of the simulated stage (empty: '
+       "plant_sim's defaults at 10 kHz)", read_only=True),
+)
+
+
 def _recorder_specs() -> tuple[ParamSpec, ...]:
     from piezo_force_control import topics
     return (
@@ -280,6 +344,7 @@ def _build_nodes() -> None:
     NODES[NODE_RECORDER] = _recorder_specs()
     NODES[NODE_CONTROLLER] = (SHARED + AMPLIFIER + CONTROLLER
                               + _hysteresis_specs('Identified (compensation)'))
+    NODES[NODE_BRIDGE] = BRIDGE
 
 
 def specs(node: str) -> dict[str, ParamSpec]:
@@ -325,6 +390,14 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
                                  f'sliding_gain + switching_gain / boundary_layer = '
                                  f'{linear_rate:g} 1/s must stay below 2 * control_rate = '
                                  f'{limit:g} 1/s or the sliding loop diverges')
+    if node == NODE_BRIDGE:
+        low, high = values['voltage_min'], values['voltage_max']
+        if not low <= values['safe_voltage'] <= high:
+            raise ParameterError('safe_voltage', values['safe_voltage'],
+                                 f'must lie inside [voltage_min, voltage_max] = '
+                                 f'[{low:g}, {high:g}] V')
+        if values['force_gain'] == 0.0 or not math.isfinite(values['force_gain']):
+            raise ParameterError('force_gain', values['force_gain'], 'must be finite, not 0')
     from piezo_force_control.hysteresis import from_params
     for prefix in ('hysteresis', 'reference_hysteresis'):
         weights = values.get(prefix + '.weights')
