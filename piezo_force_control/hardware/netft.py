@@ -11,12 +11,31 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 import socket
+import struct
+import sys
 import time
 from typing import Any
 
 from piezo_force_control.hardware import rdt
 from piezo_force_control.hardware.driver import (ConnectError, DeviceLimits, DriverError,
                                                  Sample, StageDriver)
+
+
+_SO_TIMESTAMPNS = 35 if sys.platform.startswith('linux') else None
+"""Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS): the kernel stamps each datagram's arrival."""
+_TIMESPEC = struct.Struct('@qq')
+
+
+def _receive(sock: socket.socket) -> tuple[bytes, float]:
+    """Return one datagram and its arrival time (s, system time; kernel stamp on Linux)."""
+    if _SO_TIMESTAMPNS is None:
+        return sock.recv(64), time.time()
+    packet, ancillary, _, _ = sock.recvmsg(64, socket.CMSG_SPACE(_TIMESPEC.size))
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= 16:
+            seconds, nanoseconds = _TIMESPEC.unpack(data[:_TIMESPEC.size])
+            return packet, seconds + nanoseconds * 1e-9
+    return packet, time.time()
 
 
 class StaleForce(DriverError):
@@ -52,11 +71,13 @@ class NetFTForce:
         try:
             self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             self._socket.connect(self.address)
+            if _SO_TIMESTAMPNS is not None:
+                self._socket.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
             self._socket.send(rdt.request(rdt.CMD_START, 0))
             self._socket.settimeout(max(self.max_age, 0.05))
             deadline = time.monotonic() + max(self.max_age, 0.05) * 10
             while time.monotonic() < deadline and self._received == -float('inf'):
-                self._take(self._socket.recv(64), time.time())
+                self._take(*_receive(self._socket))
         except OSError as error:
             self.close()
             raise ConnectError(f'Net F/T RDT stream at {host}:{port} unreachable: {error}')
@@ -72,18 +93,18 @@ class NetFTForce:
             self._received = received
 
     def read(self) -> tuple[float, float]:
-        """Return ``(force N, receipt time s)`` of the newest valid packet; StaleForce if old."""
+        """Return ``(force N, arrival time s)`` of the newest valid packet; StaleForce if old."""
         if self._socket is None:
             raise DriverError('Net F/T stream is not open')
         while True:
             try:
-                packet = self._socket.recv(64)
+                packet, arrival = _receive(self._socket)
             except BlockingIOError:
                 break
             except OSError as error:
                 raise StaleForce(f'Net F/T RDT stream at {self.address[0]}:{self.address[1]}: '
                                  f'{error}')
-            self._take(packet, time.time())
+            self._take(packet, arrival)
         age = time.time() - self._received
         if age > self.max_age:
             raise StaleForce(f'Net F/T force is {age * 1e3:.1f} ms old (netft.max_age = '

@@ -1,0 +1,100 @@
+"""
+``stage_emulator``: a simulated stage as a PI GCS controller (TCP) and Net F/T sensor (UDP).
+
+Prints one line ``stage_emulator ready: gcs HOST:PORT rdt HOST:PORT`` when both listen (port
+0 picks free ports), runs until SIGINT/SIGTERM (or ``--duration``), exit code 0. Scheduled
+faults (``--fault``, repeatable; T in seconds after the start):
+``drop@T`` (hang up every client), ``error@T:CODE`` (the next ERR? reports CODE),
+``rdt-malformed@T:N``, ``rdt-out-of-order@T:N``, ``rdt-status@T:N`` (the next N packets) and
+``rdt-pause@T:S`` (no packet for S seconds).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from dataclasses import replace
+import signal
+import sys
+import threading
+import time
+
+from piezo_force_control import params
+from piezo_sim.emulator.gcs_server import GcsDevice
+from piezo_sim.emulator.stage import Emulator
+
+
+def _fault(emulator: Emulator, spec: str) -> tuple[float, Callable[[], None]]:
+    name, _, rest = spec.partition('@')
+    when, _, argument = rest.partition(':')
+    actions = {
+        'drop': lambda: emulator.gcs.drop_connections(),
+        'error': lambda: emulator.gcs.inject_error(int(argument or 10)),
+        'rdt-malformed': lambda: emulator.rdt.malformed(int(argument or 1)),
+        'rdt-out-of-order': lambda: emulator.rdt.out_of_order(int(argument or 1)),
+        'rdt-status': lambda: emulator.rdt.bad_status(int(argument or 1)),
+        'rdt-pause': lambda: emulator.rdt.pause(float(argument or 0.1)),
+    }
+    if name not in actions or not when:
+        raise ValueError(f'--fault {spec!r}: expected NAME@T[:ARG] with NAME one of '
+                         + ', '.join(actions))
+    return float(when), actions[name]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the emulator until a signal; return the exit code."""
+    parser = argparse.ArgumentParser(prog='stage_emulator', description=__doc__.split('\n')[1])
+    parser.add_argument('--host', default='127.0.0.1')
+    parser.add_argument('--port', type=int, default=50000, help='GCS TCP port (0: free)')
+    parser.add_argument('--rdt-port', type=int, default=49152, help='RDT UDP port (0: free, '
+                        '-1: none)')
+    parser.add_argument('--rdt-rate', type=float, default=2000.0, help='RDT records/s')
+    parser.add_argument('--params', action='append', default=[],
+                        help='plant_sim params file of the simulated stage (repeatable)')
+    parser.add_argument('--axis', default='1', help='GCS axis identifier')
+    parser.add_argument('--unit', default='UM', help='position unit PUN? reports')
+    parser.add_argument('--voltage-min', type=float, help='VMI? (V; default: the plant\'s)')
+    parser.add_argument('--voltage-max', type=float, help='VMA? (V; default: the plant\'s)')
+    parser.add_argument('--force-sensitivity', type=float, default=10.0,
+                        help='analog input volts per newton')
+    parser.add_argument('--fault', action='append', default=[], help='scheduled fault')
+    parser.add_argument('--duration', type=float, default=0.0, help='s (0: until a signal)')
+    args = parser.parse_args(argv)
+    try:
+        values = params.load_params(params.NODE_PLANT, args.params)
+    except (OSError, ValueError) as error:
+        print(f'stage_emulator: {error}', file=sys.stderr)
+        return 2
+    device = replace(GcsDevice(), axis=args.axis, unit=args.unit,
+                     force_sensitivity=args.force_sensitivity,
+                     voltage_min=(values['voltage_min'] if args.voltage_min is None
+                                  else args.voltage_min),
+                     voltage_max=(values['voltage_max'] if args.voltage_max is None
+                                  else args.voltage_max))
+    try:
+        emulator = Emulator(values, device, args.host, args.port,
+                            None if args.rdt_port < 0 else args.rdt_port, args.rdt_rate)
+        faults = [_fault(emulator, spec) for spec in args.fault]
+    except (OSError, ValueError) as error:
+        print(f'stage_emulator: {error}', file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    timers = [threading.Timer(when, action) for when, action in faults]
+    with emulator:
+        rdt = f' rdt {args.host}:{emulator.rdt.port}' if emulator.rdt else ''
+        print(f'stage_emulator ready: gcs {args.host}:{emulator.gcs.port}{rdt}', flush=True)
+        for timer in timers:
+            timer.daemon = True
+            timer.start()
+        end = time.monotonic() + args.duration if args.duration else float('inf')
+        while not stop.wait(0.1) and time.monotonic() < end:
+            pass
+        for timer in timers:
+            timer.cancel()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
