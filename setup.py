@@ -43,6 +43,8 @@ setup(
             'tune_pi = piezo_sim.tuning:main',
             'evaluate = piezo_force_control.evaluation.cli:main',
             'demo = piezo_sim.demo:main',
+            'stage_bridge = piezo_force_control.nodes.bridge_node:main',
+            'stage_emulator = piezo_sim.emulator.cli:main',
         ],
     },
 )

@@ -31,6 +31,14 @@ FORCE = Topic('force', 'geometry_msgs/msg/WrenchStamped', 'N', 'plant_sim',
               ('disturbance_observer', 'force_controller'),
               'Measured contact force on the axis named by parameter `axis`; header stamp = '
               'sample time, frame_id from parameter `frame_id`')
+JOINT_STATES = Topic('joint_states', 'sensor_msgs/msg/JointState', 'm, m/s', 'plant_sim',
+                     ('disturbance_observer', 'force_controller'),
+                     'Stage position x (and velocity x\' only where measured); header stamp = '
+                     'the sample time of the step, the same as the force of that step')
+COMMAND = Topic('command', 'geometry_msgs/msg/Vector3Stamped', 'V, N, N', 'force_controller',
+                ('plant_sim', 'disturbance_observer'),
+                'The answer to one step: header stamp = the stamp of the step it answers; '
+                'vector.x = voltage v, vector.y = applied effort T, vector.z = d_hat used')
 POSITION = Topic('position', 'std_msgs/msg/Float64', 'm', 'plant_sim',
                  ('disturbance_observer', 'force_controller'), 'Actuator displacement x')
 VELOCITY = Topic('velocity', 'std_msgs/msg/Float64', 'm/s', 'plant_sim',
