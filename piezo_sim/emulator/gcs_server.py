@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import socket
 import socketserver
 import threading
+import time
 
 from piezo_sim.emulator.realtime import RealTimePlant
 
@@ -76,7 +77,7 @@ class GcsServer(socketserver.ThreadingTCPServer):
         self.error = 0
         self.servo = True  # a controller starts in closed loop
         self.commands = 0
-        self.voltages: list[float] = []   # every SVA value received, for tests
+        self.voltages: list[tuple[float, float]] = []  # (monotonic s, V) of every SVA applied
         self._clients: set[socket.socket] = set()
         self._thread: threading.Thread | None = None
 
@@ -223,8 +224,8 @@ class GcsServer(socketserver.ThreadingTCPServer):
         elif not self.device.voltage_min <= value <= self.device.voltage_max:
             self._set_error(E_OUT_OF_RANGE)
         else:
-            self.voltages.append(value)
             self.plant.set_voltage(value)
+            self.voltages.append((time.monotonic(), value))
 
 
 class _Handler(socketserver.StreamRequestHandler):
