@@ -150,11 +150,11 @@ class PiGcsDriver(StageDriver):
         dev.errcheck = False  # the loop asks ERR? itself, once per step
         return DeviceLimits(low, high, travel[0], travel[1], identification)
 
-    def _call(self, what: str, function: Any, *args: Any) -> Any:
+    def _call(self, what: str, method: str, *args: Any) -> Any:
         if self._device is None:
             raise ConnectionLost(f'PI GCS controller at {self.where} is not connected')
         try:
-            return function(*args)
+            return getattr(self._device, method)(*args)
         except GCSError as error:
             code = getattr(error, 'val', -1)
             if code > 0:
@@ -169,8 +169,8 @@ class PiGcsDriver(StageDriver):
     def read_sample(self) -> Sample:
         """Return position (``POS?``, m) and force (``TAV?`` calibrated, N) at this time."""
         now = time.time()
-        position = self._call('POS?', self._device.qPOS, self.axis)[self.axis] * self._scale
-        volts = self._call('TAV?', self._device.qTAV, self.force_channel)[self.force_channel]
+        position = self._call('POS?', 'qPOS', self.axis)[self.axis] * self._scale
+        volts = self._call('TAV?', 'qTAV', self.force_channel)[self.force_channel]
         force = self.values['force_gain'] * volts + self.values['force_offset']
         if not (math.isfinite(position) and math.isfinite(force)):
             raise ConnectionLost(f'PI GCS controller at {self.where}: non-finite reading '
@@ -180,8 +180,8 @@ class PiGcsDriver(StageDriver):
     def write_voltage(self, voltage: float) -> float:
         """Send ``SVA`` with ``voltage`` clamped to the device range; then check ``ERR?``."""
         value = self.limits.clamp(voltage)
-        self._call('SVA', self._device.SVA, self.axis, value)
-        code = self._call('ERR?', self._device.qERR)
+        self._call('SVA', 'SVA', self.axis, value)
+        code = self._call('ERR?', 'qERR')
         if code:
             raise DeviceError(code, GCSError.translate_error(code))
         return value

@@ -41,6 +41,7 @@ class SimDriver(StageDriver):
                                      f'simulated amplifier range [{low:g}, {high:g}] V')
         self.close()
         self.plant = RealTimePlant(config)
+        self.plant.start()
         self.limits = DeviceLimits(low, high, identification='piezo_sim PiezoPlant (sim)')
         self.write_voltage(self.values['safe_voltage'])
         return self.limits
@@ -56,5 +57,7 @@ class SimDriver(StageDriver):
         return self.plant.set_voltage(self.limits.clamp(voltage))
 
     def close(self) -> None:
-        """Forget the simulated stage."""
+        """Stop and forget the simulated stage."""
+        if self.plant is not None:
+            self.plant.stop()
         self.plant = None
