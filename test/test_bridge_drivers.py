@@ -232,15 +232,16 @@ def test_sim_driver_is_loaded_by_import_path_and_runs_in_real_time():
     values = params.validate(params.NODE_BRIDGE, dict(params.defaults(params.NODE_BRIDGE),
                                                       driver='sim'))
     driver = make_driver(values)
-    start = time.monotonic()
+    before = time.monotonic()
     limits = driver.open()
+    opened = time.monotonic()
     assert (limits.voltage_min, limits.voltage_max) == (-20.0, 120.0)
     assert driver.write_voltage(500.0) == 120.0
     first = driver.read_sample()
     time.sleep(0.2)
     later = driver.read_sample()
-    elapsed = time.monotonic() - start
-    simulated = driver.plant.plant.time
+    now = time.monotonic()
+    simulated = driver.plant.plant.time  # the plant started inside open()
     assert later.position > first.position and math.isfinite(later.velocity)
-    assert simulated == pytest.approx(elapsed, abs=0.02)  # one plant per 0.1 ms of wall time
+    assert now - opened - 0.002 <= simulated <= now - before + 0.002
     driver.close()
