@@ -83,6 +83,9 @@ class StageBridgeNode(Node):
         self.get_logger().info(f'{values["driver"]}: {self.limits.identification}; voltage '
                                f'[{self.limits.voltage_min:g}, {self.limits.voltage_max:g}] V; '
                                f'safe voltage {values["safe_voltage"]:g} V')
+        self._exit: int | None = None
+        self.create_timer(0.02, self._check_exit, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._faults_reported = 0  # device errors and reconnections already reported ERROR
         self.clock = DeadlineClock(self.period, time.monotonic())
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='stage_bridge-loop', daemon=True)
@@ -130,13 +133,23 @@ class StageBridgeNode(Node):
                 return
 
     def _finish(self, code: int) -> None:
-        self.exit_code = code
-        self.context.try_shutdown()
+        # Shut down from an executor callback (_check_exit): a shutdown from this thread
+        # would interrupt spin_once, and spin_node would report exit code 0.
+        self._exit = code
+        self._stop.set()
+
+    def _check_exit(self) -> None:
+        if self._exit is not None:
+            self.exit_code = self._exit
+            self.context.try_shutdown()
 
     def _report(self) -> None:
         bridge, decision = self.bridge, self.bridge.last_decision
         p50, p99 = self.latency.percentiles(50.0, 99.0)
-        level = 2 if decision.reason in ('device error', 'reconnecting') else int(decision.safe)
+        faults = bridge.counters['device_errors'] + bridge.counters['reconnects']
+        fresh_fault, self._faults_reported = faults > self._faults_reported, faults
+        level = 2 if fresh_fault or decision.reason in ('device error', 'reconnecting') else (
+            int(decision.safe))
         values = {'driver': self.values['driver'], 'device': self.limits.identification,
                   'voltage_range': f'[{self.limits.voltage_min:g}, {self.limits.voltage_max:g}]',
                   'applied_voltage': f'{bridge.applied:.6g}', 'state': decision.reason,
@@ -161,7 +174,15 @@ class StageBridgeNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run ``stage_bridge`` until SIGINT/SIGTERM, ``duration`` or a fatal fault."""
-    return spin_node(StageBridgeNode, args)
+    created: list[StageBridgeNode] = []
+
+    def factory() -> StageBridgeNode:
+        created.append(StageBridgeNode())
+        return created[-1]
+    code = spin_node(factory, args)
+    # spin_node loses a node's exit_code under the EventsExecutor (spin_once raises
+    # ExternalShutdownException when a callback shuts the context down): take it here.
+    return code or (created[0].exit_code if created else 0)
 
 
 if __name__ == '__main__':
