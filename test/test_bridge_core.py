@@ -1,7 +1,6 @@
 """The bridge's pure logic: command gate, deadlines, latency, RDT packets, fault handling."""
 
 import math
-import struct
 import subprocess
 import sys
 

@@ -57,8 +57,7 @@ class StageBridge:
         self.applied = values['safe_voltage']
 
     def limit(self, voltage: float) -> float:
-        """Return ``voltage`` (V) clamped to [voltage_min, voltage_max]; the driver then clamps
-        it to the device's range."""
+        """Return ``voltage`` (V) clamped to [voltage_min, voltage_max] (then the device's)."""
         return min(max(voltage, self.values['voltage_min']), self.values['voltage_max'])
 
     def step(self) -> Sample | None:

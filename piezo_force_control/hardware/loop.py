@@ -24,7 +24,7 @@ class Decision:
 
     @property
     def safe(self) -> bool:
-        """True when this is the safe voltage, not a command."""
+        """Return True when this is the safe voltage, not a command."""
         return self.reason != 'command'
 
 
@@ -134,7 +134,7 @@ class DeadlineClock:
         self.next += self.period
 
     def rate(self, now: float) -> float:
-        """Return the achieved tick rate (Hz) since the start."""
+        """Return the achieved ticks per second (Hz) from the start to ``now``."""
         elapsed = now - self.start
         return self.ticks / elapsed if elapsed > 0.0 else 0.0
 
@@ -162,7 +162,7 @@ class LatencyStats:
             self.count += 1
 
     def percentiles(self, *q: float) -> tuple[float, ...]:
-        """Return the ``q``-th percentiles (s) of the newest values; NaN before any."""
+        """Return the percentiles ``q`` (0..100) of the newest values (s); NaN before any."""
         with self._lock:
             data = self._values[:min(self.count, self._values.size)].copy()
         if not data.size:

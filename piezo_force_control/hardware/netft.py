@@ -165,7 +165,7 @@ class WithNetFTForce(StageDriver):
         self.stage.close()
 
     def counters(self) -> dict[str, int]:
-        """Return the stage's counters and the RDT packet counters (``rdt_*``)."""
+        """Return the stage's event counts and the RDT packet counts, prefixed ``rdt_``."""
         counts = dict(self.stage.counters())
         counts.update({f'rdt_{k}': v for k, v in self.force.validator.counters.items()})
         return counts

@@ -64,7 +64,7 @@ class RealTimePlant:
 
     @property
     def voltage(self) -> float:
-        """The voltage held now (V)."""
+        """Return the voltage held now (V)."""
         return self._voltage
 
     def sample(self) -> PlantSample:
