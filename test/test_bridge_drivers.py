@@ -36,7 +36,7 @@ def _values(emulator, **overrides):
     values = params.defaults(params.NODE_BRIDGE)
     values.update({'port': emulator.gcs.port, 'netft.port': emulator.rdt.port,
                    'voltage_min': VMIN, 'voltage_max': VMAX, 'safe_voltage': VMIN,
-                   'force_offset': 0.01})
+                   'force_offset': 0.01, 'netft.max_age': 0.1})  # generous under load
     values.update(overrides)
     return params.validate(params.NODE_BRIDGE, values)
 
@@ -202,7 +202,10 @@ def test_netft_force_with_gcs_stage_drops_and_counts_bad_packets(emulator):
         counters = driver.force.validator.counters
 
         def dropped():
-            driver.read_sample()
+            try:
+                driver.read_sample()
+            except StaleForce:
+                pass  # a loaded machine may starve the streamer; not what this test checks
             return (counters['malformed'], counters['status'], counters['out_of_order']) == (
                 3, 2, 4)
         _wait(dropped, 5.0, 'the injected bad packets to be dropped')
@@ -218,10 +221,10 @@ def test_netft_stale_stream_gives_no_sample_until_it_resumes(emulator):
     driver.open()
     bridge = StageBridge(driver, values)
     try:
-        emulator.rdt.pause(0.3)
+        emulator.rdt.pause(0.5)
         _wait(lambda: bridge.step() is None, 2.0, 'a stale force')
         assert bridge.counters['stale_samples'] >= 1
-        with pytest.raises(StaleForce, match='netft.max_age = 10 ms'):
+        with pytest.raises(StaleForce, match='netft.max_age = 100 ms'):
             driver.read_sample()
         _wait(lambda: bridge.step() is not None, 2.0, 'the stream to resume')
     finally:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 import math
+import select
 import socket
 import time
 from typing import Any
@@ -24,6 +25,7 @@ from piezo_force_control.hardware.driver import (ConfigMismatch, ConnectError, C
                                                  DeviceError, DeviceLimits, DriverError,
                                                  Sample, StageDriver)
 from pipython import GCSDevice, GCSError
+from pipython.pidevice.interfaces.pigateway import PI_CONTROLLER_CODEPAGE
 from pipython.pidevice.interfaces.pisocket import PISocket
 
 UNITS = {'um': 1e-6, 'µm': 1e-6, 'nm': 1e-9, 'mm': 1e-3, 'm': 1.0}
@@ -31,7 +33,28 @@ UNITS = {'um': 1e-6, 'µm': 1e-6, 'nm': 1e-9, 'mm': 1e-3, 'm': 1.0}
 
 
 class _Socket(PISocket):
-    """``PISocket`` whose ``close`` may be called twice (``GCSDevice.__del__`` closes again)."""
+    """
+    ``PISocket`` that waits for replies in ``select`` and may be closed twice.
+
+    pipython's own ``read`` polls a non-blocking socket: the waiting thread spins holding the
+    GIL, which starves the node's executor thread (Python hands the GIL over every 5 ms).
+    This one blocks in ``select`` up to the reply timeout, and a connection closed by the
+    controller raises at once instead of reading empty strings until the timeout. Framing,
+    parsing and error handling stay pipython's (``GCSMessages``). ``close`` tolerates the
+    second call that ``GCSDevice.__del__`` makes.
+    """
+
+    def read(self) -> str:
+        ready, _, _ = select.select([self._socket], [], [], self._timeout / 1000.0)
+        if not ready:
+            return ''
+        try:
+            received = self._socket.recv(2048)
+        except BlockingIOError:
+            return ''
+        if not received:
+            raise ConnectionResetError('connection closed by the controller')
+        return received.decode(encoding=PI_CONTROLLER_CODEPAGE, errors='ignore')
 
     def close(self) -> None:
         if self._socket is None:
