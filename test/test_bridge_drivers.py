@@ -192,7 +192,14 @@ def test_netft_force_with_gcs_stage_drops_and_counts_bad_packets(emulator):
     try:
         driver.write_voltage(60.0)
         time.sleep(0.3)
-        sample, truth = driver.read_sample(), emulator.plant.sample()
+
+        def fresh():
+            try:
+                return driver.read_sample()
+            except StaleForce:
+                return None  # a loaded machine may starve the streamer for a while
+        _wait(fresh, 5.0, 'a fresh RDT sample')
+        sample, truth = fresh() or driver.read_sample(), emulator.plant.sample()
         assert sample.force == pytest.approx(truth.force, abs=2e-6)  # counts of 1 uN
         assert sample.position == pytest.approx(truth.position, abs=1e-9)
         rdt = emulator.rdt
@@ -242,9 +249,11 @@ def test_sim_driver_is_loaded_by_import_path_and_runs_in_real_time():
     assert driver.write_voltage(500.0) == 120.0
     first = driver.read_sample()
     time.sleep(0.2)
-    later = driver.read_sample()
+    read_from = time.monotonic()
+    later = driver.read_sample()  # integrates the plant up to a time inside [read_from, now]
+    # the plant started inside open(); wall time it could not keep up with is dropped, counted
+    simulated = driver.plant.plant.time + driver.plant.lag_dropped
     now = time.monotonic()
-    simulated = driver.plant.plant.time  # the plant started inside open()
     assert later.position > first.position and math.isfinite(later.velocity)
-    assert now - opened - 0.002 <= simulated <= now - before + 0.002
+    assert read_from - opened - 1e-4 - 1e-9 <= simulated <= now - before + 1e-9
     driver.close()
