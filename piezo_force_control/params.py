@@ -244,8 +244,9 @@ BRIDGE: tuple[ParamSpec, ...] = (
     # stage_bridge (piezo_force_control/hardware/, nodes/bridge_node.py): a real or emulated
     # stage in real time.
     _p('driver', 'pi_gcs', '', 'Stage driver: pi_gcs (PI GCS controller over TCP), sim (the '
-       'simulated plant in real time); +netft: force from a Net F/T RDT stream',
-       choices=('pi_gcs', 'sim', 'pi_gcs+netft', 'sim+netft'), read_only=True),
+       'simulated plant in real time, in process); pi_gcs+netft: force from a Net F/T RDT '
+       'stream',
+       choices=('pi_gcs', 'sim', 'pi_gcs+netft'), read_only=True),
     _p('control_rate', 1000.0, 'Hz', 'Wall-clock loop rate: one sample read, published and one '
        'voltage written per period', low=1.0, high=20000.0, read_only=True),
     _p('axis', 'z', '', 'Axis of the `force` WrenchStamped that carries the contact force',

@@ -169,8 +169,8 @@ def make_driver(values: Mapping[str, Any]) -> StageDriver:
     """
     Return the (unopened) driver that parameter ``driver`` names.
 
-    ``pi_gcs`` and ``sim`` drive voltage and read position and force; ``pi_gcs+netft`` and
-    ``sim+netft`` take the force from a Net F/T RDT stream instead.
+    ``pi_gcs`` and ``sim`` drive voltage and read position and force; ``<driver>+netft``
+    (``pi_gcs+netft`` in the parameter table) takes the force from a Net F/T RDT stream.
     """
     name = values['driver']
     base = name[:-len(NETFT_SUFFIX)] if name.endswith(NETFT_SUFFIX) else name
