@@ -42,7 +42,7 @@ def _aligned(body: bytes, size: int) -> bytes:
 
 
 def stamp(data: bytes) -> int:
-    """Return the header stamp (ns) of a stamped message (or the time of a Clock)."""
+    """Return the header stamp (ns) of a stamped message, or the time of a Clock."""
     sec, nanosec = _I2.unpack_from(data, 4)
     return sec * 1_000_000_000 + nanosec
 
@@ -133,5 +133,5 @@ def float64_value(data: bytes) -> float:
 
 
 def stamp_bytes(stamp_ns: int) -> bytes:
-    """Return ``builtin_interfaces/Time`` of ``stamp_ns`` (the body of a ``rosgraph_msgs/Clock``)."""
+    """Return ``builtin_interfaces/Time`` of ``stamp_ns``: a ``rosgraph_msgs/Clock`` body."""
     return _I2.pack(*divmod(stamp_ns, 1_000_000_000))

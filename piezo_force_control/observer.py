@@ -115,7 +115,8 @@ class DisturbanceObserver:
             self._start(measurement)
         self.estimate = self._z1 + gain * model.mass * measurement.velocity  # eq. 33 at k
         # eq. 33: z1' = -L z1 + L (c x' + k x - T + F_e - L m x'), evaluated at k.
-        drive = model.residual_force(measurement, effort) - gain * model.mass * measurement.velocity
+        velocity = measurement.velocity
+        drive = model.residual_force(measurement, effort) - gain * model.mass * velocity
         self._z1 += dt * gain * (drive - self._z1)
         self._last = measurement
         return self.terms

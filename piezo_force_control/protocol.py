@@ -9,7 +9,10 @@ every decision here is made by stamp, never by arrival order:
 * :class:`StepBook` gathers the inputs of a step (all stamped ``t_k``) and says when a step
   is complete, whether a message is a duplicate, belongs to a step already answered (a re-sent
   one, to be answered again) or to an older one (late: dropped);
-* :class:`CommandGate` is the plant's side: it applies a command only to the step it answers.
+* :class:`CommandGate` is the lockstep plant's side: it applies a command only to the step it
+  answers;
+* :class:`NewestCommand` is the real-time side (plant and stage bridge): the newest command by
+  stamp, with a watchdog.
 
 Stamps are integers (ns); the lockstep grid is ``t_k = k * period``.
 """
@@ -19,6 +22,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 import enum
+import math
+import threading
 from typing import Any
 
 
@@ -166,3 +171,86 @@ class CommandGate:
         else:
             self.foreign += 1
         return False
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The voltage (V) to apply and why: ``command``, ``no command yet``, ``watchdog``..."""
+
+    voltage: float
+    reason: str
+
+    @property
+    def safe(self) -> bool:
+        """Return True when this is the safe voltage, not a command."""
+        return self.reason != 'command'
+
+
+class NewestCommand:
+    """
+    Real time: keep the newest valid command; give the safe voltage when none or it is stale.
+
+    The real-time side of the step protocol (the plant and the stage bridge): a command is
+    accepted when its voltage is finite and its stamp (the sample time it answers, s) is not
+    older than the one accepted last. An equal stamp is a second answer to the same sample (the
+    controller's safe voltage after a fault it found in that sample) and supersedes the first;
+    an older stamp is out of order and ignored. Without an accepted command for ``timeout``
+    seconds of receipt time the gate answers ``safe_voltage`` (its own watchdog). :meth:`void`
+    forgets the command after a device error or reconnection: only a command answering a later
+    sample counts again. Thread-safe (commands arrive on the ROS executor, the loop asks on its
+    own).
+
+    Parameters
+    ----------
+    safe_voltage : float
+        Voltage (V) while no valid, fresh command is held.
+    timeout : float
+        Watchdog (s): the longest time a command is applied after its receipt.
+
+    """
+
+    def __init__(self, safe_voltage: float, timeout: float) -> None:
+        if not (math.isfinite(safe_voltage) and timeout > 0.0):
+            raise ValueError(f'safe_voltage {safe_voltage!r} must be finite and timeout '
+                             f'{timeout!r} > 0 s')
+        self.safe_voltage = safe_voltage
+        self.timeout = timeout
+        self._lock = threading.Lock()
+        self._stamp = -math.inf
+        self._void = -math.inf  # void(): only samples after this count again
+        self._voltage: float | None = None
+        self._received = -math.inf
+        self.counters = {'accepted': 0, 'out_of_order': 0, 'non_finite': 0, 'watchdog': 0}
+        self._expired = False
+
+    def offer(self, stamp: float, voltage: float, now: float) -> bool:
+        """Take the command ``voltage`` (V) answering sample ``stamp`` (s), received ``now``."""
+        with self._lock:
+            if not (math.isfinite(voltage) and math.isfinite(stamp)):
+                self.counters['non_finite'] += 1
+                return False
+            if stamp < self._stamp or not stamp > self._void:
+                self.counters['out_of_order'] += 1
+                return False
+            self._stamp, self._voltage, self._received = stamp, voltage, now
+            self._expired = False
+            self.counters['accepted'] += 1
+            return True
+
+    def void(self, stamp: float) -> None:
+        """Forget the command; accept only commands answering samples after ``stamp`` (s)."""
+        with self._lock:
+            self._voltage = None
+            self._void = max(self._void, stamp)
+
+    def decide(self, now: float) -> Decision:
+        """Return the voltage to apply at ``now`` (s, the receipt clock of :meth:`offer`)."""
+        with self._lock:
+            if self._voltage is None:
+                return Decision(self.safe_voltage, 'no command')
+            if now - self._received > self.timeout:
+                if not self._expired:
+                    self._expired = True
+                    self.counters['watchdog'] += 1
+                return Decision(self.safe_voltage, 'watchdog')
+            return Decision(self._voltage, 'command')

@@ -19,9 +19,9 @@ period"):
 
 The plant starts once ``force`` and ``joint_states`` have ``startup_subscribers`` subscribers
 and a ``command`` publisher exists; if no command comes within ``resend_timeout`` (a node
-restarted, or discovery was late) it sends step k again, which the other nodes answer by
-stamp without integrating twice. With ``wait_for_recorder`` it also waits until ``bag_recorder`` reports on
-``recorder/recorded_time`` that it is at most ``recorder_window`` steps behind. At
+restarted, or discovery was late) it sends step k again, which the other nodes answer by stamp
+without integrating twice. With ``wait_for_recorder`` it also waits until ``bag_recorder``
+reports on ``recorder/recorded_time`` that it is at most ``recorder_window`` steps behind. At
 ``end_time`` it publishes a last ``/clock`` and stops.
 
 Real time (``lockstep: false``): a wall-clock timer at ``control_rate`` advances the stage one
@@ -32,14 +32,16 @@ says. The achieved rate and period jitter are logged at ``end_time``.
 
 from __future__ import annotations
 
+import math
 import time
 
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 import numpy as np
 from piezo_force_control import cdr, params, topics
+from piezo_force_control.hardware.loop import LatencyStats
 from piezo_force_control.nodes.common import ParameterBinding, qos, spin_node
-from piezo_force_control.protocol import CommandGate
+from piezo_force_control.protocol import CommandGate, NewestCommand
 from piezo_sim.plant import config_from_params, PiezoPlant, PlantSample
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -78,8 +80,14 @@ class PlantNode(Node):
         self.create_subscription(Vector3Stamped, topics.COMMAND.name, self._on_command,
                                  qos(topics.COMMAND), raw=True)
         self.gate = CommandGate()
-        self._applied_stamp = -1      # real time: stamp of the newest command applied
-        self._voltage = self.plant.voltage
+        # Real time: the newest command by stamp (a stage without an amplifier watchdog holds
+        # the last voltage), its latency, and the samples whose answer had not come by the
+        # next tick (missed deadlines).
+        self.newest = NewestCommand(values['initial_voltage'], math.inf)
+        self.latency = LatencyStats()
+        self._sent_stamp = -1
+        self._answered_stamp = -1
+        self.missed = 0
         self._awaiting = False        # lockstep: step k published, command not yet in
         self._started = False
         self._finished = False
@@ -152,9 +160,10 @@ class PlantNode(Node):
         stamp = cdr.stamp(data)
         voltage = cdr.vector3_values(data)[0]
         if not self.lockstep:
-            if stamp >= self._applied_stamp:  # the newest answer; an older one is late
-                self._applied_stamp = stamp
-                self._voltage = voltage
+            now = self.get_clock().now().nanoseconds
+            if self.newest.offer(stamp * 1e-9, voltage, now * 1e-9):
+                self._answered_stamp = max(self._answered_stamp, stamp)
+                self.latency.add((now - stamp) * 1e-9)
             return
         if not self.gate.offer(stamp):
             return  # not the answer to the step sent: a duplicate, late or foreign command
@@ -188,7 +197,9 @@ class PlantNode(Node):
     def _tick(self) -> None:
         self._ticks.append(time.monotonic())
         if self._started:
-            self.plant.step(self._voltage)
+            if self._answered_stamp < self._sent_stamp:
+                self.missed += 1  # the last sample's answer did not come within the period
+            self.plant.step(self.newest.decide(0.0).voltage)
         else:
             self._start_ns = self.get_clock().now().nanoseconds
         self._started = True
@@ -199,7 +210,8 @@ class PlantNode(Node):
                 self.finish(0)
             return
         # Stamped with the real sample time, on the clock the controller ages samples by.
-        self._publish(self.plant.sample(), self.get_clock().now().nanoseconds)
+        self._sent_stamp = self.get_clock().now().nanoseconds
+        self._publish(self.plant.sample(), self._sent_stamp)
 
     def timing_report(self) -> str:
         """Return the achieved rate and period jitter of real-time mode."""
@@ -208,9 +220,12 @@ class PlantNode(Node):
             return 'real-time: too few ticks to report'
         nominal = self.period_ns * 1e-9
         jitter = np.abs(ticks - nominal) * 1e6
+        p50, p99 = self.latency.percentiles(50.0, 99.0)
         return (f'real-time: {1.0 / np.mean(ticks):.1f} Hz achieved of {1.0 / nominal:.1f} Hz, '
                 f'period jitter p50 {np.percentile(jitter, 50):.1f} us, '
-                f'p99 {np.percentile(jitter, 99):.1f} us over {ticks.size} periods')
+                f'p99 {np.percentile(jitter, 99):.1f} us over {ticks.size} periods; '
+                f'command latency p50 {p50 * 1e6:.0f} us, p99 {p99 * 1e6:.0f} us; '
+                f'{self.missed} samples not answered within one period')
 
     # -- messages --------------------------------------------------------------------------
 

@@ -74,12 +74,12 @@ class System:
 
     @property
     def observer(self) -> DisturbanceObserver:
-        """The disturbance observer (paper eq. 33) of the observer's loop."""
+        """Return the disturbance observer (paper eq. 33) of the observer's loop."""
         return self.observer_loop.observer
 
     @property
     def controller(self) -> ForceController:
-        """The force controller (law and compensation) of the controller's loop."""
+        """Return the force controller (law and compensation) of the controller's loop."""
         return self.control_loop.controller
 
     @property

@@ -9,13 +9,14 @@ from piezo_force_control.hardware import rdt
 from piezo_force_control.hardware.bridge import StageBridge
 from piezo_force_control.hardware.driver import (ConnectError, ConnectionLost, DeviceError,
                                                  DeviceLimits, make_driver, Sample, StageDriver)
-from piezo_force_control.hardware.loop import CommandGate, DeadlineClock, LatencyStats
+from piezo_force_control.hardware.loop import DeadlineClock, LatencyStats
 from piezo_force_control.hardware.netft import StaleForce
+from piezo_force_control.protocol import NewestCommand
 import pytest
 
 
 def test_gate_gives_the_safe_voltage_until_a_command_and_after_its_timeout():
-    gate = CommandGate(safe_voltage=-20.0, timeout=0.05)
+    gate = NewestCommand(safe_voltage=-20.0, timeout=0.05)
     assert (gate.decide(0.0).voltage, gate.decide(0.0).reason) == (-20.0, 'no command')
     assert gate.offer(stamp=1.0, voltage=30.0, now=10.0)
     assert gate.decide(10.049).voltage == 30.0         # within the timeout: still fresh
@@ -26,19 +27,20 @@ def test_gate_gives_the_safe_voltage_until_a_command_and_after_its_timeout():
     assert gate.decide(10.2).voltage == 31.0
 
 
-def test_gate_ignores_older_repeated_and_non_finite_commands():
-    gate = CommandGate(safe_voltage=0.0, timeout=1.0)
+def test_gate_ignores_older_and_non_finite_commands_and_takes_a_second_answer():
+    gate = NewestCommand(safe_voltage=0.0, timeout=1.0)
     assert gate.offer(2.0, 10.0, 0.0)
     assert not gate.offer(1.0, 99.0, 0.1)     # older sample
-    assert not gate.offer(2.0, 99.0, 0.1)     # the same sample again
     assert not gate.offer(3.0, math.nan, 0.1)
     assert not gate.offer(math.inf, 5.0, 0.1)
     assert gate.decide(0.2).voltage == 10.0
-    assert gate.counters == {'accepted': 1, 'out_of_order': 2, 'non_finite': 2, 'watchdog': 0}
+    assert gate.offer(2.0, -20.0, 0.3)        # the same sample answered again (safe): it wins
+    assert gate.decide(0.4).voltage == -20.0
+    assert gate.counters == {'accepted': 2, 'out_of_order': 1, 'non_finite': 2, 'watchdog': 0}
 
 
 def test_void_keeps_commands_answering_samples_before_it_out():
-    gate = CommandGate(safe_voltage=-5.0, timeout=1.0)
+    gate = NewestCommand(safe_voltage=-5.0, timeout=1.0)
     gate.offer(1.0, 10.0, 0.0)
     gate.void(stamp=5.0)
     assert gate.decide(0.1).voltage == -5.0

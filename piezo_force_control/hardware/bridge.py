@@ -21,8 +21,8 @@ from typing import Any
 
 from piezo_force_control.hardware.driver import (ConnectError, ConnectionLost, DeviceError,
                                                  DriverError, Sample, StageDriver)
-from piezo_force_control.hardware.loop import CommandGate, Decision
 from piezo_force_control.hardware.netft import StaleForce
+from piezo_force_control.protocol import Decision, NewestCommand
 
 
 class StageBridge:
@@ -48,7 +48,7 @@ class StageBridge:
                  sleep: Callable[[float], None] = time.sleep) -> None:
         self.driver = driver
         self.values = dict(values)
-        self.gate = CommandGate(values['safe_voltage'], values['command_timeout'])
+        self.gate = NewestCommand(values['safe_voltage'], values['command_timeout'])
         self.clock = clock
         self.sleep = sleep
         self.counters = {'device_errors': 0, 'stale_samples': 0, 'reconnects': 0}

@@ -1,97 +1,19 @@
 """
-The bridge loop's pure logic: command gate with watchdog, deadline clock, latency statistics.
+The bridge loop's pure logic: deadline clock and latency statistics.
 
 ROS-free and clock-free (every method takes the time it acts at), so each rule is
 unit-tested without sockets or sleeps; :class:`piezo_force_control.hardware.bridge.StageBridge`
-combines them with a driver, and the ``stage_bridge`` node adds the topics.
+combines them with a driver and the real-time command gate
+(:class:`piezo_force_control.protocol.NewestCommand`), and the ``stage_bridge`` node adds the
+topics.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
 import threading
 
 import numpy as np
-
-
-@dataclass(frozen=True)
-class Decision:
-    """The voltage (V) to apply and why: ``command``, ``no command yet``, ``watchdog``..."""
-
-    voltage: float
-    reason: str
-
-    @property
-    def safe(self) -> bool:
-        """Return True when this is the safe voltage, not a command."""
-        return self.reason != 'command'
-
-
-class CommandGate:
-    """
-    Keep the newest valid command; give the safe voltage when there is none or it is stale.
-
-    A command is accepted when its voltage is finite and its stamp (the sample time it
-    answers, s) is later than every stamp accepted before (older or repeated stamps are
-    out of order and ignored). Without an accepted command for ``timeout`` seconds of
-    receipt time the gate answers ``safe_voltage`` (its own watchdog). :meth:`void` forgets
-    the command after a device error or reconnection: only a command answering a later sample
-    counts again. Thread-safe (commands arrive on the ROS executor, the loop asks on its own).
-
-    Parameters
-    ----------
-    safe_voltage : float
-        Voltage (V) while no valid, fresh command is held.
-    timeout : float
-        Watchdog (s): the longest time a command is applied after its receipt.
-
-    """
-
-    def __init__(self, safe_voltage: float, timeout: float) -> None:
-        if not (math.isfinite(safe_voltage) and timeout > 0.0):
-            raise ValueError(f'safe_voltage {safe_voltage!r} must be finite and timeout '
-                             f'{timeout!r} > 0 s')
-        self.safe_voltage = safe_voltage
-        self.timeout = timeout
-        self._lock = threading.Lock()
-        self._stamp = -math.inf
-        self._voltage: float | None = None
-        self._received = -math.inf
-        self.counters = {'accepted': 0, 'out_of_order': 0, 'non_finite': 0, 'watchdog': 0}
-        self._expired = False
-
-    def offer(self, stamp: float, voltage: float, now: float) -> bool:
-        """Take the command ``voltage`` (V) answering sample ``stamp`` (s), received ``now``."""
-        with self._lock:
-            if not (math.isfinite(voltage) and math.isfinite(stamp)):
-                self.counters['non_finite'] += 1
-                return False
-            if not stamp > self._stamp:
-                self.counters['out_of_order'] += 1
-                return False
-            self._stamp, self._voltage, self._received = stamp, voltage, now
-            self._expired = False
-            self.counters['accepted'] += 1
-            return True
-
-    def void(self, stamp: float) -> None:
-        """Forget the command; accept only commands answering samples after ``stamp`` (s)."""
-        with self._lock:
-            self._voltage = None
-            self._stamp = max(self._stamp, stamp)
-
-    def decide(self, now: float) -> Decision:
-        """Return the voltage to apply at ``now`` (s, the receipt clock of :meth:`offer`)."""
-        with self._lock:
-            if self._voltage is None:
-                return Decision(self.safe_voltage, 'no command')
-            if now - self._received > self.timeout:
-                if not self._expired:
-                    self._expired = True
-                    self.counters['watchdog'] += 1
-                return Decision(self.safe_voltage, 'watchdog')
-            return Decision(self._voltage, 'command')
 
 
 class DeadlineClock:

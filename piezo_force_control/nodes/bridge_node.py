@@ -174,15 +174,7 @@ class StageBridgeNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run ``stage_bridge`` until SIGINT/SIGTERM, ``duration`` or a fatal fault."""
-    created: list[StageBridgeNode] = []
-
-    def factory() -> StageBridgeNode:
-        created.append(StageBridgeNode())
-        return created[-1]
-    code = spin_node(factory, args)
-    # spin_node loses a node's exit_code under the EventsExecutor (spin_once raises
-    # ExternalShutdownException when a callback shuts the context down): take it here.
-    return code or (created[0].exit_code if created else 0)
+    return spin_node(StageBridgeNode, args)
 
 
 if __name__ == '__main__':

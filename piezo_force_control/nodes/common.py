@@ -237,10 +237,12 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
 
     SIGINT and SIGTERM end the spin cleanly (rclpy's signal handler shuts the context down).
     A ``ValueError`` from bad parameters at start-up is logged and gives exit code 2. A node
-    may end the process itself by shutting its context down after setting ``exit_code``.
+    may end the process itself by shutting its context down after setting ``exit_code``: that
+    code is returned however the spin ended (the EventsExecutor may raise on the shutdown).
     """
     rclpy.init(args=args)
     node = None
+    code = 0
     try:
         node = factory()
         executor = make_executor()
@@ -249,7 +251,6 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
         # SIGINT in Jazzy's rclpy 7.1, the loop below does.
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-        return int(getattr(node, 'exit_code', 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
@@ -267,9 +268,10 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
             raise
     except ValueError as error:
         print(f'[FATAL] {error}', file=sys.stderr)
-        return 2
-
+        code = 2
     finally:
+        if node is not None:
+            code = code or int(getattr(node, 'exit_code', 0))
         if os.environ.get('PIEZO_CPU_REPORT'):
             import time
             print(f'[cpu] {node.get_name() if node else "?"}: {time.process_time():.2f} s',
@@ -277,4 +279,4 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from piezo_force_control import cdr, params, topics
 from piezo_force_control.control_loop import Answer, ControlLoop
@@ -26,7 +27,6 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
-from diagnostic_msgs.msg import DiagnosticArray
 
 
 def watchdog_tick(timeout: float) -> float:
