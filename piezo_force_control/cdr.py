@@ -42,7 +42,7 @@ def _aligned(body: bytes, size: int) -> bytes:
 
 
 def stamp(data: bytes) -> int:
-    """Return the header stamp (ns) of a stamped message, or the time of a Clock."""
+    """Return the time (ns) in the header of a stamped message, or the time of a Clock."""
     sec, nanosec = _I2.unpack_from(data, 4)
     return sec * 1_000_000_000 + nanosec
 

@@ -74,12 +74,12 @@ class System:
 
     @property
     def observer(self) -> DisturbanceObserver:
-        """Return the disturbance observer (paper eq. 33) of the observer's loop."""
+        """Return the observer's loop's disturbance observer of paper eq. 33."""
         return self.observer_loop.observer
 
     @property
     def controller(self) -> ForceController:
-        """Return the force controller (law and compensation) of the controller's loop."""
+        """Return the controller's loop's force controller: law and compensation."""
         return self.control_loop.controller
 
     @property

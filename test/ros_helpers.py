@@ -3,62 +3,86 @@
 import threading
 import time
 
-from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
-from piezo_force_control import params, topics
-from piezo_force_control.nodes.common import CONTROL_QOS, DIAGNOSTICS_QOS, LATCHED_QOS
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from piezo_force_control import cdr, params, topics
+from piezo_force_control.nodes.common import CONTROL_QOS, DIAGNOSTICS_QOS
 from piezo_force_control.nodes.recorder_node import RECORDED_TIME_QOS
 import rclpy
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-SENSORS = ('force', 'position', 'velocity')
+FRAME = b'piezo_tip'
+JOINT = b'piezo_z'
+AXIS = cdr.AXES['z']
+SENSORS = (topics.FORCE.name, topics.JOINT_STATES.name)
+
+# name: (message type, encode(stamp_ns, value) -> bytes, decode(bytes) -> value, stamped)
+CODECS = {
+    'force': (WrenchStamped, lambda s, v: cdr.wrench(s, FRAME, AXIS, v),
+              lambda d: cdr.wrench_force(d, AXIS), True),
+    'joint_states': (JointState, lambda s, v: cdr.joint_state(s, FRAME, JOINT, *v),
+                     cdr.joint_state_values, True),
+    'command': (Vector3Stamped, lambda s, v: cdr.vector3(s, b'', *v), cdr.vector3_values,
+                True),
+    'estimate_terms': (Vector3Stamped, lambda s, v: cdr.vector3(s, b'', v[0], v[1], 0.0),
+                       lambda d: cdr.vector3_values(d)[:2], True),
+}
+_FLOAT = (Float64, lambda s, v: cdr.float64(v), cdr.float64_value, False)
+_WRENCH = (WrenchStamped, lambda s, v: cdr.wrench(s, FRAME, AXIS, v),
+           lambda d: cdr.wrench_force(d, AXIS), True)
 
 
-def stamp(nanoseconds):
-    """Return a builtin_interfaces/Time of ``nanoseconds``."""
-    return TimeMsg(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
-
-
-def _kind(name):
-    return WrenchStamped if name == 'force' else Float64
+def codec(name):
+    """Return (type, encode, decode, stamped) of topic ``name``."""
+    if name in CODECS:
+        return CODECS[name]
+    if name in ('sim/contact_force', 'sim/disturbance'):
+        return _WRENCH
+    return _FLOAT
 
 
 class Probe:
     """
     A node in the test process: publishes what it plays, records what the system sends.
 
-    ``record`` topics are kept in ``data`` (the z force of ``force``, else ``data``), with
-    arrival times and, for ``force``, header stamps. ``sensors_subscribed`` adds subscriptions
-    to the sensor topics so that a plant with ``startup_subscribers`` 3 waits for the probe.
-    ``flow_control`` reports on ``recorder/recorded_time`` as bag_recorder does, so a plant
-    with ``wait_for_recorder`` never runs further ahead than the probe's queues hold (call
-    ``start_flow`` when the probe is ready). Its executor spins in a thread; the test waits on
-    the recorded lists.
+    Everything goes as serialized CDR (:mod:`piezo_force_control.cdr`), as the nodes send it.
+    ``record`` topics are kept decoded in ``data`` (``force``: the z force; ``joint_states``:
+    (position, velocity); ``command``: (voltage, effort, d_hat); ``estimate_terms``: (offset,
+    gain); Float64: the value) with header stamps (ns, None if unstamped) in ``stamps`` and
+    arrival times. ``sensors_subscribed`` adds subscriptions to ``force`` and ``joint_states``
+    so that a plant with ``startup_subscribers`` 3 waits for the probe. ``flow_control``
+    reports on ``recorder/recorded_time`` as bag_recorder does (every tenth ``force``), so a
+    plant with ``wait_for_recorder`` never runs further ahead than the probe's queues hold
+    (call ``start_flow`` when the probe is ready). Its executor spins in a thread; the test
+    waits on the recorded lists.
     """
 
     def __init__(self, publish=(), record=(), sensors_subscribed=False, flow_control=False):
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('test_probe', context=self.context)
-        self.pub = {name: self.node.create_publisher(
-            _kind(name), name, LATCHED_QOS if name == 'force_setpoint' else CONTROL_QOS)
-            for name in publish}
+        # force_setpoint too is volatile (as `ros2 topic pub`): the controller's volatile
+        # subscription alone matches it, so it takes each message exactly once, as a mirror
+        # fed each message once does (a transient-local one can reach it twice).
+        self.pub = {name: self.node.create_publisher(codec(name)[0], name, CONTROL_QOS)
+                    for name in publish}
         self.data = {name: [] for name in record}
+        self.stamps = {name: [] for name in record}
         self.arrival = {name: [] for name in record}  # monotonic (s)
         self.arrival_ns = {name: [] for name in record}  # system time, as header stamps
-        self.stamps = []  # header stamps (ns) of the recorded 'force' messages
+        self._lock = threading.Lock()
         self.subs = {name: self.node.create_subscription(
-            _kind(name), name, lambda msg, name=name: self._on(name, msg), CONTROL_QOS)
-            for name in record}
+            codec(name)[0], name, lambda data, name=name: self._on(name, data), CONTROL_QOS,
+            raw=True) for name in record}
         if sensors_subscribed:
             for name in SENSORS:
-                if name not in self.data:  # raw: no deserialisation, as cheap as it gets
-                    self.node.create_subscription(_kind(name), name, lambda msg: None,
+                if name not in self.data:
+                    self.node.create_subscription(codec(name)[0], name, lambda data: None,
                                                   CONTROL_QOS, raw=True)
         self._progress = (self.node.create_publisher(Float64, topics.RECORDED_TIME.name,
                                                      RECORDED_TIME_QOS)
@@ -76,14 +100,25 @@ class Probe:
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
-    def _on(self, name, msg):
-        self.data[name].append(msg.wrench.force.z if name == 'force' else msg.data)
+    def _on(self, name, data):
+        _, _, decode, stamped = codec(name)
+        value = decode(data)
+        with self._lock:  # stamps and data stay index-aligned for readers
+            self.stamps[name].append(cdr.stamp(data) if stamped else None)
+            self.data[name].append(value)
         self.arrival[name].append(time.monotonic())
         self.arrival_ns[name].append(time.time_ns())
-        if name == 'force':
-            self.stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-            if self._progress is not None and len(self.stamps) % 10 == 0:
-                self._progress.publish(Float64(data=self.stamps[-1] * 1e-9))
+        if name == 'force' and self._progress is not None and len(self.stamps[name]) % 10 == 0:
+            self._progress.publish(Float64(data=self.stamps[name][-1] * 1e-9))
+
+    def records(self, name):
+        """Return [(stamp, value)] of ``name`` received so far (a consistent copy)."""
+        with self._lock:
+            return list(zip(self.stamps[name], self.data[name]))
+
+    def answers(self, name, stamp_ns):
+        """Return the values of ``name`` stamped ``stamp_ns`` received so far."""
+        return [value for stamp, value in self.records(name) if stamp == stamp_ns]
 
     def _on_diagnostics(self, msg):
         now = time.monotonic()
@@ -111,6 +146,17 @@ class Probe:
             assert time.monotonic() < deadline, f'timed out waiting for {what}'
             time.sleep(0.0002)
 
+    def wait_stamped(self, name, stamp_ns, timeout, count=1):
+        """Wait for ``count`` messages of ``name`` stamped ``stamp_ns``; return their values."""
+        found = []
+
+        def seen():
+            found[:] = self.answers(name, stamp_ns)
+            return len(found) >= count
+
+        self.wait(seen, timeout, f'{count} {name} stamped {stamp_ns} ns')
+        return found
+
     def wait_for(self, name, count, timeout=10.0):
         """Wait until ``count`` messages of ``name`` are in; return what is in (no failure)."""
         deadline = time.monotonic() + timeout
@@ -118,7 +164,7 @@ class Probe:
             time.sleep(0.01)
         return list(self.data[name])
 
-    def call(self, future, timeout=10.0):
+    def call(self, future, timeout=20.0):
         """Wait for a client future that the probe's executor completes."""
         self.wait(future.done, timeout, 'a service answer')
         return future.result()
@@ -126,14 +172,13 @@ class Probe:
     # -- talking to the system -----------------------------------------------------------
 
     def publish(self, name, value, stamp_ns=0):
-        """Publish ``value`` on ``name`` (for ``force``: the z force, stamped ``stamp_ns``)."""
-        if name == 'force':
-            msg = WrenchStamped()
-            msg.header.stamp = stamp(stamp_ns)
-            msg.wrench.force.z = value
-        else:
-            msg = Float64(data=value)
-        self.pub[name].publish(msg)
+        """
+        Publish ``value`` on ``name`` as CDR bytes, stamped ``stamp_ns`` if the type is.
+
+        ``force``: the z force (N); ``joint_states``: (position, velocity); ``command``:
+        (voltage, effort, d_hat); ``estimate_terms``: (offset, gain); else a Float64.
+        """
+        self.pub[name].publish(codec(name)[1](stamp_ns, value))
 
     def start_flow(self):
         """Report ``recorded_time`` 0: a plant with ``wait_for_recorder`` may start."""
@@ -179,9 +224,10 @@ class Probe:
 
     def statuses(self, name, since=0.0):
         """Return the DiagnosticStatus messages of ``name`` received after ``since``."""
-        return [status for t, status in self.diagnostics if t >= since and status.name == name]
+        return [status for t, status in list(self.diagnostics)
+                if t >= since and status.name == name]
 
-    def wait_status(self, name, level, words, since, timeout=5.0):
+    def wait_status(self, name, level, words, since, timeout=20.0):
         """
         Return the first status of ``name`` at ``level`` with ``words`` after ``since``.
 

@@ -1,7 +1,5 @@
 """The three nodes as separate processes over real DDS on loopback (lockstep)."""
 
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.bag import read_trace
@@ -31,11 +29,13 @@ def test_lockstep_trace_equals_the_offline_runner(tmp_path):
     ros = _recorded(tmp_path, 'deviation_20_proposed', 'deviation_20', 'proposed', duration)
     offline = run_scenario('deviation_20', 'proposed', duration)
     assert len(ros) == len(offline) == 1500
+    # Bag time is the stamp (integer ns), offline time the plant's float sample time.
     assert np.allclose(ros.time, offline.time, rtol=0.0, atol=1e-12)
+    # The nodes run the offline core's own step objects on the same stamped values, and CDR
+    # carries every double unchanged: the signals are equal bit for bit, not just close.
     for name in SIGNALS:
         a, b = getattr(ros, name), getattr(offline, name)
-        scale = max(np.max(np.abs(b)), 1e-300)
-        assert np.max(np.abs(a - b)) <= 1e-9 * scale, name
+        assert np.array_equal(a, b), (name, np.max(np.abs(a - b)))
     assert offline.contact_force[-1] == pytest.approx(0.05, rel=1e-3)  # it reached F_d
 
 
@@ -48,11 +48,9 @@ def test_two_lockstep_runs_are_identical(tmp_path):
 
 
 def test_a_node_that_dies_makes_bringup_fail(tmp_path):
-    with ThreadPoolExecutor(1) as pool:
-        future = pool.submit(bringup.run, 'nominal', 'proposed', 5.0,
-                             overrides={params.NODE_CONTROLLER: ['desired_mass:=-1.0']},
-                             startup_timeout=30, run_timeout=60, log_dir=str(tmp_path))
-        result = future.result()
+    result = bringup.run('nominal', 'proposed', 5.0,
+                         overrides={params.NODE_CONTROLLER: ['desired_mass:=-1.0']},
+                         startup_timeout=30, run_timeout=60, log_dir=str(tmp_path))
     assert not result.ok
     assert 'died' in result.error
     log = (tmp_path / 'force_controller.log').read_text()
