@@ -41,6 +41,8 @@ setup(
             'paper_scenarios = piezo_sim.paper_scenarios:main',
             'identify_hysteresis = piezo_sim.identify:main',
             'tune_pi = piezo_sim.tuning:main',
+            'tune_adrc = piezo_sim.tuning_adrc:main',
+            'robustness = piezo_sim.robustness.cli:main',
             'evaluate = piezo_force_control.evaluation.cli:main',
             'demo = piezo_sim.demo:main',
         ],

@@ -14,12 +14,13 @@ from dataclasses import dataclass
 import math
 from typing import Any, Protocol
 
+from piezo_force_control.adrc import ActiveDisturbanceRejectionController
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.safety import SlewLimiter
 
-MODES = ('proposed', 'impedance', 'pi')
+MODES = ('proposed', 'impedance', 'pi', 'adrc')
 """Names of the control laws, as the ``mode`` parameter spells them."""
 
 
@@ -322,6 +323,9 @@ class ForceController:
             'impedance': impedance,
             'pi': PIForceController(values['pi.proportional_gain'], values['pi.integral_gain'],
                                     values['pi.antiwindup_gain']),
+            'adrc': ActiveDisturbanceRejectionController(values['adrc.controller_bandwidth'],
+                                                         values['adrc.observer_bandwidth'],
+                                                         values['adrc.input_gain']),
         }
         return cls(model, laws, compensator, values['mode'], values.get('slew_rate', 0.0))
 
@@ -360,6 +364,9 @@ class ForceController:
                          (pi, fresh.laws['pi'])):
             law.__dict__.update({key: value for key, value in vars(new).items()
                                  if key in law.GAINS})
+        adrc = self.laws['adrc']
+        adrc.__dict__.update({key: value for key, value in vars(fresh.laws['adrc']).items()
+                              if key in ActiveDisturbanceRejectionController.GAINS})
         robust.impedance = impedance
         if replace:
             self.compensator = new_compensator

@@ -210,7 +210,7 @@ OBSERVER: tuple[ParamSpec, ...] = (
 )
 
 CONTROLLER: tuple[ParamSpec, ...] = (
-    _p('mode', 'proposed', '', 'Control law', choices=('proposed', 'impedance', 'pi')),
+    _p('mode', 'proposed', '', 'Control law', choices=('proposed', 'impedance', 'pi', 'adrc')),
     _p('force_setpoint', 0.05, 'N', 'Desired force F_d until a force_setpoint message arrives'),
     _p('desired_mass', 0.01, 'kg', 'Desired impedance mass M_c (eq. 19)', low=0.0,
        low_open=True),
@@ -223,6 +223,14 @@ CONTROLLER: tuple[ParamSpec, ...] = (
     _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
     _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
     _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),
+    # LADRC baseline (piezo_force_control/adrc.py); tuned values in config/adrc_tuned.yaml.
+    _p('adrc.controller_bandwidth', 2000.0, 'rad/s', 'ADRC baseline: force-loop bandwidth '
+       'omega_c; below adrc.observer_bandwidth and 1 / control period', low=0.0, low_open=True),
+    _p('adrc.observer_bandwidth', 10000.0, 'rad/s', 'ADRC baseline: extended-state-observer '
+       'bandwidth omega_o (discrete poles exp(-omega_o / control_rate))', low=0.0,
+       low_open=True, high=1.0e6),
+    _p('adrc.input_gain', 1.0e5, '1/s^2', 'ADRC baseline: input gain b0 of F_e\'\' = b0 T + f, '
+       'about k_e / (m + m_e)', low=0.0, low_open=True),
     # Safety layer (piezo_force_control/safety.py).
     _p('force_limit', 0.5, 'N', 'Measured force above which the controller latches a fault and '
        'commands safe_voltage until reset_fault; must exceed force_setpoint', low=0.0,
@@ -325,6 +333,7 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
                                  f'sliding_gain + switching_gain / boundary_layer = '
                                  f'{linear_rate:g} 1/s must stay below 2 * control_rate = '
                                  f'{limit:g} 1/s or the sliding loop diverges')
+        _check_adrc(values, rate)
     from piezo_force_control.hysteresis import from_params
     for prefix in ('hysteresis', 'reference_hysteresis'):
         weights = values.get(prefix + '.weights')
@@ -334,6 +343,21 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
             from_params(values, prefix)
         except ValueError as error:
             raise ParameterError(prefix + '.weights', weights, str(error))
+
+
+def _check_adrc(values: Mapping[str, Any], rate: float) -> None:
+    """Bandwidth separation and the discrete loop's bound ``omega_c / control_rate < 1``."""
+    from piezo_force_control.adrc import controller_stability_limit
+    wc = values['adrc.controller_bandwidth']
+    wo = values['adrc.observer_bandwidth']
+    limit = controller_stability_limit(1.0 / rate)
+    if not wc < wo:
+        raise ParameterError('adrc.controller_bandwidth', wc,
+                             f'must stay below adrc.observer_bandwidth = {wo:g} rad/s')
+    if not wc < limit:
+        raise ParameterError('adrc.controller_bandwidth', wc,
+                             f'the discrete ADRC loop diverges for omega_c * period >= 1, '
+                             f'omega_c >= {limit:g} rad/s at control_rate = {rate:g} Hz')
 
 
 def validate(node: str, values: Mapping[str, Any]) -> dict[str, ParamValue]:

@@ -29,8 +29,8 @@ from piezo_sim.plant import config_from_params, PiezoPlant
 SCENARIOS = ('nominal', 'deviation_20', 'disturbance_1hz', 'disturbance_20hz')
 """The paper's four scenarios; each has ``config/scenarios/<id>.yaml``."""
 
-BASE_FILES = ('hysteresis_identified.yaml', 'pi_tuned.yaml')
-"""Params files under ``config/`` that every run loads first (identification, PI tuning)."""
+BASE_FILES = ('hysteresis_identified.yaml', 'pi_tuned.yaml', 'adrc_tuned.yaml')
+"""Params files under ``config/`` that every run loads first (identification, PI, ADRC tuning)."""
 
 
 def params_files(scenario: str | None = None,

@@ -58,16 +58,29 @@ class Candidate:
                 and self.overshoot_pct <= MAX_OVERSHOOT_PCT and math.isfinite(self.iae))
 
 
-def loop_margins(kp: float, ki: float, plant_values: Mapping[str, Any]) -> tuple[float, float]:
-    """Return (gain margin, phase margin in deg) of the PI loop on the in-contact plant."""
+def contact_plant_response(plant_values: Mapping[str, Any], w: np.ndarray) -> np.ndarray:
+    """
+    Return ``G(j w) e^{-j w dt / 2}``: the in-contact plant F_e / T at ``w`` (rad/s).
+
+    ``G = (c_e s + k_e) / ((m + m_e) s^2 + (c + c_e) s + k + k_e)`` with the nominal values and
+    half a period of zero-order-hold delay.
+    """
     m = plant_values['model.mass'] + plant_values['environment.mass']
     c = plant_values['model.damping'] + plant_values['environment.damping']
     k = plant_values['model.stiffness'] + plant_values['environment.stiffness']
     ce, ke = plant_values['environment.damping'], plant_values['environment.stiffness']
     delay = 0.5 / plant_values['control_rate']
-    w = np.logspace(0, math.log10(math.pi * plant_values['control_rate']), 20000)
     s = 1j * w
-    loop = (kp + ki / s) * (ce * s + ke) / (m * s**2 + c * s + k) * np.exp(-s * delay)
+    return (ce * s + ke) / (m * s**2 + c * s + k) * np.exp(-s * delay)
+
+
+def margin_frequencies(plant_values: Mapping[str, Any]) -> np.ndarray:
+    """Return the frequency grid (rad/s) of the margin checks: 1 rad/s to Nyquist."""
+    return np.logspace(0, math.log10(math.pi * plant_values['control_rate']), 20000)
+
+
+def stability_margins(loop: np.ndarray) -> tuple[float, float]:
+    """Return (gain margin, phase margin in deg) of a loop's response on an increasing grid."""
     magnitude = np.abs(loop)
     phase = np.unwrap(np.angle(loop))
     crossings = np.flatnonzero(np.diff(np.sign(phase + math.pi)))
@@ -75,6 +88,12 @@ def loop_margins(kp: float, ki: float, plant_values: Mapping[str, Any]) -> tuple
     unity = np.flatnonzero(np.diff(np.sign(magnitude - 1.0)))
     phase_margin = (float(np.min(180.0 + np.degrees(phase[unity]))) if unity.size else 180.0)
     return gain_margin, phase_margin
+
+
+def loop_margins(kp: float, ki: float, plant_values: Mapping[str, Any]) -> tuple[float, float]:
+    """Return (gain margin, phase margin in deg) of the PI loop on the in-contact plant."""
+    w = margin_frequencies(plant_values)
+    return stability_margins((kp + ki / (1j * w)) * contact_plant_response(plant_values, w))
 
 
 def evaluate(kp: float, ki: float, horizon: float, rate: float = 10000.0) -> Candidate:
