@@ -27,7 +27,6 @@ import math
 from typing import Any
 
 import numpy as np
-
 from piezo_force_control import params
 from piezo_force_control.adrc import observer_gains
 from piezo_force_control.evaluation.metrics import compute_metrics

@@ -1,0 +1,1 @@
+"""Monte Carlo robustness studies of the force controllers (``robustness`` command)."""
