@@ -9,6 +9,7 @@ The main job: every paper scenario with every controller through the ROS nodes, 
    (one bag per run, under ``<out>/bags/``);
 3. ``evaluate`` on those bags (metrics and the paper-style figures);
 4. the control-rate sweep (:mod:`piezo_sim.rate_sweep`, offline);
+5. a reduced robustness study (:mod:`piezo_sim.robustness`, offline, a process pool);
 
 and writes ``<out>/index.md`` with the tables and figures, after checking that the numbers
 from the bags equal the offline ones. A second run replaces ``<out>`` entirely.
@@ -34,6 +35,7 @@ from piezo_force_control.evaluation import table
 from piezo_force_control.evaluation.cli import evaluate
 from piezo_sim import bringup, rate_sweep
 from piezo_sim.paper_scenarios import run_all
+from piezo_sim.robustness import report as robustness_report
 from piezo_sim.runner import SCENARIOS
 
 COMPARED = ('rms_force_error_N', 'max_force_error_N', 'mean_force_error_N', 'settling_time_s',
@@ -69,7 +71,7 @@ def agreement(ros: Sequence[dict[str, Any]], offline: Sequence[dict[str, Any]]) 
 
 def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[Path],
                  sweep: list[dict] | None, runs: list[dict], duration: float,
-                 worst: float) -> Path:
+                 worst: float, robustness: Sequence[str] = ()) -> Path:
     """Write ``<out>/index.md`` and return its path."""
     lines = [
         '# piezo_force_control: paper scenarios through the ROS nodes', '',
@@ -104,6 +106,7 @@ def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[
                   'RMS force error under the 20 Hz disturbance; the proposed controller with '
                   'gains scaled to the rate, the PI baseline re-tuned at each rate.', '',
                   rate_sweep.markdown(sweep), '', '![rate sweep](rate_sweep.png)', '']
+    lines += list(robustness)
     path = out / 'index.md'
     path.write_text('\n'.join(lines), encoding='utf-8')
     return path
@@ -119,6 +122,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--controller', action='append', choices=MODES,
                         help='only this controller (repeatable; default all three)')
     parser.add_argument('--no-sweep', action='store_true', help='skip the control-rate sweep')
+    parser.add_argument('--robustness-runs', type=int, default=40, help='stages sampled by the '
+                        'robustness study (0: skip it; 1000 with --robustness-duration 2: full)')
+    parser.add_argument('--robustness-duration', type=float, default=0.5,
+                        help='sim time per robustness run (s)')
     args = parser.parse_args(argv)
     scenarios = tuple(args.scenario or SCENARIOS)
     controllers = tuple(args.controller or MODES)
@@ -164,8 +171,13 @@ def main(argv: list[str] | None = None) -> int:
         _say('[4/4] control-rate sweep (offline; re-tunes PI at each rate)')
         sweep = rate_sweep.sweep(progress=False)
         rate_sweep.plot(sweep, str(out / 'rate_sweep.png'))
+    robustness: list[str] = []
+    if args.robustness_runs > 0:
+        _say(f'[5/5] robustness study: {args.robustness_runs} stages x {len(MODES)} controllers')
+        robustness = robustness_report.section(out, args.robustness_runs,
+                                               args.robustness_duration)
     report = write_report(out, offline, ros, evaluated['figures'], sweep, runs, args.duration,
-                          worst)
+                          worst, robustness)
     print(table.markdown(ros))
     print(f'\nbags vs offline runner: largest relative difference {worst:.1e}')
     print(f'report: {report}  ({time.monotonic() - start:.0f} s)')

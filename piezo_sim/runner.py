@@ -88,14 +88,19 @@ def rate_overrides(rate: float) -> dict[str, dict[str, Any]]:
 
     The discrete observer and sliding loop are stable for ``L dt < 2`` and
     ``(eta1 + eta2 / eps) dt < 2``; the defaults use ``L dt = 0.8``, ``eta1 dt = 0.6`` and
-    ``(eta2 / eps) dt = 0.2`` at 10 kHz, and this keeps those products at any rate.
+    ``(eta2 / eps) dt = 0.2`` at 10 kHz, and this keeps those products at any rate. The ADRC
+    bandwidths get the defaults' ``omega_c dt = 0.2`` and ``omega_o dt = 1`` (inside the
+    ``omega_c dt < 1`` bound at any rate); ADRC gains tuned for a rate come from
+    :func:`piezo_sim.tuning_adrc.tune` at that rate, merged after these overrides.
     """
     controller = params.defaults(params.NODE_CONTROLLER)
     return {
         params.NODE_PLANT: {'control_rate': rate},
         params.NODE_OBSERVER: {'control_rate': rate, 'observer_gain': 0.8 * rate},
         params.NODE_CONTROLLER: {'control_rate': rate, 'sliding_gain': 0.6 * rate,
-                                 'switching_gain': 0.2 * rate * controller['boundary_layer']},
+                                 'switching_gain': 0.2 * rate * controller['boundary_layer'],
+                                 'adrc.controller_bandwidth': 0.2 * rate,
+                                 'adrc.observer_bandwidth': 1.0 * rate},
     }
 
 

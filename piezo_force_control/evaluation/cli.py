@@ -90,10 +90,11 @@ def evaluate(bags: Sequence[str], out: str, setpoint: float | None = None,
             if trace.meta.get('scenario'):
                 groups.setdefault(trace.meta['scenario'], []).append(trace)
         for scenario, members in groups.items():
-            # The paper's comparison is proposed vs PI; impedance-only control, when it is
-            # wrecked by a disturbance, would set the scale, so it gets a figure of its own.
-            paper = [t for t in members if t.meta.get('controller') in ('proposed', 'pi')]
-            chosen = paper if len(paper) == 2 else members
+            # The paper's comparison is proposed vs PI (and the ADRC baseline); impedance-only
+            # control, when wrecked by a disturbance, would set the scale: a figure of its own.
+            paper = [t for t in members
+                     if t.meta.get('controller') in ('proposed', 'pi', 'adrc')]
+            chosen = paper if len(paper) >= 2 else members
             if len(chosen) > 1:
                 written.append(figures.plot_comparison(
                     chosen, out_dir / f'compare_{_slug(scenario)}.png', scenario))

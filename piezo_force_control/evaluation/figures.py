@@ -26,7 +26,7 @@ from piezo_force_control.evaluation.trace import Trace
 MN = 1e3
 """N -> mN."""
 
-COLORS = {'proposed': 'tab:blue', 'pi': 'tab:red', 'impedance': 'tab:green'}
+COLORS = {'proposed': 'tab:blue', 'pi': 'tab:red', 'adrc': 'tab:purple', 'impedance': 'tab:green'}
 """Line colour and drawing order of each controller (others: matplotlib's cycle, last)."""
 
 

@@ -81,6 +81,18 @@ def run(args: argparse.Namespace) -> tuple[Study, list[dict], tuple[str, ...]]:
     return study, records, controllers
 
 
+def finish(args: argparse.Namespace, study: Study, records: list[dict],
+           controllers: tuple[str, ...]) -> list[str]:
+    """Save the worst cases and the plot, drop the checkpoint; return the worst-case files."""
+    folder = args.worst_dir or os.path.splitext(args.json)[0] + '_worst'
+    paths = (summary.save_worst_cases(records, controllers, study, folder, args.worst)
+             if args.worst > 0 else [])
+    if args.plot:
+        summary.plot(records, controllers, args.plot)
+    os.remove(args.json + '.partial.jsonl')  # the records file holds everything now
+    return paths
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the study; exit 2 on an invalid study, 130 when interrupted (resumable)."""
     args = build_parser().parse_args(argv)
@@ -98,13 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     print(summary.markdown(records, controllers))
     print(f'\n{args.runs} cases x {len(controllers)} controllers, {args.duration:g} s each, '
           f'in {wall:.1f} s ({args.scheduler})')
-    folder = args.worst_dir or os.path.splitext(args.json)[0] + '_worst'
-    if args.worst > 0:
-        paths = summary.save_worst_cases(records, controllers, study, folder, args.worst)
-        print(f'worst cases: {len(paths)} scenario files in {folder}')
-    if args.plot:
-        summary.plot(records, controllers, args.plot)
-    os.remove(args.json + '.partial.jsonl')
+    paths = finish(args, study, records, controllers)
+    if paths:
+        print(f'worst cases: {len(paths)} scenario files in {os.path.dirname(paths[0])}')
     return 0
 
 
