@@ -5,7 +5,8 @@ For each control rate the proposed controller runs with its gains scaled to the 
 (:func:`piezo_sim.runner.rate_overrides`) and the PI baseline with gains re-tuned at that rate
 by the same procedure as ``tune_pi`` (:func:`piezo_sim.tuning.tune`), and the ADRC baseline
 re-tuned likewise by ``tune_adrc``'s procedure (:func:`piezo_sim.tuning_adrc.tune`), so none is
-handicapped by gains chosen for another rate. Offline runner, 2 s runs, the steady window of the table.
+handicapped by gains chosen for another rate. Offline runner, 2 s runs, the steady window of
+the table.
 """
 
 from __future__ import annotations

@@ -63,17 +63,23 @@ def summary_rows(records: Sequence[Mapping[str, Any]],
     return rows
 
 
+def _fmt(value: float, scale: float, spec: str) -> str:
+    return '-' if not math.isfinite(value) else format(value * scale, spec)
+
+
 def markdown(records: Sequence[Mapping[str, Any]], controllers: Sequence[str]) -> str:
     """Return the per-controller summary as a Markdown table (forces in mN)."""
     lines = ['| controller | runs | unstable (%) | RMS median (mN) | RMS p90 (mN) | '
              'RMS max (mN) | overshoot median (%) | overshoot max (%) | best on (% of cases) |',
              '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for row in summary_rows(records, controllers):
-        lines.append(
-            f'| {row["controller"]} | {row["runs"]} | {row["instability_rate"] * 100:.1f} | '
-            f'{row["rms_median_N"] * 1e3:.4g} | {row["rms_p90_N"] * 1e3:.4g} | '
-            f'{row["rms_max_N"] * 1e3:.4g} | {row["overshoot_median_pct"]:.2f} | '
-            f'{row["overshoot_max_pct"]:.2f} | {row["best_share"] * 100:.1f} |')
+        cells = [_fmt(row['instability_rate'], 100.0, '.1f'),
+                 _fmt(row['rms_median_N'], 1e3, '.4g'), _fmt(row['rms_p90_N'], 1e3, '.4g'),
+                 _fmt(row['rms_max_N'], 1e3, '.4g'),
+                 _fmt(row['overshoot_median_pct'], 1.0, '.2f'),
+                 _fmt(row['overshoot_max_pct'], 1.0, '.2f'),
+                 _fmt(row['best_share'], 100.0, '.1f')]
+        lines.append(f'| {row["controller"]} | {row["runs"]} | ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 
 
