@@ -110,3 +110,15 @@ def test_adrc_runs_through_the_force_controller_and_switches_bumplessly():
     controller.mode = 'adrc'
     second = controller.step(sample, 0.05, 0.0, 1e-4).effort
     assert second == pytest.approx(first, rel=1e-6)
+
+
+def test_run_time_parameter_change_reaches_the_adrc_law():
+    values = load_system_params('nominal', 'adrc')[params.NODE_CONTROLLER]
+    controller = ForceController.from_params(values)
+    law = controller.laws['adrc']
+    changed = dict(values, **{'adrc.controller_bandwidth': 900.0,
+                              'adrc.observer_bandwidth': 4500.0, 'adrc.input_gain': 2e5})
+    controller.apply_params(params.validate(params.NODE_CONTROLLER, changed))
+    assert controller.laws['adrc'] is law
+    assert (law.controller_bandwidth, law.observer_bandwidth, law.input_gain) == (
+        900.0, 4500.0, 2e5)
