@@ -1,9 +1,11 @@
 """
 Sustained lossless recording rate of ``bag_recorder`` against a naive rclpy recorder.
 
-A lockstep-like source in this process publishes, per step k, the nine per-step topics of the
-system in the plant's order (``/clock`` = t_k, ``sim/*``, ``position``, ``velocity``,
-``force`` stamped t_k, ``disturbance_estimate``, ``control_effort``, ``voltage_command``) and,
+A lockstep-like source in this process publishes, per step k, the eight per-step topics of the
+system in the loop's order (``/clock`` = t_k, ``sim/disturbance``, ``sim/contact_force``,
+``sim/joint_states``, ``joint_states``, ``force``, then the controller's ``command`` and the
+observer's ``estimate_terms``), every one stamped t_k and serialized CDR as the nodes publish
+them (``piezo_force_control.cdr``), and,
 like ``plant_sim`` with ``wait_for_recorder``, starts step k only when
 ``recorder/recorded_time`` >= t_{k-W}. The recorder runs in its own process. The rate is
 steps (and messages) per second of wall time from the first step until the recorder reports
@@ -44,18 +46,39 @@ from piezo_force_control import topics  # noqa: E402
 
 RECORDED_TIME = 'recorder/recorded_time'
 SOURCE_TOPICS = (topics.CLOCK, topics.SIM_DISTURBANCE, topics.SIM_CONTACT_FORCE,
-                 topics.POSITION, topics.VELOCITY, topics.FORCE, topics.DISTURBANCE_ESTIMATE,
-                 topics.VOLTAGE_COMMAND, topics.CONTROL_EFFORT)
-"""The nine per-step topics, in the order the lockstep loop (plant_sim, then the observer,
-then the controller) publishes them."""
+                 topics.SIM_JOINT_STATES, topics.JOINT_STATES, topics.FORCE, topics.COMMAND,
+                 topics.ESTIMATE_TERMS)
+"""The eight per-step topics, in the order the lockstep loop (plant_sim, then the controller,
+then the observer) publishes them."""
+
+FRAME_ID = b'piezo_tip'
+JOINT = b'piezo_z'
+AXIS = 2
 
 PERIOD_NS = 100_000
 """Sim period of the source (10 kHz)."""
 
 
 def value_of(step: int, topic_index: int) -> float:
-    """Return the value the source publishes at ``step`` on ``SOURCE_TOPICS[topic_index]``."""
+    """
+    Return the value the source publishes at ``step`` on ``SOURCE_TOPICS[topic_index]``.
+
+    It is the force of a wrench, the position (and velocity) of a joint state and every
+    component of a vector.
+    """
     return step + topic_index / 16.0
+
+
+def message_bytes(topic: topics.Topic, stamp_ns: int, value: float) -> bytes:
+    """Return the serialized message of ``topic`` stamped ``stamp_ns`` carrying ``value``."""
+    from piezo_force_control import cdr
+    if topic is topics.CLOCK:
+        return cdr.HEADER + cdr.stamp_bytes(stamp_ns)
+    if topic.type == 'geometry_msgs/msg/WrenchStamped':
+        return cdr.wrench(stamp_ns, FRAME_ID, AXIS, value)
+    if topic.type == 'sensor_msgs/msg/JointState':
+        return cdr.joint_state(stamp_ns, FRAME_ID, JOINT, value, value)
+    return cdr.vector3(stamp_ns, b'', value, value, value)
 
 
 class LockstepSource:
@@ -111,10 +134,8 @@ class LockstepSource:
 
     @staticmethod
     def _msg_class(topic: topics.Topic) -> Any:
-        from geometry_msgs.msg import WrenchStamped
-        from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import Float64
-        return {topics.CLOCK: Clock, topics.FORCE: WrenchStamped}.get(topic, Float64)
+        from piezo_force_control.nodes.recorder_node import message_class
+        return message_class(topic.type)
 
     def _on_recorded(self, msg: Any) -> None:
         self.recorded = msg.data
@@ -135,21 +156,17 @@ class LockstepSource:
             self.spin(0.05)
 
     def run(self, steps: int, first: int = 0, timeout: float = 120.0,
-            rate: float = 0.0) -> float:
+            rate: float = 0.0, resend: tuple[int, ...] = ()) -> float:
         """
         Publish steps ``first`` .. ``first + steps - 1``; return the wall time taken (s).
 
         ``rate`` (steps/s, wall time) paces the steps like a loop of that speed; 0: as fast as
-        the window allows.
+        the window allows. Each step in ``resend`` is published twice (the plant re-sending a
+        step whose command is overdue, and the nodes answering it again).
         """
-        from geometry_msgs.msg import WrenchStamped
-        from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import Float64
-        clock, force, value = Clock(), WrenchStamped(), Float64()
-        force.header.frame_id = 'piezo_tip'
-        clock_pub, force_index = self.publishers[0], SOURCE_TOPICS.index(topics.FORCE)
         start = time.monotonic()
         deadline = start + timeout
+        publishers = self.publishers
         for k in range(first, first + steps):
             if rate > 0.0:
                 delay = start + (k - first) / rate - time.monotonic()
@@ -161,18 +178,13 @@ class LockstepSource:
                     if time.monotonic() > deadline:
                         raise TimeoutError(f'recorder stuck at {self.recorded} s before step {k}')
                     self.spin(0.1)
-            sec, nanosec = divmod(k * PERIOD_NS, 1_000_000_000)
-            if k % self.clock_decimation == 0:
-                clock.clock.sec, clock.clock.nanosec = sec, nanosec
-                clock_pub.publish(clock)
-            for index in range(1, len(SOURCE_TOPICS)):
-                if index == force_index:
-                    force.header.stamp.sec, force.header.stamp.nanosec = sec, nanosec
-                    force.wrench.force.z = value_of(k, index)
-                    self.publishers[index].publish(force)
-                else:
-                    value.data = value_of(k, index)
-                    self.publishers[index].publish(value)
+            stamp = k * PERIOD_NS
+            for copy in range(2 if k in resend else 1):
+                if k % self.clock_decimation == 0 and not copy:
+                    publishers[0].publish(message_bytes(topics.CLOCK, stamp, 0.0))
+                for index in range(1, len(SOURCE_TOPICS)):
+                    publishers[index].publish(
+                        message_bytes(SOURCE_TOPICS[index], stamp, value_of(k, index)))
         return time.monotonic() - start
 
     def wait_recorded(self, step: int, timeout: float = 30.0) -> None:
@@ -341,7 +353,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {row['recorder']:22s} {row['steps_per_s']:8.0f} steps/s "
                   f"{row['msgs_per_s']:8.0f} msg/s  bag {row['complete']}", flush=True)
     print()
-    print('| recorder | steps/s (9 msgs/step) | messages/s | in the bag | recorder CPU % '
+    print(f'| recorder | steps/s ({len(SOURCE_TOPICS)} msgs/step) | messages/s | in the bag '
+          '| recorder CPU % '
           '| recorder CPU us/msg | source CPU % |')
     print('| --- | --- | --- | --- | --- | --- | --- |')
     for row in rows:

@@ -18,6 +18,9 @@ force_controller:
     mode: pi
     sliding_gain: 600.0
     switching_gain: 0.002
+    adrc:  # the 10 kHz gains of adrc_tuned.yaml are invalid at 1 kHz (omega_c dt < 1)
+      controller_bandwidth: 200.0
+      observer_bandwidth: 1000.0
     pi:
       proportional_gain: 1.15
       integral_gain: 4140.0

@@ -249,14 +249,10 @@ def test_namespace_axis_and_sqlite3_round_trip(tmp_path):
     assert not zeros.force.any()
 
 
-@pytest.mark.xfail(strict=True, raises=KeyError, reason=(
-    'bag.read_trace: when no connection of the bag matches (wrong namespace), it passes '
-    'connections=[] to AnyReader.messages, which means "no filter": every message is read '
-    'and by_stamp[topic] raises KeyError instead of the BagError "no /force messages"'))
 def test_wrong_namespace_says_which_topics_the_bag_has(tmp_path):
     trace = _scenario_trace('nominal', 'pi', duration=0.01)
     bag = bagio.write_trace(trace, tmp_path / 'run', namespace='rig1')
-    with pytest.raises(bagio.BagError, match='no /force messages'):
+    with pytest.raises(bagio.BagError, match='no /force messages.*/rig1/force'):
         bagio.read_trace(bag)
 
 

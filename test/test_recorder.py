@@ -56,7 +56,8 @@ def stop(process: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 2
 
 
 def record(bag: Path, steps: int, *assignments: str, decimation: int = 10,
-           namespace: str = '', sig: int = signal.SIGINT) -> tuple[LockstepSource, str, int]:
+           namespace: str = '', sig: int = signal.SIGINT,
+           resend: tuple[int, ...] = ()) -> tuple[LockstepSource, str, int]:
     """Publish ``steps`` lockstep steps to a fresh recorder, stop it; return source, output, rc."""
     process = start_recorder(bag, *assignments, namespace=namespace)
     source = None
@@ -64,7 +65,7 @@ def record(bag: Path, steps: int, *assignments: str, decimation: int = 10,
         source = LockstepSource(window=40, namespace=namespace, clock_decimation=decimation)
         source.wait_ready(timeout=30.0)
         assert source.recorded == 0.0  # ready heartbeat before any data
-        source.run(steps)
+        source.run(steps, resend=resend)
         source.wait_recorded(steps - 1)
     finally:
         if source is not None:
@@ -87,12 +88,21 @@ def source_index(topic: str) -> int:
 
 
 def step_of(topic: str, msg) -> int:
-    """Return the step a message of the source belongs to, from its content."""
+    """Return the step a message of the source belongs to, from its content and its stamp."""
     if topic == '/clock':
         return (msg.clock.sec * 10**9 + msg.clock.nanosec) // PERIOD_NS
-    value = msg.wrench.force.z if topic.endswith('/force') else msg.data
+    kind = SOURCE_TOPICS[source_index(topic)].type
+    if kind == 'geometry_msgs/msg/WrenchStamped':
+        value = msg.wrench.force.z
+    elif kind == 'sensor_msgs/msg/JointState':
+        value = msg.position[0]
+        assert list(msg.velocity) == [value], topic
+    else:
+        value = msg.vector.x
+        assert msg.vector.y == msg.vector.z == value, topic
     k = int(value)
     assert value == value_of(k, source_index(topic)), topic
+    assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == k * PERIOD_NS, topic
     return k
 
 
@@ -147,7 +157,8 @@ def test_sigint_mcap_every_message_twice_readable(tmp_path):
     # evaluate's reader takes it too (the source publishes no setpoint).
     trace = bagio.read_trace(bag, setpoint=0.05)
     assert len(trace) == steps and trace.meta['scenario'] == 'nominal'
-    assert trace.voltage[7] == value_of(7, NAMES.index('/voltage_command'))
+    assert trace.voltage[7] == value_of(7, NAMES.index('/command'))
+    assert trace.position[7] == value_of(7, NAMES.index('/joint_states'))
 
 
 def test_sigterm_sqlite3_in_a_namespace(tmp_path):
@@ -162,6 +173,21 @@ def test_sigterm_sqlite3_in_a_namespace(tmp_path):
     check_with_rosbags(bag, counts)
     trace = bagio.read_trace(bag, setpoint=0.05, namespace='rig1')
     assert len(trace) == steps
+
+
+def test_a_re_sent_step_is_recorded_as_sent_and_read_back_once(tmp_path):
+    bag = tmp_path / 'bag'
+    steps, resent = 200, 120
+    _, out, code = record(bag, steps, decimation=1, resend=(resent,))
+    assert code == 0, out
+    counts = expected_counts(steps, 1)
+    counts = {name: count + (name != '/clock') for name, count in counts.items()}
+    assert bagio.bag_topics(bag) == counts  # both copies, each stamped by its header
+    trace = bagio.read_trace(bag, setpoint=0.05)
+    assert len(trace) == steps and trace.meta['samples_dropped'] == 1
+    assert trace.time[resent] == resent * PERIOD_NS * 1e-9
+    assert trace.effort[resent] == value_of(resent, NAMES.index('/command'))
+    assert trace.contact_force[resent] == value_of(resent, NAMES.index('/sim/contact_force'))
 
 
 def test_sigkill_leaves_the_flushed_chunks(tmp_path):

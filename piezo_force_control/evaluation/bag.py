@@ -161,7 +161,10 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     with AnyReader([path], default_typestore=typestore()) as reader:
         wanted = set(stamped) | {setpoint_name}
         connections = [c for c in reader.connections if c.topic in wanted]
-        for connection, timestamp, raw in reader.messages(connections=connections):
+        found = sorted({c.topic for c in reader.connections})
+        # An empty list would mean "no filter" to rosbags: read nothing then.
+        messages = reader.messages(connections=connections) if connections else ()
+        for connection, timestamp, raw in messages:
             if connection.topic == setpoint_name:
                 log.append(timestamp)
                 values.append(cdr.float64_value(raw))
@@ -173,7 +176,7 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     forces = by_stamp[force_name]
     if not forces:
         raise BagError(f'{path}: no {force_name} messages (namespace {namespace!r}?); topics: '
-                       + ', '.join(sorted(name for name, rows in by_stamp.items() if rows)))
+                       + ', '.join(found))
 
     stamps = np.asarray(sorted(forces), dtype=np.int64)
     force = np.asarray([forces[stamp][0] for stamp in stamps.tolist()])
