@@ -251,7 +251,8 @@ def test_bad_parameters_exit_2_with_a_reason(tmp_path, assignments, reason):
 
 
 def test_topic_entries_resolve():
-    from piezo_force_control.nodes.recorder_node import stamp_of, topic_spec
+    from piezo_force_control.cdr import stamp as stamp_of
+    from piezo_force_control.recording.selection import topic_spec
     assert topic_spec('force') == ('force', topics.FORCE.type, topics.FORCE)
     assert topic_spec('clock')[0] == '/clock' and topic_spec('/force')[0] == '/force'
     assert topic_spec('/tf:tf2_msgs/msg/TFMessage') == ('/tf', 'tf2_msgs/msg/TFMessage', None)

@@ -206,16 +206,6 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     return Trace(time=time, setpoint=desired, force=force, **aligned, meta=meta)
 
 
-def _qos(latched: bool) -> list[Any]:
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
-    infinite = QosTime(2147483647, 4294967295)
-    durability = QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE
-    return [Qos(QosHistory.KEEP_LAST, 1 if latched else topics.CONTROL_DEPTH,
-                QosReliability.RELIABLE, durability, infinite, infinite,
-                QosLiveliness.AUTOMATIC, infinite, False)]
-
-
 def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
                 namespace: str = '', axis: str = 'z', frame_id: str = 'piezo_tip',
                 topics_to_write: Iterable[topics.Topic] | None = None) -> Path:
@@ -247,6 +237,7 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
         The bag folder.
 
     """
+    from piezo_force_control.recording.qos import for_topic
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -276,7 +267,7 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
                 continue
             connections[topic] = writer.add_connection(
                 topic_name(topic, namespace), topic.type, typestore=store,
-                offered_qos_profiles=_qos(topic.latched))
+                offered_qos_profiles=[for_topic(topic)])
         last_setpoint = math.nan
         columns = {name: np.asarray(getattr(trace, name), dtype=float).tolist()
                    for name in ('force', 'setpoint', *(row[0] for row in _SIGNALS))}

@@ -1,0 +1,106 @@
+"""
+The rosbag2 bag as the recorder uses it: one adapter around the ``rosbags`` ``Writer``.
+
+Open, add a connection (message definition and rihs01 hash from a typestore, offered QoS),
+write, flush, set custom metadata, close. Everything but :meth:`BagStorage.flush` is public
+rosbags API. rosbags has no public flush: its writer keeps the current MCAP chunk in memory
+until close (sqlite3: one transaction until close), so a killed recorder would lose the whole
+run. :meth:`BagStorage.flush` therefore uses rosbags' storage writers' internals, named here
+and nowhere else; ``test/test_recording.py`` (``test_flush_*``) fails if they change.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
+
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+"""Storage plugins by the name of parameter ``storage``."""
+
+
+class BagStorage:
+    """
+    A new rosbag2 bag (version 9, ROS 2 Jazzy typestore) written by one thread.
+
+    Parameters
+    ----------
+    path : path-like
+        The bag folder (must not exist; created by :meth:`open`).
+    storage : str
+        A key of :data:`STORAGES`.
+
+    Notes
+    -----
+    :meth:`open` and everything after it must run in one thread (sqlite3 objects belong to
+    the thread that made them); :meth:`set_custom_data` may be called from any thread
+    before :meth:`close` (it sets one dict item).
+
+    """
+
+    def __init__(self, path: str | os.PathLike, storage: str = 'mcap') -> None:
+        if storage not in STORAGES:
+            raise ValueError(f'storage = {storage!r} must be one of {", ".join(STORAGES)}')
+        self.path = Path(path)
+        self.storage = storage
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        self._custom: dict[str, str] = {}
+
+    def knows(self, msgtype: str) -> bool:
+        """Return whether the typestore has ``package/msg/Type`` (its definition and hash)."""
+        return msgtype in self.typestore.fielddefs
+
+    def open(self) -> None:
+        """Create the bag folder and its storage file."""
+        self._writer.open()
+
+    def add_connection(self, topic: str, msgtype: str, offered: list[Any]) -> Any:
+        """
+        Add a topic; return its connection for :meth:`write`.
+
+        ``offered`` are the publishers' QoS as rosbags ``Qos`` (:mod:`.qos`); empty: none
+        known (rosbag2 then stores none either).
+        """
+        return self._writer.add_connection(topic, msgtype, typestore=self.typestore,
+                                           offered_qos_profiles=offered)
+
+    def write(self, connection: Any, stamp_ns: int, data: bytes) -> None:
+        """Write one serialized (CDR) message logged at ``stamp_ns`` (ns)."""
+        self._writer.write(connection, stamp_ns, data)
+
+    def set_custom_data(self, key: str, value: str, replace: bool = True) -> None:
+        """Set a custom metadata item; with ``replace=False`` keep one already set."""
+        if replace or key not in self._custom:
+            self._custom[key] = value
+            self._writer.set_custom_data(key, value)
+
+    def custom_data(self) -> dict[str, str]:
+        """Return the custom metadata set so far."""
+        return dict(self._custom)
+
+    def flush(self) -> None:
+        """
+        Put what is written so far on disk: MCAP: close the chunk and flush; sqlite3: commit.
+
+        Private rosbags API (no public one exists, module docstring): ``Writer.storage`` (the
+        storage writer, None when not open), ``McapWriter.chunk.msgs`` (the open chunk's
+        messages), ``McapWriter.close_chunk()``, ``McapWriter.bio`` (the file) and
+        ``Sqlite3Writer.conn`` (the sqlite3 connection).
+        """
+        storage = self._writer.storage
+        if storage is None:
+            return
+        if self.storage == 'mcap':
+            if storage.chunk.msgs:
+                storage.close_chunk()
+            storage.bio.flush()
+        else:
+            storage.conn.commit()
+
+    def close(self) -> None:
+        """Write the summary (MCAP) and metadata.yaml; the bag is then complete."""
+        self._writer.close()
