@@ -60,6 +60,23 @@ def _start(node, files, extra, log):
     return proc
 
 
+def _warm_up(rig, answer, stamp, messages):
+    """
+    Send the first step's ``messages`` [(stamp, value, name)] again until it is answered.
+
+    A writer can see a new reader matched before that reader accepts its data (on a loaded
+    machine for seconds): a first message may be lost. A step sent again is taken once (a
+    duplicate is ignored, a re-sent step answered again with the same answer), so this
+    changes nothing the mirror, fed once, predicts.
+    """
+    deadline = time.monotonic() + ANSWER_TIMEOUT
+    while not rig.answers(answer, stamp):
+        assert time.monotonic() < deadline, f'the first step {stamp} was never answered'
+        time.sleep(0.5)
+        for message_stamp, value, name in messages:
+            rig.publish(name, value, message_stamp)
+
+
 def _stale_ages(message):
     """Return {input: age (ms)} of the ``stale`` reasons in a diagnostic message."""
     return {name: float(age) for name, age in STALE.findall(message)}
@@ -180,6 +197,9 @@ class Loop:
                 self.send(name, *message)
         if tick:
             self.watchdog()
+        if self.k == 0:  # the very first step: sent again until the reader side has matched
+            first = [current[n] + (n,) for n in order if n in current]
+            _warm_up(self.rig, 'command', stamp, first)
         got = self.rig.wait_stamped('command', stamp, WATCHDOG_ANSWER_TIMEOUT if tick
                                     else ANSWER_TIMEOUT)[0]
         assert stamp in self.expected, f'the core did not answer step {self.k}'
@@ -436,8 +456,9 @@ class TestControllerAlone:
         status = rig.wait_status(SAFETY, 2, ['stale'], since,
                                  timeout=WATCHDOG_ANSWER_TIMEOUT)
         ages = _stale_ages(status.message)
-        # The reason names an input older than the timeout (its age as the node measured it).
-        assert ages and min(ages.values()) > LOCKSTEP_TIMEOUT * 1e3, status.message
+        # The reason names an input older than the timeout (its age as the node measured it,
+        # printed to 3 digits: at least the timeout).
+        assert ages and min(ages.values()) >= LOCKSTEP_TIMEOUT * 1e3, status.message
         print(f'[observed] stopped plant: {status.message}')
         loop.watchdog()
         ok, message = loop.reset()
@@ -455,7 +476,7 @@ class TestControllerAlone:
         status = rig.wait_status(SAFETY, 2, ['stale'], since)
         ages = _stale_ages(status.message)
         assert set(ages) & {'position', 'velocity'}, status.message
-        assert min(ages.values()) > LOCKSTEP_TIMEOUT * 1e3, status.message
+        assert min(ages.values()) >= LOCKSTEP_TIMEOUT * 1e3, status.message
         print(f'[observed] dead joint_states publisher: safe answer; {status.message}')
         loop.recover()
 
@@ -557,11 +578,17 @@ class TestObserverAlone:
             rig.publish('joint_states', state, stamp)
             rig.publish('force', sent['force'], stamp)
             rig.publish('command', command, stamp)
+            if k == 0:
+                _warm_up(rig, 'estimate_terms', stamp, [(stamp, state, 'joint_states'),
+                                                        (stamp, sent['force'], 'force'),
+                                                        (stamp, command, 'command')])
             expected = _terms(mirror.on_state(stamp, *state)
                               + mirror.on_force(stamp, sent['force'])
                               + mirror.on_command(stamp, sent['effort']))
             assert [s for s, _ in expected] == [stamp]
             got = rig.wait_stamped('estimate_terms', stamp, ANSWER_TIMEOUT)
+            if k == 0:  # warm-up: possibly answered again
+                got = got[:1]
             assert got == [expected[0][1]], (i, got, expected)  # bit for bit, once
             assert all(math.isfinite(x) for x in got[0])
             if injected:  # held: the last estimate, no velocity term
@@ -671,7 +698,7 @@ def test_real_time_with_dropped_messages_then_a_dead_force_publisher(tmp_path):
         delay = (safe_at[0] - sent['force_stamp']) * 1e-9
         assert delay >= timeout, delay  # never before the watchdog time
         status = rig.wait_status(SAFETY, 2, ['stale force'], last_force)
-        assert _stale_ages(status.message)['force'] > timeout * 1e3, status.message
+        assert _stale_ages(status.message)['force'] >= timeout * 1e3, status.message
         print(f'[observed] real time, force publisher dead: safe voltage after '
               f'{delay * 1e3:.0f} ms (watchdog {timeout * 1e3:.0f} ms)')
         run(0.3, drop=0.0, silent=('force',))  # held safe: the stage retracts
@@ -713,7 +740,7 @@ RESTART_BUG = (
     't_k, which the observer published before the new estimate_terms subscription had matched '
     '(or answered to the killed controller); the plant re-sends step k+1, which does not make '
     'the observer send the terms of step k again, so nobody ever answers (seen 1 run in 3 with '
-    'the whole suite on 2 cores: t = 0.1853 s answered, t = 0.1854 s re-sent for 60 s)')
+    'the whole module on 2 cores, 2 of 5 runs: t = 0.1853 s answered, 0.1854 s re-sent for 60 s)')
 
 
 @pytest.mark.xfail(raises=RestartStalled, strict=False, reason=RESTART_BUG)

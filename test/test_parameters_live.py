@@ -44,9 +44,13 @@ def _change_parameters(probe, marks):
     def at_step(k):
         """Wait until the ground truth of step ``k`` is in; return the newest stamp (ns)."""
         period_ns = marks['period_ns']
-        probe.wait(lambda: records('sim/contact_force')
-                   and records('sim/contact_force')[-1][0] >= k * period_ns,
-                   STEP_TIMEOUT, f'step {k}')
+
+        def reached():
+            got = records('sim/contact_force')
+            return bool(got) and got[-1][0] >= k * period_ns
+
+        probe.wait(lambda: reached() or marks['ended'].is_set(), STEP_TIMEOUT, f'step {k}')
+        assert reached(), f'the run ended before step {k}'
         return records('sim/contact_force')[-1][0]
 
     for name, value, step in (('force_setpoint', 0.03, 3000), ('mode', 'impedance', 5500),
@@ -59,7 +63,8 @@ def _change_parameters(probe, marks):
 
 def test_gains_setpoint_and_mode_change_at_run_time(tmp_path):
     probe = Probe(record=('sim/contact_force',), sensors_subscribed=True)
-    marks = {'period_ns': int(round(1e9 / params.defaults(params.NODE_PLANT)['control_rate']))}
+    marks = {'period_ns': int(round(1e9 / params.defaults(params.NODE_PLANT)['control_rate'])),
+             'ended': threading.Event()}
     failures = []
 
     def talk():
@@ -76,14 +81,15 @@ def test_gains_setpoint_and_mode_change_at_run_time(tmp_path):
         result = bringup.run('deviation_20', 'proposed', 1.0, log_dir=str(tmp_path),
                              startup_timeout=60, run_timeout=180,
                              overrides={params.NODE_PLANT: ['startup_subscribers:=3']})
+    finally:
+        marks['ended'].set()
         worker.join(STEP_TIMEOUT)
         records = probe.records('sim/contact_force')
-    finally:
         probe.close()
+    assert result.ok, (result, failures)
     if failures:
         raise failures[0]
     assert not worker.is_alive(), 'the parameter changes never finished'
-    assert result.ok, result
     force = dict(records)  # stamp (ns): true contact force (N)
     stamps = sorted(force)
     period = marks['period_ns']
