@@ -14,12 +14,13 @@ from dataclasses import dataclass
 import math
 from typing import Any, Protocol
 
+from piezo_force_control.discrete_law import DiscreteRobustController
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.safety import SlewLimiter
 
-MODES = ('proposed', 'impedance', 'pi')
+MODES = ('proposed', 'impedance', 'pi', 'proposed_discrete')
 """Names of the control laws, as the ``mode`` parameter spells them."""
 
 
@@ -322,6 +323,7 @@ class ForceController:
             'impedance': impedance,
             'pi': PIForceController(values['pi.proportional_gain'], values['pi.integral_gain'],
                                     values['pi.antiwindup_gain']),
+            'proposed_discrete': DiscreteRobustController.from_params(values),
         }
         return cls(model, laws, compensator, values['mode'], values.get('slew_rate', 0.0))
 
@@ -357,7 +359,8 @@ class ForceController:
         # From here on nothing can raise: plain assignments of values built above.
         self.model = impedance.model = fresh.model
         for law, new in ((impedance, fresh.laws['impedance']), (robust, fresh.laws['proposed']),
-                         (pi, fresh.laws['pi'])):
+                         (pi, fresh.laws['pi']),
+                         (self.laws['proposed_discrete'], fresh.laws['proposed_discrete'])):
             law.__dict__.update({key: value for key, value in vars(new).items()
                                  if key in law.GAINS})
         robust.impedance = impedance

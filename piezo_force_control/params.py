@@ -136,6 +136,26 @@ SHARED: tuple[ParamSpec, ...] = (
     _p('model.damping', _DAMPING, 'N s/m', 'Identified viscous damping c', low=0.0),
     _p('model.stiffness', _STIFFNESS, 'N/m', 'Identified stiffness k (also T/k -> H^-1)',
        low=0.0, low_open=True),
+    # Transport delay and state estimation (piezo_force_control/estimation.py): shared, so that
+    # the observer and the controller run the same estimator on the same inputs.
+    _p('transport_delay', 0, 'periods', 'Control periods between the sample a command is '
+       'computed from and the period it is applied over (0: lockstep, 1: real time); the '
+       'estimator, observer_form zoh and mode proposed_discrete account for it, the offline '
+       'runner applies it', low=0, high=10, read_only=True),
+    _p('estimator.kind', 'kalman', '', 'Position/velocity estimate fed to the observer and the '
+       'laws: kalman (steady-state Kalman filter on the ZOH m-c-k model with a disturbance '
+       'state), difference (backward difference + first-order low-pass), measured (the '
+       'sensor\'s own velocity; needs sensor.velocity_measured)',
+       choices=('kalman', 'difference', 'measured')),
+    _p('estimator.position_noise', 0.5e-9, 'm', 'Kalman: position-sensor noise assumed '
+       '(standard deviation, incl. quantisation)', low=1e-15, high=1e-3),
+    _p('estimator.force_noise', 1e-5, 'N', 'Kalman: force-sensor noise assumed (standard '
+       'deviation), enters as input noise', low=0.0, high=10.0),
+    _p('estimator.disturbance_rate', 30.0, 'N/s^0.5', 'Kalman: random-walk intensity of the '
+       'lumped disturbance state (larger: faster disturbance tracking, noisier velocity)',
+       low=1e-6, high=1e6),
+    _p('estimator.bandwidth', 2000.0, 'Hz', 'Difference: cut-off of the first-order low-pass '
+       'on the backward-difference velocity', low=1.0, high=1e6),
 )
 
 
@@ -200,17 +220,32 @@ PLANT: tuple[ParamSpec, ...] = (
        'Force whose steady control input sizes disturbance.relative_amplitude', low=0.0),
     _p('disturbance.frequency', 0.0, 'Hz', 'Harmonic input disturbance frequency', low=0.0),
     _p('disturbance.phase', 0.0, 'rad', 'Harmonic input disturbance phase'),
-    _p('sensor.force_noise', 0.0, 'N', 'Force-sensor white noise (standard deviation)', low=0.0),
-    _p('sensor.force_bias', 0.0, 'N', 'Force-sensor offset'),
+    _p('sensor.force_noise', 1e-5, 'N', 'Force-sensor white noise (standard deviation)',
+       low=0.0, high=10.0),
+    _p('sensor.force_bias', 0.0, 'N', 'Force-sensor offset', low=-10.0, high=10.0),
+    _p('sensor.force_bandwidth', 0.0, 'Hz', 'Force-sensor first-order bandwidth (0: none)',
+       low=0.0, high=1e6),
+    _p('sensor.position_noise', 0.5e-9, 'm', 'Position-sensor white noise (standard '
+       'deviation)', low=0.0, high=1e-3),
+    _p('sensor.position_resolution', 0.4e-9, 'm', 'Position-sensor quantisation step (0: '
+       'none)', low=0.0, high=1e-3),
+    _p('sensor.delay', 0, 'periods', 'Measurement delay: a sample shows the sensors of this '
+       'many control periods earlier', low=0, high=100),
+    _p('sensor.velocity_measured', False, '', 'The stage measures velocity (exactly); false: '
+       'the measured velocity is NaN (not measured)'),
 )
 
 OBSERVER: tuple[ParamSpec, ...] = (
     _p('observer_gain', 8000.0, '1/s', 'Disturbance-observer bandwidth L (eq. 33)',
        low=0.0, low_open=True),
+    _p('observer_form', 'continuous', '', 'continuous: the paper\'s eq. 33 (forward Euler); '
+       'zoh: its discrete form on the zero-order-hold model, aware of transport_delay',
+       choices=('continuous', 'zoh')),
 )
 
 CONTROLLER: tuple[ParamSpec, ...] = (
-    _p('mode', 'proposed', '', 'Control law', choices=('proposed', 'impedance', 'pi')),
+    _p('mode', 'proposed', '', 'Control law',
+       choices=('proposed', 'impedance', 'pi', 'proposed_discrete')),
     _p('force_setpoint', 0.05, 'N', 'Desired force F_d until a force_setpoint message arrives'),
     _p('desired_mass', 0.01, 'kg', 'Desired impedance mass M_c (eq. 19)', low=0.0,
        low_open=True),
@@ -303,7 +338,7 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
     if 'voltage_min' in values and not values['voltage_min'] < values['voltage_max']:
         raise ParameterError('voltage_min', values['voltage_min'],
                              f'must be below voltage_max = {values["voltage_max"]} V')
-    if node == NODE_OBSERVER:
+    if node == NODE_OBSERVER and values.get('observer_form', 'continuous') == 'continuous':
         limit = 2.0 * rate
         if not values['observer_gain'] < limit:
             raise ParameterError('observer_gain', values['observer_gain'],

@@ -9,10 +9,18 @@ The amplifier voltage is held over each control period (zero-order hold). Inside
 linear dynamics are integrated exactly (matrix exponential) over ``substeps`` sub-steps, with the
 contact mode and the disturbance re-evaluated at each sub-step (the disturbance at the sub-step's
 midpoint). Sensor noise comes from a seeded generator, so a run is deterministic for a seed.
+
+Sensor model (parameters ``sensor.*``), applied once per control period at each sample:
+position ``y = q round((x + n_x) / q)`` (white noise n_x, quantisation step q; q = 0: none),
+force ``F = LP(F_e) + bias + n_F`` with the first-order low-pass
+``LP[k] = a LP[k-1] + (1 - a) F_e[k]``, ``a = exp(-2 pi f_c dt)`` (f_c = 0: none), the
+velocity exact or not measured (NaN), and the whole measurement ``delay`` periods late. The
+sample keeps the true x, x' and F_e as ground truth.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 import math
@@ -119,6 +127,16 @@ class PlantConfig:
         Standard deviation of white force-sensor noise (N).
     force_bias : float
         Constant force-sensor offset (N).
+    force_bandwidth : float
+        First-order bandwidth of the force sensor (Hz), >= 0; 0: none.
+    position_noise : float
+        Standard deviation of white position-sensor noise (m), >= 0.
+    position_resolution : float
+        Quantisation step of the position sensor (m), >= 0; 0: none.
+    sensor_delay : int
+        Measurement delay (control periods), >= 0.
+    velocity_measured : bool
+        True: the sample's measured velocity is the true one; False: NaN (not measured).
     voltage_min, voltage_max : float
         Amplifier output range (V); commands are clipped to it.
     period : float
@@ -142,6 +160,11 @@ class PlantConfig:
     disturbance: HarmonicDisturbance = field(default_factory=HarmonicDisturbance)
     force_noise: float = 0.0
     force_bias: float = 0.0
+    force_bandwidth: float = 0.0
+    position_noise: float = 0.0
+    position_resolution: float = 0.0
+    sensor_delay: int = 0
+    velocity_measured: bool = True
     voltage_min: float = -20.0
     voltage_max: float = 120.0
     period: float = 1e-4
@@ -158,8 +181,17 @@ class PlantConfig:
         if not self.voltage_min < self.voltage_max:
             raise ValueError(f'voltage_min = {self.voltage_min} V must be below '
                              f'voltage_max = {self.voltage_max} V')
-        if not (math.isfinite(self.force_noise) and self.force_noise >= 0.0):
-            raise ValueError(f'sensor.force_noise = {self.force_noise!r} must be >= 0 (N)')
+        for name, unit in (('force_noise', 'N'), ('force_bandwidth', 'Hz'),
+                           ('position_noise', 'm'), ('position_resolution', 'm')):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'sensor.{name} = {value!r} must be finite and >= 0 ({unit})')
+        if not math.isfinite(self.force_bias):
+            raise ValueError(f'sensor.force_bias = {self.force_bias!r} must be finite (N)')
+        if (isinstance(self.sensor_delay, bool) or int(self.sensor_delay) != self.sensor_delay
+                or self.sensor_delay < 0):
+            raise ValueError(f'sensor.delay = {self.sensor_delay!r} must be an integer >= 0 '
+                             '(control periods)')
 
     @property
     def true_model(self) -> ActuatorModel:
@@ -176,11 +208,12 @@ class PlantSample(NamedTuple):
     time : float
         Simulation time (s).
     position : float
-        Displacement x (m).
+        True displacement x (m).
     velocity : float
-        Velocity x' (m/s).
+        True velocity x' (m/s).
     force : float
-        Measured contact force (N): true force plus sensor bias and noise.
+        Measured contact force (N): true force through the sensor model (bandwidth, bias,
+        noise, delay).
     contact_force : float
         True, noise-free contact force F_e (N).
     disturbance : float
@@ -189,6 +222,10 @@ class PlantSample(NamedTuple):
         applied (``H_ref``: the controller's identified hysteresis, or the true one when the
         plant is not told it). It holds the external disturbance, the parameter deviation and
         the hysteresis-identification residue.
+    measured_position : float
+        Position sensor (m): noise, quantisation, delay.
+    measured_velocity : float
+        Velocity sensor (m/s): the true velocity (delayed) or NaN when not measured.
 
     """
 
@@ -198,6 +235,8 @@ class PlantSample(NamedTuple):
     force: float
     contact_force: float
     disturbance: float
+    measured_position: float = math.nan
+    measured_velocity: float = math.nan
 
 
 def _discretise(mass: float, damping: float, stiffness: float, h: float) -> tuple[float, ...]:
@@ -255,6 +294,10 @@ class PiezoPlant:
         if self.position > cfg.environment.contact_position:
             raise ValueError('the stage must start out of contact: H(initial_voltage) = '
                              f'{self.position:.3e} m is beyond environment.contact_position')
+        self._force_filtered: float | None = None
+        self._measured: deque[tuple[float, float, float]] = deque(maxlen=cfg.sensor_delay + 1)
+        first = self._measure()
+        self._measured.extend([first] * cfg.sensor_delay)
 
     @property
     def time(self) -> float:
@@ -280,8 +323,8 @@ class PiezoPlant:
         return (env.mass * acceleration + env.damping * velocity
                 + env.stiffness * (position - env.contact_position))
 
-    def sample(self) -> PlantSample:
-        """Return the sensors and ground truth at the current time."""
+    def _truth(self) -> tuple[float, float]:
+        """Return the true contact force F_e and lumped disturbance d (N) now."""
         cfg = self.config
         true = self._true
         env = cfg.environment
@@ -300,12 +343,43 @@ class PiezoPlant:
             self._reference.applied_displacement)
         disturbance = (nominal.mass * acceleration + nominal.damping * xd + nominal.stiffness * x
                        + contact - nominal.stiffness * believed)
+        return contact, disturbance
+
+    def _gauss(self) -> float:
+        if not self._noise:
+            self._noise = self._rng.standard_normal(self._NOISE_BLOCK).tolist()[::-1]
+        return self._noise.pop()
+
+    def _measure(self) -> tuple[float, float, float]:
+        """Take the sensors of the current state into the delay line; return them."""
+        cfg = self.config
+        contact, _ = self._truth()
+        if cfg.force_bandwidth > 0.0:
+            if self._force_filtered is None:
+                self._force_filtered = contact
+            else:
+                a = math.exp(-2.0 * math.pi * cfg.force_bandwidth * cfg.period)
+                self._force_filtered = a * self._force_filtered + (1.0 - a) * contact
+            contact = self._force_filtered
+        position = self.position
+        if cfg.position_noise > 0.0:
+            position += cfg.position_noise * self._gauss()
+        if cfg.position_resolution > 0.0:
+            position = cfg.position_resolution * round(position / cfg.position_resolution)
         measured = contact + cfg.force_bias
         if cfg.force_noise > 0.0:
-            if not self._noise:
-                self._noise = self._rng.standard_normal(self._NOISE_BLOCK).tolist()[::-1]
-            measured += cfg.force_noise * self._noise.pop()
-        return PlantSample(self.time, x, xd, measured, contact, disturbance)
+            measured += cfg.force_noise * self._gauss()
+        velocity = self.velocity if cfg.velocity_measured else math.nan
+        sensors = (position, velocity, measured)
+        self._measured.append(sensors)
+        return sensors
+
+    def sample(self) -> PlantSample:
+        """Return the sensors and ground truth at the current time."""
+        contact, disturbance = self._truth()
+        position, velocity, force = self._measured[0]
+        return PlantSample(self.time, self.position, self.velocity, force, contact, disturbance,
+                           position, velocity)
 
     def step(self, voltage: float) -> None:
         """Hold ``voltage`` (V, clipped to the amplifier range) for one period."""
@@ -331,6 +405,7 @@ class PiezoPlant:
             x, xd = p11 * x + p12 * xd + g1 * u, p21 * x + p22 * xd + g2 * u
         self.position, self.velocity = x, xd
         self.steps += 1
+        self._measure()
 
 
 REFERENCE_PREFIX = 'reference_hysteresis'
@@ -356,6 +431,11 @@ def config_from_params(values: Mapping[str, Any]) -> PlantConfig:
                                         values['disturbance.phase']),
         force_noise=values['sensor.force_noise'],
         force_bias=values['sensor.force_bias'],
+        force_bandwidth=values['sensor.force_bandwidth'],
+        position_noise=values['sensor.position_noise'],
+        position_resolution=values['sensor.position_resolution'],
+        sensor_delay=values['sensor.delay'],
+        velocity_measured=values['sensor.velocity_measured'],
         voltage_min=values['voltage_min'],
         voltage_max=values['voltage_max'],
         period=1.0 / values['control_rate'],

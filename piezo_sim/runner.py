@@ -4,15 +4,21 @@ Offline closed loop: the same step objects the ROS nodes use, wired in one proce
 One control period k (the lockstep order of the ROS nodes, see ``plant_node``):
 
 1. the plant samples its sensors at t_k;
-2. the observer, with its state from k-1 and the effort T_{k-1}, returns d_hat_k;
-3. the controller returns T_k and v_k = H^-1(T_k / k) from sensors_k and d_hat_k;
-4. the plant holds v_k over [t_k, t_k+1].
+2. the state estimator turns the measured position (and force F_{k-1}, effort T_{k-1}) into
+   (x_hat_k, v_hat_k) (:mod:`piezo_force_control.estimation`; the observer and controller
+   nodes each run the same one on the same inputs, so one instance stands for both here);
+3. the observer, with its state from k-1 and the effort T_{k-1}, returns d_hat_k;
+4. the controller returns T_k and v_k = H^-1(T_k / k) from (x_hat_k, v_hat_k, F_k) and d_hat_k;
+5. the plant holds v_k over [t_{k+D}, t_{k+D+1}], D = ``transport_delay`` (0: at once, as in
+   lockstep; before the first command arrives it holds its initial voltage).
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+import math
 import os
 from typing import Any
 
@@ -20,9 +26,10 @@ import numpy as np
 
 from piezo_force_control import params
 from piezo_force_control.controllers import ForceController
+from piezo_force_control.estimation import StateEstimator
 from piezo_force_control.evaluation.trace import Trace
 from piezo_force_control.model import Measurement
-from piezo_force_control.observer import DisturbanceObserver
+from piezo_force_control.observer_zoh import Observer, observer_from_params
 from piezo_force_control.resources import config_path
 from piezo_sim.plant import config_from_params, PiezoPlant
 
@@ -31,6 +38,14 @@ SCENARIOS = ('nominal', 'deviation_20', 'disturbance_1hz', 'disturbance_20hz')
 
 BASE_FILES = ('hysteresis_identified.yaml', 'pi_tuned.yaml')
 """Params files under ``config/`` that every run loads first (identification, PI tuning)."""
+
+IDEAL_SENSORS = ('sensors', 'ideal.yaml')
+"""The paper's ideal sensors (exact position and velocity): ``config/sensors/ideal.yaml``."""
+
+
+def ideal_sensors() -> str:
+    """Return the path of the params file of the paper's ideal sensors."""
+    return str(config_path(*IDEAL_SENSORS))
 
 
 def params_files(scenario: str | None = None,
@@ -49,24 +64,40 @@ class System:
     """The three parts of the loop, built from their nodes' parameter sets."""
 
     plant: PiezoPlant
-    observer: DisturbanceObserver
+    observer: Observer
     controller: ForceController
     setpoint: float
     period: float
+    estimator: StateEstimator | None = None
+    delay: int = 0
+    last_force: float = math.nan
+    pending_voltages: deque = field(default_factory=deque)
 
     @classmethod
     def from_params(cls, values: Mapping[str, Mapping[str, Any]]) -> System:
         """Build from ``{node name: parameter set}`` of the three nodes."""
         controller_values = values[params.NODE_CONTROLLER]
         rate = controller_values['control_rate']
-        for node in (params.NODE_PLANT, params.NODE_OBSERVER):
-            if values[node]['control_rate'] != rate:
-                raise ValueError(f'{node} control_rate = {values[node]["control_rate"]} Hz '
-                                 f'differs from force_controller control_rate = {rate} Hz')
-        return cls(PiezoPlant(config_from_params(values[params.NODE_PLANT])),
-                   DisturbanceObserver.from_params(values[params.NODE_OBSERVER]),
+        plant_values = values[params.NODE_PLANT]
+        shared = [spec.name for spec in params.SHARED
+                  if spec.name in ('control_rate', 'transport_delay')
+                  or spec.name.startswith('estimator.')]
+        for name in shared:
+            for node in (params.NODE_PLANT, params.NODE_OBSERVER):
+                if values[node][name] != controller_values[name]:
+                    raise params.ParameterError(
+                        name, values[node][name], f'{node} differs from force_controller '
+                        f'({controller_values[name]!r}): the shared parameters must agree')
+        if (controller_values['estimator.kind'] == 'measured'
+                and not plant_values['sensor.velocity_measured']):
+            raise params.ParameterError('estimator.kind', 'measured', 'needs a measured '
+                                        'velocity, but sensor.velocity_measured is false')
+        return cls(PiezoPlant(config_from_params(plant_values)),
+                   observer_from_params(values[params.NODE_OBSERVER]),
                    ForceController.from_params(controller_values),
-                   float(controller_values['force_setpoint']), 1.0 / rate)
+                   float(controller_values['force_setpoint']), 1.0 / rate,
+                   StateEstimator.from_params(controller_values),
+                   int(controller_values['transport_delay']))
 
 
 def load_system_params(scenario: str | None = None, mode: str | None = None,
@@ -113,18 +144,29 @@ def simulate(system: System, duration: float) -> Trace:
     plant, observer, controller = system.plant, system.observer, system.controller
     period = system.period
     setpoint = system.setpoint
+    estimator = system.estimator
     steps = int(round(duration / period))
     rows = np.empty((steps, 10))
     effort = controller.last_effort or 0.0  # continue a run that was paused (mode switch)
+    force = system.last_force
+    pending = system.pending_voltages
     for k in range(steps):
         sample = plant.sample()
-        measurement = Measurement(sample.position, sample.velocity, sample.force)
+        if estimator is None:
+            measurement = Measurement(sample.position, sample.velocity, sample.force)
+        else:
+            position, velocity = estimator.step(sample.measured_position, force, effort,
+                                                period, sample.measured_velocity)
+            measurement = Measurement(position, velocity, sample.force)
+        force = sample.force
         estimate = observer.step(measurement, effort, period)
         command = controller.step(measurement, setpoint, estimate, period)
         effort = command.effort
         rows[k] = (sample.time, setpoint, sample.force, sample.contact_force, sample.position,
                    sample.velocity, sample.disturbance, estimate, effort, command.voltage)
-        plant.step(command.voltage)
+        pending.append(command.voltage)
+        plant.step(pending.popleft() if len(pending) > system.delay else plant.voltage)
+    system.last_force = force
     return Trace(*rows.T)
 
 

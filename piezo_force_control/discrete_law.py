@@ -1,0 +1,146 @@
+"""
+Discrete-time, delay-aware robust impedance law (mode ``proposed_discrete``).
+
+The paper's law (eqs. 17-20, 34-35, :class:`~piezo_force_control.controllers.
+RobustImpedanceController`) cancels ``c x' + k x`` with the sample x_k held over the period;
+with the 356 Hz resonance (omega_n dt = 2.2 at 1 kHz) that sampled cancellation is itself
+unstable, and a one-period transport delay makes it worse. This form designs the same
+closed loop, ``M_c x'' + C_c x' = F_d - F_e`` and ``S -> 0``, on the exact zero-order-hold
+model (:func:`~piezo_force_control.zoh.zoh_model`), one sample at a time::
+
+    1. predict D periods ahead with the efforts already sent (T_{k-D} .. T_{k-1}):
+       (x_p, v_p) = ZOH^D (x_k, v_k; T_j - F_k + d_hat_k)
+    2. velocity target one period after that, the exact ZOH step of the desired impedance:
+       v_t = a_c v_p + (1 - a_c) (F_d - F_k) / C_c,    a_c = exp(-C_c dt / M_c)
+    3. the effort that makes the model reach it (discrete counterpart of T', eq. 17):
+       T'_k = (v_t - a21 x_p - a22 v_p) / b2 + F_k
+    4. robust term (eq. 34) on the discrete sliding surface, the accumulated velocity miss:
+       S_k = S_{k-1} + m (v_k - v_t[k]),   T_k = T'_k - d_hat_k - eta1 S_k - eta2 sat(S_k / eps)
+
+v_t[k] is the target set for sample k (D + 1 periods earlier), corrected by
+``b2 (T_applied - T_commanded)`` when the amplifier clamped (anti-windup). Inside the boundary
+layer the surface obeys ``S[k+1] = S[k] - (eta1 + eta2 / eps) dt S[k-D] + m b2 (d - d_hat)``:
+stable for ``g = (eta1 + eta2 / eps) dt < 2`` without delay and ``g < 1`` with D = 1
+(:func:`discrete_sliding_limit`). Without a sliding term the loop is deadbeat on the
+predicted velocity error and leaves the stage's own resonance alone.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Mapping
+import math
+from typing import Any
+
+from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.zoh import EffortDelay, ZohDesign
+
+
+def discrete_sliding_limit(period: float, delay: int) -> float:
+    """
+    Return the largest linear sliding rate ``eta1 + eta2 / eps`` (1/s) of the discrete form.
+
+    ``S[k+1] = S[k] - g S[k-D]`` is stable for ``g < 2`` (D = 0) and ``g < 2 cos(pi D /
+    (2 D + 1))`` in general (D = 1: g < 1), the Jury bound of ``z^(D+1) - z^D + g``.
+    """
+    return 2.0 * math.cos(math.pi * delay / (2 * delay + 1)) / period
+
+
+def _sat(value: float) -> float:
+    return 1.0 if value > 1.0 else (-1.0 if value < -1.0 else value)
+
+
+class DiscreteRobustController:
+    """
+    Robust impedance force control designed on the ZOH model, aware of a transport delay.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        Identified m (kg), c (N s/m), k (N/m).
+    period : float
+        Design control period dt (s), > 0.
+    desired_mass, desired_damping : float
+        M_c (kg) and C_c (N s/m) of the desired impedance, > 0.
+    sliding_gain, switching_gain, boundary_layer : float
+        eta1 (1/s) >= 0, eta2 (N) >= 0, eps (N s) > 0.
+    transport_delay : int
+        D (control periods) between the sample of an effort and the period it is applied over.
+
+    """
+
+    GAINS = ('model', 'design', 'desired_mass', 'desired_damping', 'sliding_gain',
+             'switching_gain', 'boundary_layer')
+    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
+
+    def __init__(self, model: ActuatorModel, period: float, desired_mass: float,
+                 desired_damping: float, sliding_gain: float, switching_gain: float,
+                 boundary_layer: float, transport_delay: int = 0) -> None:
+        for name, value, zero in (('desired_mass', desired_mass, False),
+                                  ('desired_damping', desired_damping, False),
+                                  ('sliding_gain', sliding_gain, True),
+                                  ('switching_gain', switching_gain, True),
+                                  ('boundary_layer', boundary_layer, False)):
+            if not math.isfinite(value) or value < 0.0 or (value == 0.0 and not zero):
+                raise ValueError(f'{name} = {value!r} must be finite and '
+                                 f'{">=" if zero else ">"} 0')
+        self.model = model
+        self.design = ZohDesign(model, period)
+        self.desired_mass = float(desired_mass)
+        self.desired_damping = float(desired_damping)
+        self.sliding_gain = float(sliding_gain)
+        self.switching_gain = float(switching_gain)
+        self.boundary_layer = float(boundary_layer)
+        self.delay = EffortDelay(transport_delay)
+        self.reset()
+
+    @classmethod
+    def from_params(cls, values: Mapping[str, Any]) -> DiscreteRobustController:
+        """Build from the ``force_controller`` parameter set (see :mod:`.params`)."""
+        return cls(ActuatorModel.from_params(values), 1.0 / float(values['control_rate']),
+                   values['desired_mass'], values['desired_damping'], values['sliding_gain'],
+                   values['switching_gain'], values['boundary_layer'],
+                   int(values.get('transport_delay', 0)))
+
+    def reset(self) -> None:
+        """Forget all state; the next step starts with S = 0."""
+        self.delay.reset()
+        self._targets: deque[float] = deque()
+        self._commanded: float | None = None
+        self._started = False
+        self.sliding_surface = 0.0
+
+    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
+        """Restart with S = 0 (the law is static apart from S and its targets)."""
+        self.reset()
+
+    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
+             previous_effort: float, dt: float) -> float:
+        """Return the effort T_k (N) for sample k (see the module docstring)."""
+        zoh = self.design.at(dt if self._started else self.design.period)
+        x, v, force = measurement.position, measurement.velocity, measurement.force
+        d_hat = disturbance_estimate
+        if self._started:
+            self.delay.push(previous_effort)
+            if self._commanded is not None and self._targets:
+                # Anti-windup: the last target assumed the commanded effort, not the applied.
+                self._targets[-1] += zoh.b2 * (previous_effort - self._commanded)
+        self._started = True
+        if len(self._targets) > self.delay.delay:
+            target = self._targets.popleft()
+            self.sliding_surface += self.model.mass * (v - target)
+        pending = self.delay.pending()
+        if len(pending) < self.delay.delay:  # first steps: the stage holds the first effort
+            pending = [previous_effort] * (self.delay.delay - len(pending)) + pending
+        x_p, v_p = x, v
+        for effort in pending:
+            x_p, v_p = zoh.predict(x_p, v_p, effort - force + d_hat)
+        a_c = math.exp(-self.desired_damping * zoh.period / self.desired_mass)
+        target = a_c * v_p + (1.0 - a_c) * (setpoint - force) / self.desired_damping
+        desired = (target - zoh.a21 * x_p - zoh.a22 * v_p) / zoh.b2 + force
+        surface = self.sliding_surface
+        effort = (desired - d_hat - self.sliding_gain * surface
+                  - self.switching_gain * _sat(surface / self.boundary_layer))
+        self._targets.append(target)
+        self._commanded = effort
+        return effort
