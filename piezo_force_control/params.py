@@ -151,7 +151,7 @@ SHARED: tuple[ParamSpec, ...] = (
        '(standard deviation, incl. quantisation)', low=1e-15, high=1e-3),
     _p('estimator.force_noise', 1e-5, 'N', 'Kalman: force-sensor noise assumed (standard '
        'deviation), enters as input noise', low=0.0, high=10.0),
-    _p('estimator.disturbance_rate', 30.0, 'N/s^0.5', 'Kalman: random-walk intensity of the '
+    _p('estimator.disturbance_rate', 1.0, 'N/s^0.5', 'Kalman: random-walk intensity of the '
        'lumped disturbance state (larger: faster disturbance tracking, noisier velocity)',
        low=1e-6, high=1e6),
     _p('estimator.bandwidth', 2000.0, 'Hz', 'Difference: cut-off of the first-order low-pass '

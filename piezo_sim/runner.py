@@ -130,6 +130,30 @@ def rate_overrides(rate: float) -> dict[str, dict[str, Any]]:
     }
 
 
+def delay_overrides(delay: int) -> dict[str, dict[str, Any]]:
+    """Return overrides that set ``transport_delay`` (periods) in all three nodes."""
+    return {node: {'transport_delay': int(delay)}
+            for node in (params.NODE_PLANT, params.NODE_OBSERVER, params.NODE_CONTROLLER)}
+
+
+def discrete_overrides(rate: float) -> dict[str, dict[str, Any]]:
+    """
+    Return the gains of ``proposed_discrete`` with ``observer_form zoh`` at ``rate`` (Hz).
+
+    The ZOH observer's pole ``exp(-L dt)`` is stable for any L; ``L dt = 10`` makes it nearly
+    deadbeat. The sliding rate ``eta1 dt = 0.9`` stays below the one-period-delay limit
+    ``eta1 dt < 1`` (:func:`~piezo_force_control.discrete_law.discrete_sliding_limit`), the
+    switching term is off, and the desired damping C_c = 100 N s/m (M_c = 0.01 kg unchanged)
+    makes the impedance resist a residual disturbance ``Z_e / (Z_r + Z_e)`` about ten times
+    more than C_c = 8 at 20 Hz, at the price of a slower approach (C_c / k_e = 50 ms).
+    """
+    return {
+        params.NODE_OBSERVER: {'observer_form': 'zoh', 'observer_gain': 10.0 * rate},
+        params.NODE_CONTROLLER: {'sliding_gain': 0.9 * rate, 'switching_gain': 0.0,
+                                 'desired_damping': 100.0},
+    }
+
+
 def merge_overrides(*parts: Mapping[str, Mapping[str, Any]] | None) -> dict[str, dict[str, Any]]:
     """Return per-node overrides merged left to right."""
     merged: dict[str, dict[str, Any]] = {}
