@@ -23,6 +23,7 @@ setup(
         ('share/' + package_name + '/launch', _files('launch/*.launch.py')),
         ('share/' + package_name + '/config', _files('config/*.yaml')),
         ('share/' + package_name + '/config/scenarios', _files('config/scenarios/*.yaml')),
+        ('share/' + package_name + '/config/sensors', _files('config/sensors/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -43,6 +44,8 @@ setup(
             'tune_pi = piezo_sim.tuning:main',
             'evaluate = piezo_force_control.evaluation.cli:main',
             'demo = piezo_sim.demo:main',
+            'rate_sweep = piezo_sim.rate_sweep:main',
+            'sensitivity = piezo_sim.sensitivity:main',
         ],
     },
 )

@@ -31,8 +31,8 @@ import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.resources import config_path
-from piezo_sim.runner import (load_system_params, merge_overrides, rate_overrides, simulate,
-                              System)
+from piezo_sim.runner import (delay_overrides, ideal_sensors, load_system_params,
+                              merge_overrides, rate_overrides, simulate, System)
 
 MIN_GAIN_MARGIN = 2.0
 MIN_PHASE_MARGIN_DEG = 45.0
@@ -59,12 +59,16 @@ class Candidate:
 
 
 def loop_margins(kp: float, ki: float, plant_values: Mapping[str, Any]) -> tuple[float, float]:
-    """Return (gain margin, phase margin in deg) of the PI loop on the in-contact plant."""
+    """
+    Return (gain margin, phase margin in deg) of the PI loop on the in-contact plant.
+
+    The loop delay is half a period of zero-order hold plus ``transport_delay`` periods.
+    """
     m = plant_values['model.mass'] + plant_values['environment.mass']
     c = plant_values['model.damping'] + plant_values['environment.damping']
     k = plant_values['model.stiffness'] + plant_values['environment.stiffness']
     ce, ke = plant_values['environment.damping'], plant_values['environment.stiffness']
-    delay = 0.5 / plant_values['control_rate']
+    delay = (0.5 + plant_values.get('transport_delay', 0)) / plant_values['control_rate']
     w = np.logspace(0, math.log10(math.pi * plant_values['control_rate']), 20000)
     s = 1j * w
     loop = (kp + ki / s) * (ce * s + ke) / (m * s**2 + c * s + k) * np.exp(-s * delay)
@@ -77,11 +81,18 @@ def loop_margins(kp: float, ki: float, plant_values: Mapping[str, Any]) -> tuple
     return gain_margin, phase_margin
 
 
-def evaluate(kp: float, ki: float, horizon: float, rate: float = 10000.0) -> Candidate:
-    """Score one gain pair on the nominal scenario at control rate ``rate`` (Hz)."""
-    values = load_system_params('nominal', 'pi', overrides=merge_overrides(rate_overrides(rate), {
-        params.NODE_CONTROLLER: {'pi.proportional_gain': kp, 'pi.integral_gain': ki,
-                                 'pi.antiwindup_gain': antiwindup_gain(kp, ki, rate)}}))
+def evaluate(kp: float, ki: float, horizon: float, rate: float = 10000.0,
+             delay: int = 0) -> Candidate:
+    """
+    Score one gain pair on the nominal scenario at ``rate`` (Hz) and ``delay`` (periods).
+
+    The search runs on the paper's ideal sensors (``config/sensors/ideal.yaml``), so that the
+    gains do not depend on one noise realisation; the PI law uses only the force anyway.
+    """
+    gains = {params.NODE_CONTROLLER: {'pi.proportional_gain': kp, 'pi.integral_gain': ki,
+                                      'pi.antiwindup_gain': antiwindup_gain(kp, ki, rate)}}
+    values = load_system_params('nominal', 'pi', files=[ideal_sensors()], overrides=(
+        merge_overrides(rate_overrides(rate), delay_overrides(delay), gains)))
     gm, pm = loop_margins(kp, ki, values[params.NODE_PLANT])
     if gm < MIN_GAIN_MARGIN or pm < MIN_PHASE_MARGIN_DEG:
         return Candidate(kp, ki, gm, pm, math.inf, math.inf)
@@ -99,15 +110,15 @@ def antiwindup_gain(kp: float, ki: float, rate: float = 10000.0) -> float:
 
 
 def tune(horizon: float = 0.3, points: int = 9, refinements: int = 2,
-         verbose: bool = False, rate: float = 10000.0) -> Candidate:
-    """Run the grid search at control rate ``rate`` (Hz); return the best admissible gains."""
+         verbose: bool = False, rate: float = 10000.0, delay: int = 0) -> Candidate:
+    """Run the grid search at ``rate`` (Hz) and ``delay`` (periods); return the best gains."""
     kp_range = (1e-2, 1e1)
     ki_range = (1e2, 1e5)
     best: Candidate | None = None
     for level in range(refinements + 1):
         for kp in np.geomspace(*kp_range, points):
             for ki in np.geomspace(*ki_range, points):
-                cand = evaluate(float(kp), float(ki), horizon, rate)
+                cand = evaluate(float(kp), float(ki), horizon, rate, delay)
                 if verbose:
                     print(f'  level {level}: Kp={kp:9.4g} Ki={ki:9.4g} GM={cand.gain_margin:6.2f} '
                           f'PM={cand.phase_margin_deg:6.1f} IAE={cand.iae:9.4g} '
