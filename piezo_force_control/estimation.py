@@ -51,7 +51,8 @@ def kalman_design(zoh: ZohModel, position_noise: float, force_noise: float,
         Q = force_noise^2 B B^T + diag(0, 0, disturbance_rate^2 dt),  R = position_noise^2
 
     P solves the discrete algebraic Riccati equation of the prediction covariance and
-    ``K = P C^T / (C P C^T + R)`` with ``C = [1, 0, 0]``.
+    ``K = P C^T / (C P C^T + R)`` with ``C = [1, 0, 0]`` (solved on a scaled state, see the
+    code, and scaled back).
 
     Parameters
     ----------
@@ -71,10 +72,15 @@ def kalman_design(zoh: ZohModel, position_noise: float, force_noise: float,
     b = np.array([zoh.b1, zoh.b2, 0.0])
     q = force_noise ** 2 * np.outer(b, b)
     q[2, 2] += disturbance_rate ** 2 * zoh.period
-    c = np.array([[1.0, 0.0, 0.0]])
+    # Solve in scaled units (x / sigma, v dt / sigma, d b1 / sigma): in SI the entries span
+    # 30 decades and the Riccati solver loses digits.
+    scale = np.array([1.0, zoh.period, abs(zoh.b1)]) / position_noise
+    a_s = a * scale[:, None] / scale[None, :]
+    q_s = q * np.outer(scale, scale)
+    c_s = np.array([[1.0 / scale[0], 0.0, 0.0]])
     r = np.array([[position_noise ** 2]])
-    p = solve_discrete_are(a.T, c.T, q, r)
-    gain = (p @ c.T / (c @ p @ c.T + r)).ravel()
+    p = solve_discrete_are(a_s.T, c_s.T, q_s, r)
+    gain = (p @ c_s.T / (c_s @ p @ c_s.T + r)).ravel() / scale
     return a, gain
 
 

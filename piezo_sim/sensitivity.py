@@ -1,5 +1,5 @@
 """
-Sensitivity study: where does each controller break on real sensors?
+Sensitivity study: where each controller breaks on real sensors.
 
 RMS force error under the 20 Hz disturbance of the proposed controller (paper form and
 discrete form) and the PI baseline, across position-sensor noise levels x estimator (kind and
@@ -43,11 +43,9 @@ PROPOSED = ('proposed', 'proposed_discrete')
 
 
 def _overrides(noise: float, estimator: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    shared = dict(estimator)
-    plant = dict(shared, **{'sensor.position_noise': noise})
-    estimated = dict(shared, **{'estimator.position_noise': noise})
-    return {params.NODE_PLANT: plant, params.NODE_OBSERVER: estimated,
-            params.NODE_CONTROLLER: estimated}
+    shared = dict(estimator, **{'estimator.position_noise': noise})
+    return {params.NODE_PLANT: dict(shared, **{'sensor.position_noise': noise}),
+            params.NODE_OBSERVER: shared, params.NODE_CONTROLLER: shared}
 
 
 def _run(mode: str, rate: float, delay: int, pi: dict, extra: dict, duration: float,

@@ -8,7 +8,7 @@
       kind: kalman
       position_noise: 5.0e-10
       force_noise: 1.0e-05
-      disturbance_rate: 30.0
+      disturbance_rate: 1.0
       bandwidth: 2000.0
 plant_sim:
   ros__parameters:

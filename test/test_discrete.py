@@ -1,0 +1,81 @@
+"""Discrete, delay-aware observer and robust law (observer_zoh.py, discrete_law.py)."""
+
+import math
+
+import numpy as np
+from piezo_force_control.discrete_law import discrete_sliding_limit
+from piezo_force_control.evaluation.metrics import compute_metrics
+from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.observer_zoh import ZohDisturbanceObserver
+from piezo_sim.runner import (delay_overrides, discrete_overrides, ideal_sensors,
+                              merge_overrides, rate_overrides, run_scenario, SCENARIOS)
+import pytest
+from scipy.signal import cont2discrete
+
+MODEL = ActuatorModel(0.02, 2.0 * 0.05 * math.sqrt(0.02 * 1e5), 1e5)
+
+
+@pytest.mark.parametrize('delay', [0, 1, 2, 3])
+def test_sliding_limit_is_the_jury_bound_of_the_delayed_surface(delay):
+    # S[k+1] = S[k] - g S[k-D]: characteristic polynomial z^(D+1) - z^D + g.
+    dt = 1e-3
+    limit = discrete_sliding_limit(dt, delay) * dt
+
+    def radius(g):
+        return max(abs(np.roots([1.0, -1.0] + [0.0] * (delay - 1) + [g]
+                                if delay else [1.0, -1.0 + g])))
+    assert radius(0.999 * limit) < 1.0 < radius(1.001 * limit)
+
+
+@pytest.mark.parametrize('dt', [1e-4, 1e-3])
+def test_zoh_observer_recovers_a_constant_disturbance_with_its_exact_pole(dt):
+    # Exact ZOH trajectory (scipy, independent of zoh.py) under a known effort and d = 0.2 N.
+    a = np.array([[0.0, 1.0], [-MODEL.stiffness / MODEL.mass, -MODEL.damping / MODEL.mass]])
+    b = np.array([[0.0], [1.0 / MODEL.mass]])
+    ad, bd, *_ = cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), dt, method='zoh')
+    gain, d = 3.0 / dt, 0.2
+    observer = ZohDisturbanceObserver(MODEL, gain, dt)
+    state = np.zeros(2)
+    effort = 0.0
+    for k in range(12):
+        # previous_effort: the effort applied over the last period [k-1, k].
+        estimate = observer.step(Measurement(state[0], state[1], 0.0), effort, dt)
+        assert estimate == pytest.approx(d * (1.0 - math.exp(-gain * dt * k)), rel=1e-6,
+                                         abs=1e-12)
+        effort = 1.0 + 0.5 * math.sin(k)
+        state = ad @ state + bd.ravel() * (effort + d)
+
+
+def test_zoh_observer_holds_on_a_non_finite_input():
+    observer = ZohDisturbanceObserver(MODEL, 8000.0, 1e-4)
+    observer.step(Measurement(1e-6, 0.0, 0.0), 0.0, 1e-4)
+    held = observer.step(Measurement(1.1e-6, 1e-3, 0.0), 2.0, 1e-4)
+    assert observer.step(Measurement(math.nan, 1e-3, 0.0), 2.0, 1e-4) == held
+    assert observer.step(Measurement(1.2e-6, 1e-3, 0.0), math.inf, 1e-4) == held
+
+
+def _run(scenario, mode, rate, delay, files=(), discrete=True):
+    parts = [rate_overrides(rate), delay_overrides(delay)]
+    if discrete:
+        parts.append(discrete_overrides(rate))
+    trace = run_scenario(scenario, mode, 2.0, files, overrides=merge_overrides(*parts))
+    return compute_metrics(trace)
+
+
+@pytest.mark.parametrize('rate', [1000.0, 2000.0])
+@pytest.mark.parametrize('scenario', SCENARIOS)
+def test_discrete_form_is_stable_at_low_rates_with_one_period_of_delay(rate, scenario):
+    metrics = _run(scenario, 'proposed_discrete', rate, 1)
+    # Held within 2 % of F_d = 50 mN after the transient, on realistic sensors.
+    assert metrics.max_force_error_N < 0.02 * 0.05
+    assert metrics.peak_voltage_V < 120.0
+
+
+def test_paper_form_breaks_at_1_khz_with_delay_where_the_discrete_form_holds():
+    assert _run('nominal', 'proposed', 1000.0, 1, discrete=False).max_force_error_N > 0.025
+
+
+def test_discrete_form_has_no_steady_state_error_with_ideal_sensors():
+    metrics = _run('deviation_20', 'proposed_discrete', 10000.0, 0, [ideal_sensors()])
+    assert abs(metrics.mean_force_error_N) < 1e-9
+    assert metrics.rms_force_error_N < 1e-9
