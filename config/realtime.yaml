@@ -1,24 +1,28 @@
 # Real-time mode (no lockstep): the plant integrates on a 1 kHz wall-clock timer and the nodes
-# act on what arrives. Used by `bringup --realtime` and benchmarks/bench_nodes.py.
+# act on what arrives, so a command computed from sample k is applied from k+1 on: one period
+# of transport delay. Used by `bringup --realtime` and benchmarks/bench_nodes.py.
 #
-# At 1 kHz the proposed controller is unstable on this stage: its model-based terms cancel a
-# 356 Hz resonance that a 1 kHz zero-order hold cannot (Nyquist 500 Hz); the control-rate
-# sweep of the report shows it needs 2 kHz or more. So this file runs the PI baseline, with the
-# gains `tune` (piezo_sim/tuning.py) finds at 1 kHz; the observer still runs, with its gain
-# scaled to the rate (L dt = 0.8), so d_hat can be watched.
+# The paper's continuous form is unstable here (its sampled k x cancellation diverges for
+# omega_n dt = 2.2 at 1 kHz, and the delay adds to it), so this file runs the discrete,
+# delay-aware form (mode proposed_discrete with observer_form zoh, DEVELOPERS.md) with the gains
+# of piezo_sim.runner.discrete_overrides(1000). The PI baseline is one parameter away
+# (`mode: pi`), with the gains `tune(rate=1000, delay=1)` (piezo_sim/tuning.py) finds.
 /**:
   ros__parameters:
     control_rate: 1000.0
     lockstep: false
+    transport_delay: 1
 disturbance_observer:
   ros__parameters:
-    observer_gain: 800.0
+    observer_form: zoh
+    observer_gain: 10000.0
 force_controller:
   ros__parameters:
-    mode: pi
-    sliding_gain: 600.0
-    switching_gain: 0.002
+    mode: proposed_discrete
+    desired_damping: 100.0
+    sliding_gain: 900.0
+    switching_gain: 0.0
     pi:
-      proportional_gain: 1.15
-      integral_gain: 4140.0
+      proportional_gain: 0.1134194403502757
+      integral_gain: 8816.830667755708
       antiwindup_gain: 500.0

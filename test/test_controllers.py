@@ -9,9 +9,10 @@ from piezo_force_control.controllers import (ForceController, ImpedanceLaw, PIFo
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.hysteresis import representative_model, to_params
 from piezo_force_control.model import ActuatorModel, Measurement
-from piezo_sim.runner import load_system_params, run_scenario, simulate, System
+from piezo_sim.runner import ideal_sensors, load_system_params, run_scenario, simulate, System
 import pytest
 
+IDEAL = [ideal_sensors()]  # these tests pin the paper's physics: exact sensors
 F_D = 0.05
 
 
@@ -24,13 +25,13 @@ def _exact_hysteresis() -> dict:
 
 
 def _run(scenario, mode, duration=1.0, overrides=None):
-    system = System.from_params(load_system_params(scenario, mode, overrides=overrides))
+    system = System.from_params(load_system_params(scenario, mode, IDEAL, overrides))
     return simulate(system, duration)
 
 
 @pytest.mark.parametrize('scenario', ['nominal', 'deviation_20'])
 def test_proposed_settles_on_the_setpoint_without_steady_state_error(scenario):
-    metrics = compute_metrics(run_scenario(scenario, 'proposed', 1.2), window=(0.6, 1.2))
+    metrics = compute_metrics(run_scenario(scenario, 'proposed', 1.2, IDEAL), window=(0.6, 1.2))
     assert abs(metrics.mean_force_error_N) < 1e-6 * F_D, metrics
     assert metrics.max_force_error_N < 1e-5 * F_D, metrics
     assert metrics.settling_time_s < 0.05, metrics
@@ -45,7 +46,7 @@ def test_impedance_only_shows_the_steady_state_error_deviation_predicts():
     (m / M_c)(F_d - F_e)``; the k x terms cancel, leaving the formula with ``mu = m / M_c``.
     """
     trace = _run('deviation_20', 'impedance', 1.0, _exact_hysteresis())
-    values = load_system_params('deviation_20', 'impedance')[params.NODE_CONTROLLER]
+    values = load_system_params('deviation_20', 'impedance', IDEAL)[params.NODE_CONTROLLER]
     r, mu = 1.2, values['model.mass'] / values['desired_mass']
     predicted = r * mu * F_D / (1 - r + r * mu)
     final = trace.contact_force[-1]

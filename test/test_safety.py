@@ -10,9 +10,10 @@ from piezo_force_control.model import Measurement
 from piezo_force_control.params import ParameterError
 from piezo_force_control.safety import (Level, SafetyConfig, SafetySupervisor, SlewLimiter,
                                         summarize, Watchdog, WATCHED)
-from piezo_sim.runner import load_system_params, simulate, System
+from piezo_sim.runner import ideal_sensors, load_system_params, simulate, System
 import pytest
 
+IDEAL = [ideal_sensors()]  # the safety physics is pinned on exact sensors
 F_D = 0.05
 PERIOD = 1e-4
 
@@ -200,7 +201,7 @@ def test_consistent_safety_changes_are_accepted():
 
 def _system(mode='proposed', scenario='nominal', **controller):
     return System.from_params(load_system_params(
-        scenario, mode, overrides={params.NODE_CONTROLLER: controller}))
+        scenario, mode, IDEAL, overrides={params.NODE_CONTROLLER: controller}))
 
 
 def _replayed_efforts(values, voltages):
@@ -214,7 +215,7 @@ def _replayed_efforts(values, voltages):
 @pytest.mark.parametrize('mode', ['proposed', 'pi'])
 def test_slew_limit_bounds_every_step_and_the_loop_still_settles(mode):
     rate = 2000.0  # V/s: 0.2 V per period; unlimited, the laws step up to 0.3 / 5.8 V
-    values = load_system_params('nominal', mode,
+    values = load_system_params('nominal', mode, IDEAL,
                                 overrides={params.NODE_CONTROLLER: {'slew_rate': rate}})
     trace = simulate(System.from_params(values), 0.4)
     steps = np.abs(np.diff(np.concatenate([[-20.0], trace.voltage])))
@@ -317,7 +318,7 @@ def _saturated_run(mode, naive):
     ``naive`` feeds the commanded instead of the applied effort back to the law and the
     observer: the wind-up these tests must be able to see.
     """
-    values = load_system_params('nominal', mode,
+    values = load_system_params('nominal', mode, IDEAL,
                                 overrides={params.NODE_CONTROLLER: {'voltage_max': -1.0}})
     system = System.from_params(values)
     controller, observer, plant = system.controller, system.observer, system.plant
