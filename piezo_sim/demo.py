@@ -9,6 +9,8 @@ The main job: every paper scenario with every controller through the ROS nodes, 
    (one bag per run, under ``<out>/bags/``);
 3. ``evaluate`` on those bags (metrics and the paper-style figures);
 4. the control-rate sweep (:mod:`piezo_sim.rate_sweep`, offline);
+5. the sensor sensitivity study (:mod:`piezo_sim.sensitivity`, offline; reduced grid unless
+   ``--full-sensitivity``);
 
 and writes ``<out>/index.md`` with the tables and figures, after checking that the numbers
 from the bags equal the offline ones. A second run replaces ``<out>`` entirely.
@@ -32,9 +34,9 @@ from typing import Any
 from piezo_force_control.controllers import MODES
 from piezo_force_control.evaluation import table
 from piezo_force_control.evaluation.cli import evaluate
-from piezo_sim import bringup, rate_sweep
-from piezo_sim.paper_scenarios import run_all
-from piezo_sim.runner import SCENARIOS
+from piezo_sim import bringup, rate_sweep, sensitivity
+from piezo_sim.paper_scenarios import PAPER_MODES, run_all
+from piezo_sim.runner import ideal_sensors, SCENARIOS
 
 COMPARED = ('rms_force_error_N', 'max_force_error_N', 'mean_force_error_N', 'settling_time_s',
             'overshoot_pct', 'rms_disturbance_error_N', 'peak_voltage_V')
@@ -69,14 +71,15 @@ def agreement(ros: Sequence[dict[str, Any]], offline: Sequence[dict[str, Any]]) 
 
 def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[Path],
                  sweep: list[dict] | None, runs: list[dict], duration: float,
-                 worst: float) -> Path:
+                 worst: float, study: list[dict] | None = None) -> Path:
     """Write ``<out>/index.md`` and return its path."""
     lines = [
         '# piezo_force_control: paper scenarios through the ROS nodes', '',
         f'Made by `demo` on {datetime.datetime.now().isoformat(timespec="seconds")} '
         f'({platform.node()}, Python {platform.python_version()}).', '',
         'Each run: `plant_sim`, `disturbance_observer` and `force_controller` as separate '
-        f'processes in lockstep over DDS for {duration:g} s of sim time at 10 kHz, recorded '
+        f'processes in lockstep over DDS for {duration:g} s of sim time at 10 kHz with the '
+        'paper\'s ideal sensors (`config/sensors/ideal.yaml`), recorded '
         'by `bag_recorder` (MCAP, one bag per run in `bags/`), then read back by `evaluate`.',
         '', '## Table (from the bags)', '', table.markdown(ros), '', table.caption(duration),
         '',
@@ -101,9 +104,19 @@ def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[
     lines.append('')
     if sweep:
         lines += ['## Control-rate sweep (offline)', '',
-                  'RMS force error under the 20 Hz disturbance; the proposed controller with '
-                  'gains scaled to the rate, the PI baseline re-tuned at each rate.', '',
+                  'RMS force error under the 20 Hz disturbance with the realistic sensors and '
+                  f'{sweep[0].get("delay_periods", 0)} period(s) of transport delay; the '
+                  'proposed controller with gains scaled to the rate, its discrete form with '
+                  '`discrete_overrides`, the PI baseline re-tuned at each rate and delay.', '',
                   rate_sweep.markdown(sweep), '', '![rate sweep](rate_sweep.png)', '']
+    if study:
+        lines += ['## Sensor sensitivity (offline)', '',
+                  'RMS force error (mN) under the 20 Hz disturbance across position-sensor '
+                  'noise, estimator and control rate, one period of transport delay '
+                  '(`sensitivity`; "unstable": force error above half of F_d).', '',
+                  sensitivity.markdown(study), '', 'Where each controller breaks:', '']
+        lines += [f'- {line}' for line in sensitivity.breakdown(study)]
+        lines += ['', '![sensitivity](sensitivity.png)', '']
     path = out / 'index.md'
     path.write_text('\n'.join(lines), encoding='utf-8')
     return path
@@ -117,29 +130,35 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--scenario', action='append', choices=SCENARIOS,
                         help='only this scenario (repeatable; default all four)')
     parser.add_argument('--controller', action='append', choices=MODES,
-                        help='only this controller (repeatable; default all three)')
-    parser.add_argument('--no-sweep', action='store_true', help='skip the control-rate sweep')
+                        help='only this controller (repeatable; default the paper\'s three)')
+    parser.add_argument('--no-sweep', action='store_true', help='skip the control-rate sweep '
+                        'and the sensitivity study')
+    parser.add_argument('--full-sensitivity', action='store_true', help='the whole '
+                        'sensitivity grid (default: the reduced one)')
     args = parser.parse_args(argv)
     scenarios = tuple(args.scenario or SCENARIOS)
-    controllers = tuple(args.controller or MODES)
+    controllers = tuple(args.controller or PAPER_MODES)
     out = Path(args.out).resolve()
     if out.exists():
         shutil.rmtree(out)
     (out / 'bags').mkdir(parents=True)
     start = time.monotonic()
 
-    _say(f'[1/4] offline runner: {len(scenarios) * len(controllers)} runs')
-    offline = run_all(scenarios, controllers, args.duration)
+    _say(f'[1/5] offline runner: {len(scenarios) * len(controllers)} runs')
+    # The node runs reproduce the paper with its ideal sensors: the nodes pass the plant's
+    # x and x' through (the estimator runs offline until the nodes run it too).
+    sensors = (ideal_sensors(),)
+    offline = run_all(scenarios, controllers, args.duration, sensors)
     (out / 'offline.json').write_text(json.dumps(offline, indent=2) + '\n', encoding='utf-8')
 
-    _say(f'[2/4] ROS nodes in lockstep with bag_recorder ({args.duration:g} s sim each)')
+    _say(f'[2/5] ROS nodes in lockstep with bag_recorder ({args.duration:g} s sim each)')
     runs, bags, failed = [], [], []
     total = len(scenarios) * len(controllers)
     for scenario in scenarios:
         for controller in controllers:
             name = f'{scenario}_{controller}'
             bag = out / 'bags' / name
-            result = bringup.run(scenario, controller, args.duration, bag=str(bag),
+            result = bringup.run(scenario, controller, args.duration, sensors, bag=str(bag),
                                  log_dir=str(out / 'logs' / name))
             steps = args.duration * 1e4
             runs.append({'name': name, 'scenario': scenario, 'controller': controller,
@@ -152,20 +171,26 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 failed.append(name)
 
-    _say('[3/4] evaluate the bags')
+    _say('[3/5] evaluate the bags')
     evaluated = evaluate(bags, str(out / 'figures'))
     for error in evaluated['errors']:
         _say(f'      {error}')
     ros = evaluated['records']
     worst = agreement(ros, offline) if ros else math.inf
 
-    sweep = None
+    sweep = study = None
     if not args.no_sweep:
-        _say('[4/4] control-rate sweep (offline; re-tunes PI at each rate)')
+        _say('[4/5] control-rate sweep (offline; re-tunes PI at each rate)')
         sweep = rate_sweep.sweep(progress=False)
         rate_sweep.plot(sweep, str(out / 'rate_sweep.png'))
+        grid = 'full' if args.full_sensitivity else 'reduced'
+        _say(f'[5/5] sensor sensitivity study (offline, {grid} grid)')
+        study = sensitivity.study(grid)
+        sensitivity.plot(study, str(out / 'sensitivity.png'))
+        (out / 'sensitivity.json').write_text(json.dumps(study, indent=2) + '\n',
+                                              encoding='utf-8')
     report = write_report(out, offline, ros, evaluated['figures'], sweep, runs, args.duration,
-                          worst)
+                          worst, study)
     print(table.markdown(ros))
     print(f'\nbags vs offline runner: largest relative difference {worst:.1e}')
     print(f'report: {report}  ({time.monotonic() - start:.0f} s)')

@@ -3,7 +3,9 @@ Run the paper's scenarios offline with every controller and print the table.
 
 ``paper_scenarios`` runs nominal, 20 % parameter deviation and 1 Hz / 20 Hz harmonic input
 disturbances (5 % of the steady control input), each with the proposed robust controller, the
-impedance-only law and the tuned PI baseline, through :mod:`piezo_sim.runner`.
+impedance-only law, the tuned PI baseline and the discrete form, through
+:mod:`piezo_sim.runner`, with the default (realistic) sensors; ``--params
+config/sensors/ideal.yaml`` gives the paper's ideal sensors and so the paper table.
 """
 
 from __future__ import annotations
@@ -16,6 +18,10 @@ import time
 from piezo_force_control.controllers import MODES
 from piezo_force_control.evaluation import table
 from piezo_sim.runner import run_scenario, SCENARIOS
+
+
+PAPER_MODES = ('proposed', 'impedance', 'pi')
+"""The paper's three controllers (the main job runs these through the nodes)."""
 
 
 def run_all(scenarios: tuple[str, ...] = SCENARIOS, controllers: tuple[str, ...] = MODES,
