@@ -15,9 +15,9 @@ from piezo_force_control import params
 from piezo_force_control.controllers import ForceController
 from piezo_force_control.model import Measurement
 from piezo_force_control.observer import DisturbanceObserver
-from piezo_sim.paper_scenarios import run_all
+from piezo_sim.paper_scenarios import PAPER_MODES, run_all
 from piezo_sim.plant import config_from_params, PiezoPlant
-from piezo_sim.runner import load_system_params
+from piezo_sim.runner import ideal_sensors, load_system_params, SCENARIOS
 
 
 def _per_call(fn, n=20000):
@@ -30,7 +30,8 @@ def _per_call(fn, n=20000):
 def main() -> None:
     """Run and print."""
     start = time.perf_counter()
-    records = run_all()
+    # The paper's setting: its three controllers on ideal sensors (bench_sensors.py: real ones).
+    records = run_all(SCENARIOS, PAPER_MODES, 2.0, (ideal_sensors(),))
     wall = time.perf_counter() - start
     by = {(r['scenario'], r['controller']): r for r in records}
     f_d = params.defaults(params.NODE_CONTROLLER)['force_setpoint']
@@ -44,7 +45,7 @@ def main() -> None:
           f'{steady / f_d * 100:.2e} % of F_d (target <= 0.01 %)')
     print(f'12 runs of 2 s at 10 kHz: {wall:.2f} s wall (target <= 10 s on one core)')
 
-    values = load_system_params('disturbance_20hz', 'proposed')
+    values = load_system_params('disturbance_20hz', 'proposed', [ideal_sensors()])
     plant = PiezoPlant(config_from_params(values[params.NODE_PLANT]))
     observer = DisturbanceObserver.from_params(values[params.NODE_OBSERVER])
     controller = ForceController.from_params(values[params.NODE_CONTROLLER])

@@ -355,6 +355,16 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
                                  f'voltage_max] = [{low:g}, {high:g}] V')
         linear_rate = values['sliding_gain'] + values['switching_gain'] / values['boundary_layer']
         limit = 2.0 * rate
+        if values['mode'] == 'proposed_discrete':
+            from piezo_force_control.discrete_law import discrete_sliding_limit
+            delay = values.get('transport_delay', 0)
+            limit = discrete_sliding_limit(1.0 / rate, delay)
+            if not linear_rate < limit:
+                raise ParameterError('sliding_gain', values['sliding_gain'],
+                                     f'sliding_gain + switching_gain / boundary_layer = '
+                                     f'{linear_rate:g} 1/s must stay below {limit:g} 1/s '
+                                     f'(discrete form, transport_delay {delay}) or the '
+                                     'sliding loop diverges')
         if not linear_rate < limit:
             raise ParameterError('sliding_gain', values['sliding_gain'],
                                  f'sliding_gain + switching_gain / boundary_layer = '

@@ -79,3 +79,27 @@ def test_discrete_form_has_no_steady_state_error_with_ideal_sensors():
     metrics = _run('deviation_20', 'proposed_discrete', 10000.0, 0, [ideal_sensors()])
     assert abs(metrics.mean_force_error_N) < 1e-9
     assert metrics.rms_force_error_N < 1e-9
+
+
+def test_a_sliding_gain_beyond_the_delayed_limit_is_rejected_for_the_discrete_form():
+    from piezo_force_control import params
+    values = dict(params.defaults(params.NODE_CONTROLLER), mode='proposed_discrete',
+                  control_rate=1000.0, transport_delay=1, sliding_gain=1100.0,
+                  switching_gain=0.0)
+    with pytest.raises(params.ParameterError, match=r'sliding_gain = 1100.0 .* below 1000 1/s'):
+        params.validate(params.NODE_CONTROLLER, values)
+    params.validate(params.NODE_CONTROLLER, dict(values, sliding_gain=900.0))
+
+
+def test_rate_sweep_writes_the_interface_records(tmp_path):
+    import json
+    from piezo_sim import rate_sweep
+    path = tmp_path / 'sweep.json'
+    assert rate_sweep.main(['--rate', '1000', '--duration', '0.4', '--delay', '1',
+                            '--json', str(path)]) == 0
+    records = json.loads(path.read_text())
+    assert {r['controller'] for r in records} == {'proposed', 'proposed_discrete', 'pi'}
+    for record in records:
+        assert record['rate_Hz'] == 1000.0 and record['delay_periods'] == 1
+        assert record['controller'] == 'pi' or record['controller'].startswith('proposed')
+        assert math.isfinite(record['rms_force_error_N'])

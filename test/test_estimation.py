@@ -99,13 +99,11 @@ def test_measured_kind_passes_the_sensors_through_unchanged():
     assert est.step(1.25e-5, 0.1, 3.0, PERIOD, velocity=-2.5e-3) == (1.25e-5, -2.5e-3)
 
 
-@pytest.mark.parametrize('kind', ['kalman', 'difference', 'measured'])
-@pytest.mark.parametrize('bad', ['position', 'force', 'effort', 'velocity'])
+@pytest.mark.parametrize('kind, bad', [
+    ('kalman', 'position'), ('kalman', 'force'), ('kalman', 'effort'),
+    ('difference', 'position'), ('difference', 'force'), ('difference', 'effort'),
+    ('measured', 'position'), ('measured', 'velocity')])
 def test_a_non_finite_input_holds_the_estimate(kind, bad):
-    if kind != 'measured' and bad == 'velocity':
-        pytest.skip('velocity is not an input of this kind')
-    if kind == 'measured' and bad in ('force', 'effort'):
-        pytest.skip('force and effort are not inputs of this kind')
     states, measured, effort = _trajectory(40)
     held, twin = StateEstimator(kind, MODEL, PERIOD), StateEstimator(kind, MODEL, PERIOD)
     for k in range(30):

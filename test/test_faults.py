@@ -22,7 +22,7 @@ from piezo_force_control.observer import DisturbanceObserver
 from piezo_force_control.resources import config_path
 from piezo_sim import bringup
 from piezo_sim.plant import config_from_params, PiezoPlant
-from piezo_sim.runner import params_files, run_scenario
+from piezo_sim.runner import ideal_sensors, params_files, run_scenario
 import pytest
 
 pytest.importorskip('rclpy')
@@ -400,7 +400,7 @@ TRACE = None
 def _trace():
     global TRACE
     if TRACE is None:
-        TRACE = run_scenario('disturbance_20hz', 'proposed', 0.03)
+        TRACE = run_scenario('disturbance_20hz', 'proposed', 0.03, [ideal_sensors()])
     return TRACE
 
 

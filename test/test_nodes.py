@@ -6,12 +6,14 @@ import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.bag import read_trace
 from piezo_sim import bringup
-from piezo_sim.runner import run_scenario
+from piezo_sim.runner import ideal_sensors, run_scenario
 import pytest
 
 pytest.importorskip('rclpy')
 
 pytestmark = pytest.mark.ros
+
+IDEAL = [ideal_sensors()]  # the nodes pass the plant's x and x' through: the ideal sensors
 
 SIGNALS = ('force', 'contact_force', 'position', 'velocity', 'disturbance',
            'disturbance_estimate', 'effort', 'voltage')
@@ -20,8 +22,8 @@ SIGNALS = ('force', 'contact_force', 'position', 'velocity', 'disturbance',
 def _recorded(tmp_path, name, scenario, mode, duration):
     """Run the nodes with bag_recorder (the plant waits for it: nothing is lost)."""
     bag = tmp_path / name
-    result = bringup.run(scenario, mode, duration, bag=str(bag), log_dir=str(tmp_path / 'logs'),
-                         startup_timeout=60, run_timeout=180)
+    result = bringup.run(scenario, mode, duration, IDEAL, bag=str(bag),
+                         log_dir=str(tmp_path / 'logs'), startup_timeout=60, run_timeout=180)
     assert result.ok, result
     return read_trace(bag)
 
@@ -29,7 +31,7 @@ def _recorded(tmp_path, name, scenario, mode, duration):
 def test_lockstep_trace_equals_the_offline_runner(tmp_path):
     duration = 0.15  # 1500 steps: through contact and the first transient
     ros = _recorded(tmp_path, 'deviation_20_proposed', 'deviation_20', 'proposed', duration)
-    offline = run_scenario('deviation_20', 'proposed', duration)
+    offline = run_scenario('deviation_20', 'proposed', duration, IDEAL)
     assert len(ros) == len(offline) == 1500
     assert np.allclose(ros.time, offline.time, rtol=0.0, atol=1e-12)
     for name in SIGNALS:
