@@ -1,8 +1,8 @@
 """
 Discrete-time, delay-aware robust impedance law (mode ``proposed_discrete``).
 
-The paper's law (eqs. 17-20, 34-35, :class:`~piezo_force_control.controllers.
-RobustImpedanceController`) cancels ``c x' + k x`` with the sample x_k held over the period;
+The paper's law (eqs. 17-20, 34-35, ``controllers.RobustImpedanceController``) cancels
+``c x' + k x`` with the sample x_k held over the period;
 with the 356 Hz resonance (omega_n dt = 2.2 at 1 kHz) that sampled cancellation is itself
 unstable, and a one-period transport delay makes it worse. This form designs the same
 closed loop, ``M_c x'' + C_c x' = F_d - F_e`` and ``S -> 0``, on the exact zero-order-hold

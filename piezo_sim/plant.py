@@ -323,26 +323,28 @@ class PiezoPlant:
         return (env.mass * acceleration + env.damping * velocity
                 + env.stiffness * (position - env.contact_position))
 
+    def _contact_now(self) -> tuple[float, float]:
+        """Return the true acceleration (m/s^2) and contact force F_e (N) now."""
+        true = self._true
+        env = self.config.environment
+        x, xd = self.position, self.velocity
+        force = true.stiffness * self._drive + self.config.disturbance(self.time)
+        if self._in_contact(x, xd):
+            acceleration = (force - (true.damping + env.damping) * xd - true.stiffness * x
+                            - env.stiffness * (x - env.contact_position)) / (true.mass + env.mass)
+            return acceleration, (env.mass * acceleration + env.damping * xd
+                                  + env.stiffness * (x - env.contact_position))
+        return (force - true.damping * xd - true.stiffness * x) / true.mass, 0.0
+
     def _truth(self) -> tuple[float, float]:
         """Return the true contact force F_e and lumped disturbance d (N) now."""
-        cfg = self.config
-        true = self._true
-        env = cfg.environment
-        x, xd = self.position, self.velocity
-        external = cfg.disturbance(self.time)
-        drive = true.stiffness * self._drive
-        if self._in_contact(x, xd):
-            acceleration = (drive + external - (true.damping + env.damping) * xd
-                            - true.stiffness * x - env.stiffness * (x - env.contact_position)
-                            ) / (true.mass + env.mass)
-        else:
-            acceleration = (drive + external - true.damping * xd - true.stiffness * x) / true.mass
-        contact = self.contact_force(x, xd, acceleration)
-        nominal = cfg.model
+        acceleration, contact = self._contact_now()
+        nominal = self.config.model
         believed = self._drive if self._reference is None else (
             self._reference.applied_displacement)
-        disturbance = (nominal.mass * acceleration + nominal.damping * xd + nominal.stiffness * x
-                       + contact - nominal.stiffness * believed)
+        disturbance = (nominal.mass * acceleration + nominal.damping * self.velocity
+                       + nominal.stiffness * self.position + contact
+                       - nominal.stiffness * believed)
         return contact, disturbance
 
     def _gauss(self) -> float:
@@ -353,7 +355,7 @@ class PiezoPlant:
     def _measure(self) -> tuple[float, float, float]:
         """Take the sensors of the current state into the delay line; return them."""
         cfg = self.config
-        contact, _ = self._truth()
+        _, contact = self._contact_now()
         if cfg.force_bandwidth > 0.0:
             if self._force_filtered is None:
                 self._force_filtered = contact
