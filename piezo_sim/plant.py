@@ -8,19 +8,14 @@ while the tip touches it (``x > x_c`` and ``F_e >= 0``; no adhesion).
 The amplifier voltage is held over each control period (zero-order hold). Inside the period the
 linear dynamics are integrated exactly (matrix exponential) over ``substeps`` sub-steps, with the
 contact mode and the disturbance re-evaluated at each sub-step (the disturbance at the sub-step's
-midpoint). Sensor noise comes from a seeded generator, so a run is deterministic for a seed.
+midpoint).
 
-Sensor model (parameters ``sensor.*``), applied once per control period at each sample:
-position ``y = q round((x + n_x) / q)`` (white noise n_x, quantisation step q; q = 0: none),
-force ``F = LP(F_e) + bias + n_F`` with the first-order low-pass
-``LP[k] = a LP[k-1] + (1 - a) F_e[k]``, ``a = exp(-2 pi f_c dt)`` (f_c = 0: none), the
-velocity exact or not measured (NaN), and the whole measurement ``delay`` periods late. The
-sample keeps the true x, x' and F_e as ground truth.
+The sensors (noise, quantisation, bandwidth, offset, delay, velocity or not) are
+:mod:`piezo_sim.sensors`; the sample keeps the true x, x' and F_e as ground truth.
 """
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 import math
@@ -30,6 +25,7 @@ import numpy as np
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator, PrandtlIshlinskii
 from piezo_force_control.model import ActuatorModel
+from piezo_sim.sensors import SensorConfig, SensorModel
 from scipy.linalg import expm
 
 
@@ -123,16 +119,8 @@ class PlantConfig:
         Fractional deviation of the true mass, damping and stiffness from ``model``.
     disturbance : HarmonicDisturbance
         Additive input disturbance.
-    force_noise : float
-        Standard deviation of white force-sensor noise (N).
-    force_bias : float
-        Constant force-sensor offset (N).
-    force_bandwidth : float
-        First-order bandwidth of the force sensor (Hz), >= 0; 0: none.
-    position_noise : float
-        Standard deviation of white position-sensor noise (m), >= 0.
-    position_resolution : float
-        Quantisation step of the position sensor (m), >= 0; 0: none.
+    force_noise, force_bias, force_bandwidth, position_noise, position_resolution : float
+        The sensor model (N, N, Hz, m, m): see :class:`piezo_sim.sensors.SensorConfig`.
     sensor_delay : int
         Measurement delay (control periods), >= 0.
     velocity_measured : bool
@@ -181,17 +169,14 @@ class PlantConfig:
         if not self.voltage_min < self.voltage_max:
             raise ValueError(f'voltage_min = {self.voltage_min} V must be below '
                              f'voltage_max = {self.voltage_max} V')
-        for name, unit in (('force_noise', 'N'), ('force_bandwidth', 'Hz'),
-                           ('position_noise', 'm'), ('position_resolution', 'm')):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'sensor.{name} = {value!r} must be finite and >= 0 ({unit})')
-        if not math.isfinite(self.force_bias):
-            raise ValueError(f'sensor.force_bias = {self.force_bias!r} must be finite (N)')
-        if (isinstance(self.sensor_delay, bool) or int(self.sensor_delay) != self.sensor_delay
-                or self.sensor_delay < 0):
-            raise ValueError(f'sensor.delay = {self.sensor_delay!r} must be an integer >= 0 '
-                             '(control periods)')
+        _ = self.sensors  # builds, and so validates, the sensor parameters
+
+    @property
+    def sensors(self) -> SensorConfig:
+        """Return the sensor parameters."""
+        return SensorConfig(self.force_noise, self.force_bias, self.force_bandwidth,
+                            self.position_noise, self.position_resolution, self.sensor_delay,
+                            self.velocity_measured)
 
     @property
     def true_model(self) -> ActuatorModel:
@@ -260,8 +245,6 @@ class PiezoPlant:
 
     """
 
-    _NOISE_BLOCK = 4096
-
     def __init__(self, config: PlantConfig) -> None:
         self.config = config
         true = config.true_model
@@ -276,13 +259,12 @@ class PiezoPlant:
         self._reference = (None if config.reference_hysteresis is None else HysteresisCompensator(
             config.reference_hysteresis, config.voltage_min, config.voltage_max,
             config.initial_voltage))
+        self._sensors = SensorModel(config.sensors, config.period, config.seed)
         self.reset()
 
     def reset(self) -> None:
         """Return to rest at the initial voltage, time 0, and re-seed the sensor noise."""
         cfg = self.config
-        self._rng = np.random.default_rng(cfg.seed)
-        self._noise: list[float] = []
         self._hysteresis.reset(cfg.initial_voltage)
         self._voltage = self._hysteresis.voltage
         self._drive = self._hysteresis.applied_displacement
@@ -294,10 +276,7 @@ class PiezoPlant:
         if self.position > cfg.environment.contact_position:
             raise ValueError('the stage must start out of contact: H(initial_voltage) = '
                              f'{self.position:.3e} m is beyond environment.contact_position')
-        self._force_filtered: float | None = None
-        self._measured: deque[tuple[float, float, float]] = deque(maxlen=cfg.sensor_delay + 1)
-        first = self._measure()
-        self._measured.extend([first] * cfg.sensor_delay)
+        self._sensors.reset(self.position, self.velocity, self._contact_now()[1])
 
     @property
     def time(self) -> float:
@@ -347,39 +326,10 @@ class PiezoPlant:
                        - nominal.stiffness * believed)
         return contact, disturbance
 
-    def _gauss(self) -> float:
-        if not self._noise:
-            self._noise = self._rng.standard_normal(self._NOISE_BLOCK).tolist()[::-1]
-        return self._noise.pop()
-
-    def _measure(self) -> tuple[float, float, float]:
-        """Take the sensors of the current state into the delay line; return them."""
-        cfg = self.config
-        _, contact = self._contact_now()
-        if cfg.force_bandwidth > 0.0:
-            if self._force_filtered is None:
-                self._force_filtered = contact
-            else:
-                a = math.exp(-2.0 * math.pi * cfg.force_bandwidth * cfg.period)
-                self._force_filtered = a * self._force_filtered + (1.0 - a) * contact
-            contact = self._force_filtered
-        position = self.position
-        if cfg.position_noise > 0.0:
-            position += cfg.position_noise * self._gauss()
-        if cfg.position_resolution > 0.0:
-            position = cfg.position_resolution * round(position / cfg.position_resolution)
-        measured = contact + cfg.force_bias
-        if cfg.force_noise > 0.0:
-            measured += cfg.force_noise * self._gauss()
-        velocity = self.velocity if cfg.velocity_measured else math.nan
-        sensors = (position, velocity, measured)
-        self._measured.append(sensors)
-        return sensors
-
     def sample(self) -> PlantSample:
         """Return the sensors and ground truth at the current time."""
         contact, disturbance = self._truth()
-        position, velocity, force = self._measured[0]
+        position, velocity, force = self._sensors.reading
         return PlantSample(self.time, self.position, self.velocity, force, contact, disturbance,
                            position, velocity)
 
@@ -407,7 +357,7 @@ class PiezoPlant:
             x, xd = p11 * x + p12 * xd + g1 * u, p21 * x + p22 * xd + g2 * u
         self.position, self.velocity = x, xd
         self.steps += 1
-        self._measure()
+        self._sensors.measure(x, xd, self._contact_now()[1])
 
 
 REFERENCE_PREFIX = 'reference_hysteresis'
