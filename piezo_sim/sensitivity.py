@@ -123,10 +123,18 @@ def breakdown(records: Sequence[dict[str, Any]]) -> list[str]:
                          f'{worst["rate_Hz"] / 1e3:g} kHz, '
                          f'{worst["position_noise_m"] * 1e9:g} nm.')
             continue
-        where = sorted({(r['rate_Hz'], r['position_noise_m']) for r in bad})
-        text = ', '.join(f'{rate / 1e3:g} kHz / {noise * 1e9:g} nm' for rate, noise in where)
+        noises = {r['position_noise_m'] for r in rows}
+        parts = []
+        for rate in sorted({r['rate_Hz'] for r in bad}):
+            broken = sorted(r['position_noise_m'] for r in bad if r['rate_Hz'] == rate)
+            levels = ('every noise level' if set(broken) == noises else
+                      ', '.join(f'{n * 1e9:g}' for n in broken) + ' nm')
+            parts.append(f'{rate / 1e3:g} kHz ({levels})')
+        held = sorted({r['rate_Hz'] for r in rows} - {r['rate_Hz'] for r in bad})
+        tail = ('; holds at ' + ', '.join(f'{rate / 1e3:g}' for rate in held) + ' kHz'
+                if held else '; holds nowhere in the grid')
         lines.append(f'{mode} ({label}): breaks (force error above {STABLE_ERROR:g} F_d) at '
-                     f'{text}.')
+                     + '; '.join(parts) + tail + '.')
     return lines
 
 
