@@ -31,10 +31,11 @@ import math
 from typing import Any
 
 from piezo_force_control.controllers import Command, ForceController
+from piezo_force_control.estimation import StateEstimator
 from piezo_force_control.model import Measurement
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.protocol import Arrival, StepBook
-from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT
+from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT, WATCHED
 
 SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
@@ -97,7 +98,15 @@ class ControlLoop:
         self.lockstep: bool = bool(values['lockstep'])
         self.period: float = 1.0 / float(values['control_rate'])  # s
         self.controller = ForceController.from_params(values)
-        self.safety = SafetySupervisor(SafetyConfig.from_params(values))
+        # The same estimator as the observer's loop, on the same inputs (the estimator.*
+        # parameters are shared); a velocity is watched only where the stage measures one.
+        self.estimator = StateEstimator.from_params(values)
+        self.velocity_measured = values['estimator.kind'] == 'measured'
+        watched = WATCHED if self.velocity_measured else tuple(
+            name for name in WATCHED if name != 'velocity')
+        self.safety = SafetySupervisor(SafetyConfig.from_params(values), watched)
+        self._last_force = math.nan   # F_{k-1} (N), the estimator's input
+        self._last_effort = 0.0       # T_{k-1} (N), the estimator's input
         self.setpoint: float = float(values['force_setpoint'])
         self.book = StepBook(SAMPLE)
         self.window = Window()
@@ -167,7 +176,8 @@ class ControlLoop:
         """Take position (m) and velocity (m/s) of the sample stamped ``stamp`` (ns)."""
         sampled = self._sampled(stamp, now)
         answers = self._observe('position', position, sampled)
-        answers += self._observe('velocity', velocity, sampled)
+        if self.velocity_measured:
+            answers += self._observe('velocity', velocity, sampled)
         self.book.put('state', stamp, (position, velocity))
         return answers + self._try(now)
 
@@ -199,7 +209,7 @@ class ControlLoop:
         watchdog = self.safety.watchdog
         ages = watchdog.ages(now)
         fresh = {name: ages[name] <= watchdog.timeout for name in ages}
-        parts = _SAMPLE if fresh['position'] and fresh['velocity'] else _FORCE
+        parts = _SAMPLE if fresh['position'] and fresh.get('velocity', True) else _FORCE
         return fresh[ESTIMATE], parts
 
     def _try(self, now: float) -> list[Answer]:
@@ -219,22 +229,33 @@ class ControlLoop:
         inputs = self.book.take(stamp)
         for old in [s for s in self._terms if s < stamp]:
             del self._terms[old]
+        dt = self.period
+        if not self.lockstep and previous is not None:
+            dt = (stamp - previous) * 1e-9
+            if not 0.0 < dt < math.inf:
+                dt = self.period
+        state = inputs.get('state')
+        if state is not None:  # every step the observer's loop takes too: same estimates
+            state = self.estimator.step(state[0], self._last_force, self._last_effort, dt,
+                                        state[1])
+            self._last_force = inputs['force']
+        answers = self._step(stamp, inputs['force'], state, terms, dt, now)
+        self._last_effort = answers[0].command.effort
+        return answers
+
+    def _step(self, stamp: int, force: float, state: tuple[float, float] | None,
+              terms: EstimateTerms | None, dt: float, now: float) -> list[Answer]:
         safety = self.safety
         if not safety.latched and not self.lockstep and (terms is None or not safety.armed):
             # Real-time start-up: no control before every input has arrived once.
             return [self._send(stamp, self._hold(), 0.0)]
         if not safety.latched and safety.check_step(now) is not None:
             self._notify('error', self._latched_text())
-        if safety.latched:
+        if safety.latched or state is None:
             return [self._send(stamp, self._hold(), 0.0)]
-        position, velocity = inputs['state']
+        position, velocity = state
         estimate = 0.0 if terms is None else terms.at(velocity)
-        dt = self.period
-        if not self.lockstep and previous is not None:
-            dt = (stamp - previous) * 1e-9
-            if not 0.0 < dt < math.inf:
-                dt = self.period
-        command = self._control(Measurement(position, velocity, inputs['force']), estimate, dt)
+        command = self._control(Measurement(position, velocity, force), estimate, dt)
         return [self._send(stamp, command, estimate if command is not None else 0.0)]
 
     def _control(self, measurement: Measurement, estimate: float, dt: float) -> Command:

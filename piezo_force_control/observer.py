@@ -123,7 +123,7 @@ class DisturbanceObserver:
 
     @property
     def terms(self) -> EstimateTerms:
-        """The estimate at the next sample as ``z1 + (L m) x'`` (see :meth:`advance`)."""
+        """Return the estimate at the next sample as ``z1 + (L m) x'`` (see :meth:`advance`)."""
         return EstimateTerms(self._z1, self._gain * self.model.mass)
 
     def step(self, measurement: Measurement, previous_effort: float, dt: float) -> float:

@@ -8,7 +8,10 @@ while the tip touches it (``x > x_c`` and ``F_e >= 0``; no adhesion).
 The amplifier voltage is held over each control period (zero-order hold). Inside the period the
 linear dynamics are integrated exactly (matrix exponential) over ``substeps`` sub-steps, with the
 contact mode and the disturbance re-evaluated at each sub-step (the disturbance at the sub-step's
-midpoint). Sensor noise comes from a seeded generator, so a run is deterministic for a seed.
+midpoint).
+
+The sensors (noise, quantisation, bandwidth, offset, delay, velocity or not) are
+:mod:`piezo_sim.sensors`; the sample keeps the true x, x' and F_e as ground truth.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisState, PrandtlIshlinskii
 from piezo_force_control.model import ActuatorModel
+from piezo_sim.sensors import SensorConfig, SensorModel
 from scipy.linalg import expm
 
 
@@ -115,10 +119,12 @@ class PlantConfig:
         Fractional deviation of the true mass, damping and stiffness from ``model``.
     disturbance : HarmonicDisturbance
         Additive input disturbance.
-    force_noise : float
-        Standard deviation of white force-sensor noise (N).
-    force_bias : float
-        Constant force-sensor offset (N).
+    force_noise, force_bias, force_bandwidth, position_noise, position_resolution : float
+        The sensor model (N, N, Hz, m, m): see :class:`piezo_sim.sensors.SensorConfig`.
+    sensor_delay : int
+        Measurement delay (control periods), >= 0.
+    velocity_measured : bool
+        True: the sample's measured velocity is the true one; False: NaN (not measured).
     voltage_min, voltage_max : float
         Amplifier output range (V); commands are clipped to it.
     period : float
@@ -142,6 +148,11 @@ class PlantConfig:
     disturbance: HarmonicDisturbance = field(default_factory=HarmonicDisturbance)
     force_noise: float = 0.0
     force_bias: float = 0.0
+    force_bandwidth: float = 0.0
+    position_noise: float = 0.0
+    position_resolution: float = 0.0
+    sensor_delay: int = 0
+    velocity_measured: bool = True
     voltage_min: float = -20.0
     voltage_max: float = 120.0
     period: float = 1e-4
@@ -158,8 +169,14 @@ class PlantConfig:
         if not self.voltage_min < self.voltage_max:
             raise ValueError(f'voltage_min = {self.voltage_min} V must be below '
                              f'voltage_max = {self.voltage_max} V')
-        if not (math.isfinite(self.force_noise) and self.force_noise >= 0.0):
-            raise ValueError(f'sensor.force_noise = {self.force_noise!r} must be >= 0 (N)')
+        _ = self.sensors  # builds, and so validates, the sensor parameters
+
+    @property
+    def sensors(self) -> SensorConfig:
+        """Return the sensor parameters."""
+        return SensorConfig(self.force_noise, self.force_bias, self.force_bandwidth,
+                            self.position_noise, self.position_resolution, self.sensor_delay,
+                            self.velocity_measured)
 
     @property
     def true_model(self) -> ActuatorModel:
@@ -176,11 +193,12 @@ class PlantSample(NamedTuple):
     time : float
         Simulation time (s).
     position : float
-        Displacement x (m).
+        True displacement x (m).
     velocity : float
-        Velocity x' (m/s).
+        True velocity x' (m/s).
     force : float
-        Measured contact force (N): true force plus sensor bias and noise.
+        Measured contact force (N): true force through the sensor model (bandwidth, bias,
+        noise, delay).
     contact_force : float
         True, noise-free contact force F_e (N).
     disturbance : float
@@ -189,6 +207,10 @@ class PlantSample(NamedTuple):
         applied (``H_ref``: the controller's identified hysteresis, or the true one when the
         plant is not told it). It holds the external disturbance, the parameter deviation and
         the hysteresis-identification residue.
+    measured_position : float
+        Position sensor (m): noise, quantisation, delay.
+    measured_velocity : float
+        Velocity sensor (m/s): the true velocity (delayed) or NaN when not measured.
 
     """
 
@@ -198,6 +220,8 @@ class PlantSample(NamedTuple):
     force: float
     contact_force: float
     disturbance: float
+    measured_position: float = math.nan
+    measured_velocity: float = math.nan
 
 
 def _discretise(mass: float, damping: float, stiffness: float, h: float) -> tuple[float, ...]:
@@ -221,8 +245,6 @@ class PiezoPlant:
 
     """
 
-    _NOISE_BLOCK = 4096
-
     def __init__(self, config: PlantConfig) -> None:
         self.config = config
         true = config.true_model
@@ -238,6 +260,7 @@ class PiezoPlant:
         self._hysteresis = HysteresisState(config.hysteresis, v0)
         self._reference = (None if config.reference_hysteresis is None
                            else HysteresisState(config.reference_hysteresis, v0))
+        self._sensors = SensorModel(config.sensors, config.period, config.seed)
         self.reset()
 
     def _clip(self, voltage: float) -> float:
@@ -248,8 +271,6 @@ class PiezoPlant:
     def reset(self) -> None:
         """Return to rest at the initial voltage, time 0, and re-seed the sensor noise."""
         cfg = self.config
-        self._rng = np.random.default_rng(cfg.seed)
-        self._noise: list[float] = []
         self._voltage = self._clip(cfg.initial_voltage)
         self._drive = self._hysteresis.reset(self._voltage)
         if self._reference is not None:
@@ -260,6 +281,7 @@ class PiezoPlant:
         if self.position > cfg.environment.contact_position:
             raise ValueError('the stage must start out of contact: H(initial_voltage) = '
                              f'{self.position:.3e} m is beyond environment.contact_position')
+        self._sensors.reset(self.position, self.velocity, self._contact_now()[1])
 
     @property
     def time(self) -> float:
@@ -292,40 +314,35 @@ class PiezoPlant:
                         ) / (true.mass + env.mass)
         return env.mass * acceleration + spring >= 0.0
 
-    def contact_force(self, position: float, velocity: float, acceleration: float,
-                      load: float) -> float:
-        """Return the true contact force F_e (N) of a state under ``load`` (N, see above)."""
-        if not self._in_contact(position, velocity, load):
-            return 0.0
+    def _contact_now(self) -> tuple[float, float]:
+        """Return the true acceleration (m/s^2) and contact force F_e (N) now."""
+        true = self._true
         env = self.config.environment
-        return (env.mass * acceleration + env.damping * velocity
-                + env.stiffness * (position - env.contact_position))
+        x, xd = self.position, self.velocity
+        force = true.stiffness * self._drive + self.config.disturbance(self.time)
+        if self._in_contact(x, xd, force):
+            acceleration = (force - (true.damping + env.damping) * xd - true.stiffness * x
+                            - env.stiffness * (x - env.contact_position)) / (true.mass + env.mass)
+            return acceleration, (env.mass * acceleration + env.damping * xd
+                                  + env.stiffness * (x - env.contact_position))
+        return (force - true.damping * xd - true.stiffness * x) / true.mass, 0.0
+
+    def _truth(self) -> tuple[float, float]:
+        """Return the true contact force F_e and lumped disturbance d (N) now."""
+        acceleration, contact = self._contact_now()
+        nominal = self.config.model
+        believed = self._drive if self._reference is None else self._reference.displacement
+        disturbance = (nominal.mass * acceleration + nominal.damping * self.velocity
+                       + nominal.stiffness * self.position + contact
+                       - nominal.stiffness * believed)
+        return contact, disturbance
 
     def sample(self) -> PlantSample:
         """Return the sensors and ground truth at the current time."""
-        cfg = self.config
-        true = self._true
-        env = cfg.environment
-        x, xd = self.position, self.velocity
-        external = cfg.disturbance(self.time)
-        drive = true.stiffness * self._drive
-        if self._in_contact(x, xd, drive + external):
-            acceleration = (drive + external - (true.damping + env.damping) * xd
-                            - true.stiffness * x - env.stiffness * (x - env.contact_position)
-                            ) / (true.mass + env.mass)
-        else:
-            acceleration = (drive + external - true.damping * xd - true.stiffness * x) / true.mass
-        contact = self.contact_force(x, xd, acceleration, drive + external)
-        nominal = cfg.model
-        believed = self._drive if self._reference is None else self._reference.displacement
-        disturbance = (nominal.mass * acceleration + nominal.damping * xd + nominal.stiffness * x
-                       + contact - nominal.stiffness * believed)
-        measured = contact + cfg.force_bias
-        if cfg.force_noise > 0.0:
-            if not self._noise:
-                self._noise = self._rng.standard_normal(self._NOISE_BLOCK).tolist()[::-1]
-            measured += cfg.force_noise * self._noise.pop()
-        return PlantSample(self.time, x, xd, measured, contact, disturbance)
+        contact, disturbance = self._truth()
+        position, velocity, force = self._sensors.reading
+        return PlantSample(self.time, self.position, self.velocity, force, contact, disturbance,
+                           position, velocity)
 
     def step(self, voltage: float) -> None:
         """Hold ``voltage`` (V, clipped to the amplifier range) for one period."""
@@ -351,6 +368,7 @@ class PiezoPlant:
             x, xd = p11 * x + p12 * xd + g1 * u, p21 * x + p22 * xd + g2 * u
         self.position, self.velocity = x, xd
         self.steps += 1
+        self._sensors.measure(x, xd, self._contact_now()[1])
 
 
 REFERENCE_PREFIX = 'reference_hysteresis'
@@ -376,6 +394,11 @@ def config_from_params(values: Mapping[str, Any]) -> PlantConfig:
                                         values['disturbance.phase']),
         force_noise=values['sensor.force_noise'],
         force_bias=values['sensor.force_bias'],
+        force_bandwidth=values['sensor.force_bandwidth'],
+        position_noise=values['sensor.position_noise'],
+        position_resolution=values['sensor.position_resolution'],
+        sensor_delay=values['sensor.delay'],
+        velocity_measured=values['sensor.velocity_measured'],
         voltage_min=values['voltage_min'],
         voltage_max=values['voltage_max'],
         period=1.0 / values['control_rate'],

@@ -247,8 +247,10 @@ class PlantNode(Node):
         if truth.get_subscription_count():
             truth.publish(cdr.joint_state(stamp, frame, self._joint, sample.position,
                                           sample.velocity))
-        pubs[topics.JOINT_STATES.name].publish(
-            cdr.joint_state(stamp, frame, self._joint, sample.position, sample.velocity))
+        velocity = sample.measured_velocity  # NaN where the stage measures none: not sent
+        pubs[topics.JOINT_STATES.name].publish(cdr.joint_state(
+            stamp, frame, self._joint, sample.measured_position,
+            velocity if math.isfinite(velocity) else None))
         pubs[topics.FORCE.name].publish(cdr.wrench(stamp, frame, axis, sample.force))
         self._sent_at = time.monotonic()
 

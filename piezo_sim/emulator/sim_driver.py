@@ -23,7 +23,8 @@ class SimDriver(StageDriver):
     :class:`~piezo_sim.emulator.realtime.RealTimePlant` behind the driver interface.
 
     The plant is ``plant_sim``'s parameter set (``sim.params_file``, else its defaults); the
-    device limits are its amplifier range. It measures velocity, as the simulator knows it.
+    device limits are its amplifier range. It reads what the simulated sensors measure
+    (``sensor.*``: by default position and force with noise, no velocity).
     """
 
     def __init__(self, values: Mapping[str, Any]) -> None:
@@ -50,7 +51,7 @@ class SimDriver(StageDriver):
         """Return the simulated sensors now (sample time: system time)."""
         now = time.time()
         sample = self.plant.sample()
-        return Sample(now, sample.position, sample.force, sample.velocity)
+        return Sample(now, sample.measured_position, sample.force, sample.measured_velocity)
 
     def write_voltage(self, voltage: float) -> float:
         """Hold ``voltage`` clamped to the amplifier range from now on."""
