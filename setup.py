@@ -24,6 +24,7 @@ setup(
         ('share/' + package_name + '/config', _files('config/*.yaml')),
         ('share/' + package_name + '/config/scenarios', _files('config/scenarios/*.yaml')),
         ('share/' + package_name + '/config/viewers', _files('config/viewers/*')),
+        ('share/' + package_name + '/config/sensors', _files('config/sensors/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -48,6 +49,8 @@ setup(
             'demo = piezo_sim.demo:main',
             'stage_bridge = piezo_force_control.nodes.bridge_node:main',
             'stage_emulator = piezo_sim.emulator.cli:main',
+            'rate_sweep = piezo_sim.rate_sweep:main',
+            'sensitivity = piezo_sim.sensitivity:main',
         ],
     },
 )

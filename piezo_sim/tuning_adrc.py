@@ -31,8 +31,8 @@ from piezo_force_control import params
 from piezo_force_control.adrc import observer_gains
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.resources import config_path
-from piezo_sim.runner import (load_system_params, merge_overrides, rate_overrides, simulate,
-                              System)
+from piezo_sim.runner import (ideal_sensors, load_system_params, merge_overrides, rate_overrides,
+                              simulate, System)
 from piezo_sim.tuning import (contact_plant_response, margin_frequencies, MAX_OVERSHOOT_PCT,
                               MIN_GAIN_MARGIN, MIN_PHASE_MARGIN_DEG, stability_margins)
 
@@ -105,11 +105,17 @@ def gains_overrides(wc: float, wo: float, b0: float) -> dict[str, dict[str, floa
 
 def evaluate(wc: float, wo: float, b0: float, horizon: float,
              rate: float = 10000.0) -> AdrcCandidate:
-    """Score one gain set on the nominal scenario at control rate ``rate`` (Hz)."""
+    """
+    Score one gain set on the nominal scenario at control rate ``rate`` (Hz).
+
+    On the paper's ideal sensors, like ``tune_pi``: the gains do not depend on one noise
+    realisation (the ADRC law uses only the force anyway).
+    """
     rejected = AdrcCandidate(wc, wo, b0, 0.0, 0.0, math.inf, math.inf)
     try:
-        values = load_system_params('nominal', 'adrc', overrides=merge_overrides(
-            rate_overrides(rate), gains_overrides(wc, wo, b0)))
+        values = load_system_params(
+            'nominal', 'adrc', files=[ideal_sensors()],
+            overrides=merge_overrides(rate_overrides(rate), gains_overrides(wc, wo, b0)))
     except ValueError:  # outside the parameter ranges or cross-checks
         return rejected
     gm, pm = adrc_margins(wc, wo, b0, values[params.NODE_PLANT])

@@ -19,6 +19,7 @@ from piezo_force_control.hardware.driver import (ConfigMismatch, ConnectError, C
 from piezo_force_control.hardware.netft import StaleForce
 from piezo_sim.emulator.gcs_server import GcsDevice
 from piezo_sim.emulator.stage import Emulator
+from piezo_sim.runner import ideal_sensors
 from pipython import GCSError
 import pytest
 
@@ -26,9 +27,14 @@ VMIN, VMAX = -10.0, 100.0
 DEVICE = replace(GcsDevice(), voltage_min=VMIN, voltage_max=VMAX, force_offset_volts=0.5)
 
 
+# The driver tests check protocol and calibration arithmetic against the plant's state: on the
+# paper's ideal sensors, so that a reading equals the state it was taken from.
+IDEAL = params.load_params(params.NODE_PLANT, [ideal_sensors()])
+
+
 @pytest.fixture
 def emulator():
-    with Emulator(device=DEVICE) as emulator:
+    with Emulator(plant_values=IDEAL, device=DEVICE) as emulator:
         yield emulator
 
 
@@ -254,6 +260,7 @@ def test_sim_driver_is_loaded_by_import_path_and_runs_in_real_time():
     # the plant started inside open(); wall time it could not keep up with is dropped, counted
     simulated = driver.plant.plant.time + driver.plant.lag_dropped
     now = time.monotonic()
-    assert later.position > first.position and math.isfinite(later.velocity)
+    assert later.position > first.position
+    assert math.isnan(later.velocity)  # the default sensors measure no velocity
     assert read_from - opened - 1e-4 - 1e-9 <= simulated <= now - before + 1e-9
     driver.close()

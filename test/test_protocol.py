@@ -20,8 +20,11 @@ from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.observer_loop import MAX_BRIDGED_PERIODS, ObserverLoop
 from piezo_force_control.protocol import Arrival, CommandGate, StepBook
 from piezo_force_control.resources import config_path
-from piezo_sim.runner import load_system_params, simulate, System
+from piezo_sim.runner import ideal_sensors, load_system_params, simulate, System
 import pytest
+
+IDEAL = [ideal_sensors()]
+"""The paper's ideal sensors: these tests are about the protocol, not the state estimator."""
 
 NS = 1_000_000_000
 
@@ -114,7 +117,7 @@ class Rig:
 
     def __init__(self, scenario='disturbance_20hz', mode='proposed', faults=Faults(),
                  overrides=None):
-        self.system = System.from_params(load_system_params(scenario, mode,
+        self.system = System.from_params(load_system_params(scenario, mode, IDEAL,
                                                             overrides=overrides))
         self.plant = self.system.plant
         self.ctl = self.system.control_loop
@@ -145,7 +148,7 @@ class Rig:
         for to in ('observer', 'controller'):
             self.inflight.append(Message(to, 'force', stamp, (sample.force,)))
             self.inflight.append(Message(to, 'joint_states', stamp,
-                                         (sample.position, sample.velocity)))
+                                         (sample.measured_position, sample.measured_velocity)))
 
     def _next_step(self):
         k = self.plant.steps
@@ -250,7 +253,7 @@ class Rig:
 
 def twin(scenario='disturbance_20hz', mode='proposed', steps=400):
     """Return the undisturbed run of the same scenario by the offline runner."""
-    system = System.from_params(load_system_params(scenario, mode))
+    system = System.from_params(load_system_params(scenario, mode, IDEAL))
     return simulate(system, steps * system.period)
 
 
@@ -324,7 +327,7 @@ def test_spontaneous_re_sends_while_the_command_is_in_flight(reference):
 
 def controller_values(**overrides):
     """Return the controller's parameter set of the nominal scenario."""
-    values = load_system_params('nominal', 'proposed')['force_controller']
+    values = load_system_params('nominal', 'proposed', IDEAL)['force_controller']
     values.update(overrides)
     return values
 
@@ -474,7 +477,7 @@ def test_a_nan_on_each_input_latches_until_a_finite_value_then_control_resumes(n
 @pytest.fixture(scope='module')
 def observer_inputs():
     """Return the observer's parameters and 120 ms of the 20 Hz disturbance run (a twin)."""
-    values = load_system_params('disturbance_20hz', 'proposed')['disturbance_observer']
+    values = load_system_params('disturbance_20hz', 'proposed', IDEAL)['disturbance_observer']
     trace = twin(steps=1200)
     return values, trace
 
@@ -569,7 +572,7 @@ LATENCY = 0.5e-3
 
 def realtime_system():
     """Return the real-time system (``config/realtime.yaml``: 1 kHz, no lockstep)."""
-    values = load_system_params(files=[config_path('realtime.yaml')])
+    values = load_system_params(files=[config_path('realtime.yaml'), *IDEAL])
     assert values['force_controller']['control_rate'] == 1000.0
     return System.from_params(values), values['force_controller']
 
@@ -583,12 +586,15 @@ def run_realtime(system, steps, first=0, frozen_from=None):
     Run the real-time loop with every message arriving ``LATENCY`` after its stamp.
 
     From step ``frozen_from`` on, the plant's samples keep coming but all carry the stamp of
-    that step. The watchdog is checked every period. Returns the answers and the steps at
-    which a tick found the fault latched.
+    that step. The watchdog is checked every period. As in real time, the answer to sample k
+    is applied from the next tick on (one period of transport delay, ``realtime.yaml``'s
+    ``transport_delay``). Returns the answers and the steps at which a tick found the fault
+    latched.
     """
     plant, ctl, obs = system.plant, system.control_loop, system.observer_loop
     period_ns = int(round(system.period * 1e9))
     answers, latched_at = [], []
+    held = plant.voltage
     for k in range(first, first + steps):
         stamp = EPOCH_NS + (k if frozen_from is None else min(k, frozen_from)) * period_ns
         now = (EPOCH_NS + k * period_ns) * 1e-9 + LATENCY
@@ -601,10 +607,9 @@ def run_realtime(system, steps, first=0, frozen_from=None):
             for terms_stamp, terms in obs.on_command(answer.stamp, answer.command.effort):
                 step += ctl.on_terms(terms_stamp, terms, now)
         answers += step
+        plant.step(held)  # the newest command that had arrived when the period began
         if step:
-            plant.step(step[-1].command.voltage)
-        else:
-            plant.step(answers[-1].command.voltage if answers else -20.0)
+            held = step[-1].command.voltage
         answers += ctl.on_tick(now)
         if ctl.safety.latched:
             latched_at.append(k)

@@ -166,7 +166,7 @@ class GcsServer(socketserver.ThreadingTCPServer):
         return self._per_axis(args, self.device.unit)
 
     def _q_POS(self, args: list[str]) -> str:
-        return self._per_axis(args, f'{self.plant.sample().position * 1e6:.9f}')
+        return self._per_axis(args, f'{self.plant.sample().measured_position * 1e6:.9f}')
 
     def _q_TMN(self, args: list[str]) -> str:
         return self._per_axis(args, f'{self.device.travel_min:g}')
