@@ -66,10 +66,28 @@ def _progress(rules, latched, reference):
     return stamping.Progress(rules, latched, reference, refs, every=3), refs
 
 
-def test_progress_tracks_the_reference_and_unstamped_unlatched_topics():
+def test_progress_tracks_every_unlatched_topic_but_the_skipped():
     own, before = stamping.OWN, stamping.BEFORE
     progress, _ = _progress([own, own, before, before], [False, False, False, True], 1)
-    assert progress.tracked == [1, 2]
+    assert progress.tracked == [0, 1, 2]
+    refs = stamping.References()
+    skipping = stamping.Progress([own, own, before], [False] * 3, 1, refs, 3, skip=[0])
+    assert skipping.tracked == [1, 2]
+
+
+def test_a_stamped_topic_counts_for_its_own_step_whenever_it_was_published():
+    # Topic 1 (the observer's terms of step k) is published after the reference of step
+    # k+1: by publication time it would count for k+1, by its stamp it counts for k.
+    own = stamping.OWN
+    progress, refs = _progress([own, own], [False, False], 0)
+    for step in range(5):
+        refs.add(100 * step, 1000 * step)
+    progress.newest[0] = 400                   # the reference of step 4 is in
+    progress.newest[1] = 450                   # published after it...
+    progress.newest_stamp[1] = 3000            # ...but it is the terms of step 3
+    assert progress.current() == (3000 * 1e-9, 3)
+    progress.newest_stamp[1] = 4000
+    assert progress.current() == (4000 * 1e-9, 4)
 
 
 def test_progress_is_the_oldest_step_of_the_tracked_topics():

@@ -162,10 +162,13 @@ class BagRecorder(Node):
                                       values['flush_period'])
         self._inbox = self.writer.inbox
         self._own = [t.rule == OWN for t in self.recorded]
+        clock = [i for i, t in enumerate(self.recorded)
+                 if t.system is topics.CLOCK and i != self._reference]  # decimated
         self.progress = Progress([t.rule for t in self.recorded],
                                  [t.latched for t in self.recorded], self._reference,
-                                 self.references, values['progress_every'])
+                                 self.references, values['progress_every'], skip=clock)
         self._newest = self.progress.newest
+        self._newest_stamp = self.progress.newest_stamp
         self._received = [0] * len(self.recorded)
         self._last_sequence = [0] * len(self.recorded)
         self.lost = [0] * len(self.recorded)
@@ -222,6 +225,8 @@ class BagRecorder(Node):
             stamp = stamp_of(data)
             if index == self._reference:
                 self.references.add(source, stamp)
+            else:
+                self._newest_stamp[index] = stamp
         if self.stamp_rule == 'receipt':
             stamp = self.get_clock().now().nanoseconds
         self._newest[index] = source

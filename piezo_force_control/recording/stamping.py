@@ -89,12 +89,14 @@ class Progress:
     The value of ``recorder/recorded_time`` (s) from the newest message of each topic.
 
     The node sets ``newest[i]`` to the source timestamp (ns) of each message of topic i it
-    takes. Tracked are the topics that are not latched and either are stamped by the
-    :data:`BEFORE` rule or are the reference (``/clock`` is not tracked when ``force`` is the
-    reference: it may be decimated). The value is the stamp of the oldest of the steps that
-    the tracked topics' newest messages belong to (topics are reliable and ordered, so every
-    message of a tracked topic up to then has been received); without a reference, the oldest
-    newest publication time.
+    takes, and ``newest_stamp[i]`` to its header stamp (ns) for an :data:`OWN` topic. Tracked
+    are the topics that are not latched and not in ``skip`` (``/clock`` when ``force`` is the
+    reference: it may be decimated). The step of a tracked topic's newest message is its own
+    stamp for an OWN topic other than the reference, and the reference published before it
+    otherwise. The value is the stamp of the oldest of those steps (topics are reliable and
+    ordered, so every message of a tracked topic up to then has been received: the observer's
+    terms of step k, published after the plant's sample k+1, count for step k, not k+1);
+    without a reference, the oldest newest publication time.
 
     Parameters
     ----------
@@ -108,14 +110,17 @@ class Progress:
         The references taken so far.
     every : int
         Reference steps between two progress messages (:meth:`due`).
+    skip : sequence of int
+        Topics never tracked.
 
     """
 
     def __init__(self, rules: Sequence[str], latched: Sequence[bool], reference: int | None,
-                 references: References, every: int) -> None:
-        self.tracked = [i for i, (r, held) in enumerate(zip(rules, latched))
-                        if not held and (r != OWN or i == reference)]
+                 references: References, every: int, skip: Sequence[int] = ()) -> None:
+        self.tracked = [i for i, held in enumerate(latched) if not held and i not in skip]
+        self._own = [rules[i] == OWN and i != reference for i in range(len(rules))]
         self.newest: list[float] = [math.inf] * len(rules)
+        self.newest_stamp: list[float] = [math.inf] * len(rules)
         self.reference = reference
         self.references = references
         self.every = every
@@ -132,10 +137,14 @@ class Progress:
         if not len(refs):
             return None
         position = _FAR
+        stamps = refs.stamp
         for index in self.tracked:
-            source = newest[index]
-            if source != math.inf:
-                position = min(position, refs.before(source))
+            if self._own[index]:
+                stamp = self.newest_stamp[index]
+                if stamp != math.inf:  # the reference of its own step, the newest if re-sent
+                    position = min(position, bisect_right(stamps, stamp) - 1)
+            elif newest[index] != math.inf:
+                position = min(position, refs.before(newest[index]))
         if position < 0 or position == _FAR:
             return None
         return refs.stamp[position] * 1e-9, position
