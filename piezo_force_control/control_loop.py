@@ -14,7 +14,9 @@ One lockstep step k (stamps in ns, :mod:`piezo_force_control.protocol`):
 * a latched controller waits for the same inputs, except one older than the watchdog timeout
   (a dead publisher): the safe voltage never waits for that;
 * a re-sent step (force stamped with the step answered last) is answered again with the same
-  command, or the safe one if a fault latched since; nothing is integrated twice;
+  command, or the safe one if a fault latched since; nothing is integrated twice; a re-sent
+  step still waiting for its estimate gets the previous answer again (the observer may have
+  missed it, and then cannot send the estimate the step waits for);
 * duplicates and late messages are dropped and counted.
 
 Real time: a step runs on every complete sample with the newest estimate terms; until every
@@ -169,6 +171,11 @@ class ControlLoop:
             # The plant re-sent the step: the same answer, or the safe one if latched since.
             command = self._hold() if self.safety.latched else self.last.command
             return answers + [self._send(stamp, command, self.last.estimate)]
+        if arrival is Arrival.DUPLICATE and self.last is not None:
+            # The plant re-sent a step this loop is still waiting on (for the observer's
+            # terms): the answer to the step before again, in case the observer never got it
+            # (then it cannot send those terms). The plant drops it as already applied.
+            return answers + [self.last] + self._try(now)
         return answers + self._try(now)
 
     def on_state(self, stamp: int, position: float, velocity: float,

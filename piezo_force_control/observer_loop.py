@@ -15,7 +15,9 @@ critical path (the controller completes ``d_hat[k+1] = z1 + L m x'[k+1]``).
   good sample (velocity gain 0), so the loop still gets one answer per step; at the next good
   sample the gap is bridged period by period with the last good sample held and the efforts
   that were applied (an outage longer than :data:`MAX_BRIDGED_PERIODS` is not bridged).
-* A re-sent step (force stamped with the step answered last) is answered again.
+* A re-sent step is answered again: if it was answered, with the same terms; if it is still
+  waiting for its command, with the terms of the step before (the controller may have missed
+  them: a restarted controller whose subscription matched late would wait for ever).
 * A non-finite estimate of its own restarts the observer from ``d_hat = 0``.
 
 Position and velocity come from the state estimator (:mod:`piezo_force_control.estimation`),
@@ -88,8 +90,12 @@ class ObserverLoop:
 
     def on_force(self, stamp: int, force: float) -> list[tuple[int, EstimateTerms]]:
         """Take the ``force`` (N) of the sample stamped ``stamp`` (ns)."""
-        if self.book.put('force', stamp, force) is Arrival.ANSWERED and self.last is not None:
-            return [self.last]  # a re-sent step: the same answer again
+        arrival = self.book.put('force', stamp, force)
+        if arrival in (Arrival.ANSWERED, Arrival.DUPLICATE) and self.last is not None:
+            # A re-sent step: the same answer again if it was this step, else the answer to
+            # the step before, which the controller may not have got (a restarted controller
+            # whose subscription matched too late waits for it).
+            return [self.last]
         return self._try()
 
     def on_state(self, stamp: int, position: float,

@@ -376,6 +376,9 @@ def _recorder_specs() -> tuple[ParamSpec, ...]:
            read_only=True),
         _p('controller', '', '', 'Controller name written into the bag metadata (custom_data)',
            read_only=True),
+        _p('wait_for_controller', False, '', 'Report ready (recorded_time) only once '
+           "force_controller's mode and setpoint are in the bag metadata (at most 10 s), so "
+           'that a short lockstep run cannot end before', read_only=True),
     )
 
 

@@ -146,7 +146,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     }
     if bag is not None:
         per_node[params.NODE_RECORDER] = [f'bag_path:={bag}', f'scenario:={scenario}',
-                                          f'controller:={mode or "pi"}']
+                                          f'controller:={mode or "pi"}',
+                                          'wait_for_controller:=true']
         per_node[params.NODE_PLANT] += ['startup_subscribers:=3']
         if not realtime:  # flow control: lockstep waits for the recorder; real time cannot
             per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'recorder_window:=40']

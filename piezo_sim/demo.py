@@ -40,6 +40,9 @@ from piezo_sim.paper_scenarios import PAPER_MODES, run_all
 from piezo_sim.robustness import report as robustness_report
 from piezo_sim.runner import ideal_sensors, SCENARIOS
 
+CONTROLLERS = (*PAPER_MODES, 'adrc')
+"""Controllers the main job runs through the nodes by default: the paper's three and ADRC."""
+
 COMPARED = ('rms_force_error_N', 'max_force_error_N', 'mean_force_error_N', 'settling_time_s',
             'overshoot_pct', 'rms_disturbance_error_N', 'peak_voltage_V')
 """Metrics that must agree between the bags and the offline runner."""
@@ -146,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='sim time per robustness run (s)')
     args = parser.parse_args(argv)
     scenarios = tuple(args.scenario or SCENARIOS)
-    controllers = tuple(args.controller or (*PAPER_MODES, 'adrc'))
+    controllers = tuple(args.controller or CONTROLLERS)
     out = Path(args.out).resolve()
     if out.exists():
         shutil.rmtree(out)

@@ -2,7 +2,6 @@
 
 from pathlib import Path
 
-from piezo_force_control.controllers import MODES
 from piezo_sim import demo
 import pytest
 
@@ -20,7 +19,7 @@ def test_short_main_job_writes_a_report_with_table_and_20hz_comparison(tmp_path)
     figure = out / 'figures' / 'compare_disturbance_20hz.png'
     assert figure.is_file() and figure.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert f'({figure.relative_to(out).as_posix()})' in index
-    assert len(list((out / 'bags').iterdir())) == len(MODES)
+    assert len(list((out / 'bags').iterdir())) == len(demo.CONTROLLERS)
     # A second run replaces the folder cleanly.
     (out / 'stale.txt').write_text('old')
     assert demo.main(['--out', str(out), '--duration', '0.05', '--scenario', 'nominal',

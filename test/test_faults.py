@@ -284,7 +284,7 @@ def _controller_alone(directory, setpoint=False):
     checked against the mirror, exit code 0 and no traceback in the log.
     """
     log = directory / 'force_controller.log'
-    files = params_files('nominal')
+    files = params_files('nominal', [ideal_sensors()])  # the paper's: x' measured
     extra = ['use_sim_time:=false', f'watchdog_lockstep_timeout:={LOCKSTEP_TIMEOUT!r}']
     proc = _start(CONTROLLER, files, extra, log)
     rig = Probe(publish=('joint_states', 'estimate_terms', 'force')
@@ -526,7 +526,7 @@ class TestControllerAlone:
 def observer_rig(tmp_path_factory):
     """Start the observer alone; yield the rig, a mirror ObserverLoop and a step counter."""
     log = tmp_path_factory.mktemp('observer') / 'disturbance_observer.log'
-    files = params_files('nominal')
+    files = params_files('nominal', [ideal_sensors()])  # the paper's: x' measured
     proc = _start(OBSERVER, files, ['use_sim_time:=false'], log)
     rig = Probe(publish=('joint_states', 'force', 'command'), record=('estimate_terms',))
     try:
@@ -607,7 +607,7 @@ class TestObserverAlone:
 # ---------------------------------------------------------------------------------------------
 
 def test_real_time_with_dropped_messages_then_a_dead_force_publisher(tmp_path):
-    files = params_files('nominal', [str(config_path('realtime.yaml'))])
+    files = params_files('nominal', [str(config_path('realtime.yaml')), ideal_sensors()])
     # The shipped watchdog_periods (100: 0.1 s at 1 kHz) never tripped in 4 undisturbed 6 s
     # runs, but other work loading this 2-core machine stalled a process for up to 0.5 s:
     # the test allows 1.5 s.
@@ -618,7 +618,7 @@ def test_real_time_with_dropped_messages_then_a_dead_force_publisher(tmp_path):
     setpoint = 0.02
     extra = {OBSERVER: ['use_sim_time:=false'],
              CONTROLLER: ['use_sim_time:=false', f'watchdog_periods:={periods}',
-                          f'force_setpoint:={setpoint!r}']}
+                          f'force_setpoint:={setpoint!r}', 'mode:=pi']}
     procs = {node: _start(node, files, extra[node], tmp_path / f'{node}.log')
              for node in (OBSERVER, CONTROLLER)}
     rig = Probe(publish=('joint_states', 'force'), record=('command',))
@@ -745,7 +745,7 @@ RESTART_BUG = (
 
 @pytest.mark.xfail(raises=RestartStalled, strict=False, reason=RESTART_BUG)
 def test_real_overshoot_and_a_killed_controller_in_the_full_loop(tmp_path):
-    files = params_files('nominal')
+    files = params_files('nominal', [ideal_sensors()])  # the paper's: x' measured
     limit = 0.07
     common = ['use_sim_time:=true']
     controller_args = common + ['desired_damping:=1.0', f'force_limit:={limit!r}']

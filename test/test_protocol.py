@@ -99,7 +99,7 @@ class Faults:
     duplicate: float = 0.0   # deliver a copy again later (maybe after its step was answered)
     late: float = 0.0        # deliver a copy again 1..3 plant steps later
     reorder: float = 0.0     # deliver it behind messages sent after it
-    lose: float = 0.0        # the plant never gets it (only ('plant', 'command'))
+    lose: float = 0.0        # the receiver never gets it
     resend: float = 0.0      # the plant re-sends its waiting step (resend_timeout fired)
     seed: int = 0
 
@@ -314,6 +314,16 @@ def test_lost_commands_are_re_sent_and_answered_again_identically(reference):
     for terms in rig.sent_terms.values():
         assert all(t == terms[0] for t in terms)
     assert rig.obs.book.counts.answered > 0
+
+
+@pytest.mark.parametrize('lost', [('controller', 'estimate_terms'), ('observer', 'command')])
+def test_a_lost_answer_is_recovered_by_the_plant_re_sending_its_step(reference, lost):
+    # The terms of step k-1 never reach the controller (a restarted controller subscribed
+    # late), or a command never reaches the observer: the loop stalls until the plant re-sends
+    # its step, which the observer answers with the terms the controller is waiting for.
+    rig = Rig(faults=Faults(types=(lost,), lose=0.1, seed=11))
+    assert_same_commands(rig.go(STEPS), reference)
+    assert rig.resends > 5
 
 
 def test_spontaneous_re_sends_while_the_command_is_in_flight(reference):

@@ -189,6 +189,7 @@ class BagRecorder(Node):
         # evaluate needs no --setpoint (parameter changes during the run are not recorded).
         self._controller = AsyncParameterClient(self, params.NODE_CONTROLLER)
         self._controller_asked = False
+        self._controller_noted = False  # its answer is in (or it could not be read)
         self.writer.start()
         if not self.writer.opened.wait(10.0) or self.writer.error is not None:
             raise ValueError(f'cannot open bag {self.bag_path}: {self.writer.error!r}')
@@ -299,6 +300,7 @@ class BagRecorder(Node):
         future.add_done_callback(self._on_controller_parameters)
 
     def _on_controller_parameters(self, future: Any) -> None:
+        self._controller_noted = True
         try:
             mode, setpoint = future.result().values
         except Exception as error:  # an older controller, or gone: nothing to note
@@ -319,6 +321,11 @@ class BagRecorder(Node):
             if len(self.references):
                 return
             unmatched = self.unmatched()
+            if (self.parameters.values['wait_for_controller'] and not self._controller_noted
+                    and time.monotonic() - self._started < 10.0):
+                # Ready once the controller's setpoint is in the metadata, so that a short
+                # run cannot end before (the plant waits for this readiness).
+                return
             if unmatched:
                 if not self._warned and time.monotonic() - self._started > 5.0:
                     self._warned = True
