@@ -731,19 +731,14 @@ def test_real_time_with_dropped_messages_then_a_dead_force_publisher(tmp_path):
 # ---------------------------------------------------------------------------------------------
 
 class RestartStalled(AssertionError):
-    """The lockstep loop never resumed after the controller restart (the known bug below)."""
+    """
+    The lockstep loop never resumed after the controller restart.
+
+    It did, 1 run in 3, before a re-sent step made the observer re-send the terms of the step
+    before: the restarted controller's subscription had matched too late for them.
+    """
 
 
-RESTART_BUG = (
-    'intermittent deadlock after a controller restart: the restarted controller answers the '
-    're-sent step k without estimate terms (its first step), then waits for the terms stamped '
-    't_k, which the observer published before the new estimate_terms subscription had matched '
-    '(or answered to the killed controller); the plant re-sends step k+1, which does not make '
-    'the observer send the terms of step k again, so nobody ever answers (seen 1 run in 3 with '
-    'the whole module on 2 cores, 2 of 5 runs: t = 0.1853 s answered, 0.1854 s re-sent for 60 s)')
-
-
-@pytest.mark.xfail(raises=RestartStalled, strict=False, reason=RESTART_BUG)
 def test_real_overshoot_and_a_killed_controller_in_the_full_loop(tmp_path):
     files = params_files('nominal', [ideal_sensors()])  # the paper's: x' measured
     limit = 0.07
