@@ -44,6 +44,7 @@ setup(
             'tune_pi = piezo_sim.tuning:main',
             'evaluate = piezo_force_control.evaluation.cli:main',
             'demo = piezo_sim.demo:main',
+            'identify = piezo_force_control.stage_id.cli:main',
         ],
     },
 )

@@ -24,6 +24,7 @@ NODE_PLANT = 'plant_sim'
 NODE_OBSERVER = 'disturbance_observer'
 NODE_CONTROLLER = 'force_controller'
 NODE_RECORDER = 'bag_recorder'
+NODE_EXCITE = 'excite'
 
 
 class ParameterError(ValueError):
@@ -241,6 +242,33 @@ CONTROLLER: tuple[ParamSpec, ...] = (
 )
 
 
+EXCITE: tuple[ParamSpec, ...] = (
+    _p('excite.sine_duration', 3.0, 's', 'Excitation: decaying sine (hysteresis loops) duration',
+       low=0.0, high=3600.0),
+    _p('excite.sine_frequency', 1.0, 'Hz', 'Excitation: decaying sine frequency (keep it far '
+       'below the resonance: quasi-static)', low=0.0, low_open=True, high=100.0),
+    _p('excite.sine_final_fraction', 0.1, '', 'Excitation: sine amplitude at its end as a '
+       'fraction of the half span (linear decay)', low=0.0, high=1.0),
+    _p('excite.step_duration', 0.2, 's', 'Excitation: duration of the steps', low=0.0,
+       high=3600.0),
+    _p('excite.step_hold', 0.025, 's', 'Excitation: hold time of each step level', low=0.0,
+       low_open=True),
+    _p('excite.step_amplitude', 10.0, 'V', 'Excitation: step half height around '
+       'excite.dynamic_offset', low=0.0),
+    _p('excite.dynamic_offset', 50.0, 'V', 'Excitation: voltage the steps and the chirp are '
+       'centred on'),
+    _p('excite.chirp_duration', 1.0, 's', 'Excitation: logarithmic chirp (dynamics) duration',
+       low=0.0, high=3600.0),
+    _p('excite.chirp_start', 20.0, 'Hz', 'Excitation: chirp start frequency', low=0.0,
+       low_open=True),
+    _p('excite.chirp_stop', 2000.0, 'Hz', 'Excitation: chirp stop frequency (above the '
+       'resonance, below control_rate / 2)', low=0.0, low_open=True),
+    _p('excite.chirp_amplitude', 5.0, 'V', 'Excitation: chirp amplitude', low=0.0),
+    _p('excite.force_limit', 1.0, 'N', 'Excitation: measured force above which the excitation '
+       'latches voltage_min (full retract) for the rest of the run', low=0.0, low_open=True),
+)
+
+
 def _recorder_specs() -> tuple[ParamSpec, ...]:
     from piezo_force_control import topics
     return (
@@ -282,6 +310,8 @@ def _build_nodes() -> None:
     NODES[NODE_RECORDER] = _recorder_specs()
     NODES[NODE_CONTROLLER] = (SHARED + AMPLIFIER + CONTROLLER
                               + _hysteresis_specs('Identified (compensation)'))
+    NODES[NODE_EXCITE] = (tuple(s for s in SHARED if not s.name.startswith('model.'))
+                          + AMPLIFIER + EXCITE)
 
 
 def specs(node: str) -> dict[str, ParamSpec]:
@@ -311,6 +341,17 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
             raise ParameterError('observer_gain', values['observer_gain'],
                                  f'the discrete observer diverges for L >= 2 * control_rate '
                                  f'= {limit:g} 1/s')
+    if node == NODE_EXCITE:
+        from piezo_force_control.excitation import Excitation
+        nyquist = 0.5 * rate
+        if not values['excite.chirp_stop'] < nyquist:
+            raise ParameterError('excite.chirp_stop', values['excite.chirp_stop'],
+                                 f'must stay below control_rate / 2 = {nyquist:g} Hz')
+        try:
+            Excitation.from_params(values)
+        except ValueError as error:
+            raise ParameterError('excite.dynamic_offset', values['excite.dynamic_offset'],
+                                 str(error))
     if node == NODE_CONTROLLER:
         if not values['force_limit'] > values['force_setpoint']:
             raise ParameterError('force_limit', values['force_limit'],

@@ -85,7 +85,7 @@ def _block(model: PrandtlIshlinskii) -> dict[str, Any]:
 
 
 def write_params_file(path: str | os.PathLike[str],
-                      sections: Mapping[str, Mapping[str, PrandtlIshlinskii]],
+                      sections: Mapping[str, Mapping[str, Any]],
                       comment: str = '') -> None:
     """
     Write models into a ROS 2 parameter file, one block per node and prefix.
@@ -110,16 +110,28 @@ def write_params_file(path: str | os.PathLike[str],
     path : str or os.PathLike
         File to write.
     sections : mapping
-        ``{node_name: {prefix: model}}``, e.g. ``{'/**': {'hysteresis': model}}``.
+        ``{node_name: {prefix: model}}``, e.g. ``{'/**': {'hysteresis': model}}``; an item
+        that is not a model is a plain parameter under its dotted name
+        (``{'model.mass': 0.02}`` -> ``model: {mass: 0.02}``).
     comment : str
         Text written as ``#`` comment lines before the parameters.
 
     """
     import yaml
 
-    doc = {node: {'ros__parameters': {prefix: _block(model)
-                                      for prefix, model in blocks.items()}}
-           for node, blocks in sections.items()}
+    doc = {}
+    for node, blocks in sections.items():
+        tree: dict[str, Any] = {}
+        for prefix, item in blocks.items():
+            if isinstance(item, PrandtlIshlinskii):
+                tree[prefix] = _block(item)
+            else:  # a plain value under its dotted name, e.g. 'model.mass'
+                *parents, leaf = prefix.split('.')
+                branch = tree
+                for part in parents:
+                    branch = branch.setdefault(part, {})
+                branch[leaf] = float(item) if isinstance(item, (int, float)) else item
+        doc[node] = {'ros__parameters': tree}
     head = ''.join(f'# {line}\n' for line in comment.splitlines())
     body = yaml.safe_dump(doc, default_flow_style=None, sort_keys=False)
     with open(path, 'w', encoding='utf-8') as stream:

@@ -1,0 +1,1 @@
+"""Stage identification from recordings (``identify``): hysteresis, m, c, k, environment."""
