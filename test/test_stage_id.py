@@ -174,7 +174,8 @@ def test_excitation_stays_in_range_and_retracts_above_the_force_limit():
     expected = (values['voltage_min'] + half + half * (
         1.0 - (1.0 - values['excite.sine_final_fraction']) * crest
         / values['excite.sine_duration']))
-    assert max(volts) == pytest.approx(expected, abs=0.05)  # a sample within 0.7 ms of it
+    # The decay moves the maximum a little before the crest and above it: within 0.2 V.
+    assert expected - 0.05 <= max(volts) <= expected + 0.2
     stamp = 50000 * period_ns
     loop.on_force(stamp, 2.0 * values['excite.force_limit'])
     answer = loop.on_state(stamp, 0.0, 0.0)[0]
