@@ -58,7 +58,7 @@ class Recording:
 
     @property
     def period(self) -> float:
-        """Return the sample period (s), the median of the stamp differences."""
+        """Return the median difference of the sample times, in s."""
         return float(np.median(np.diff(self.time)))
 
     def in_contact(self, threshold: float) -> np.ndarray:
@@ -77,7 +77,8 @@ def _saturated(values: np.ndarray, voltage: np.ndarray, both: bool) -> float:
     worst = 0.0
     for extreme in ((values.max(), values.min()) if both else (values.max(),)):
         at = values == extreme
-        if np.ptp(values) > 0.0 and at.mean() > 0.01 and np.ptp(voltage[at]) > 0.05 * np.ptp(voltage):
+        moving = np.ptp(voltage[at]) > 0.05 * np.ptp(voltage)
+        if np.ptp(values) > 0.0 and at.mean() > 0.01 and moving:
             worst = max(worst, float(at.mean()))
     return worst
 

@@ -48,7 +48,7 @@ class StageIdentification:
     settling_time: float
 
     def summary(self) -> str:
-        """Return the printed summary (SI units)."""
+        """Return the text printed after a fit, in SI units."""
         h, d = self.hysteresis, self.dynamics
         lines = [
             f'free space: {self.free.name} ({self.free.time.size} samples)',
