@@ -38,6 +38,7 @@ setup(
             'disturbance_observer = piezo_force_control.nodes.observer_node:main',
             'force_controller = piezo_force_control.nodes.controller_node:main',
             'bag_recorder = piezo_force_control.nodes.recorder_node:main',
+            'excite = piezo_force_control.nodes.excite_node:main',
             'bringup = piezo_sim.bringup:main',
             'paper_scenarios = piezo_sim.paper_scenarios:main',
             'identify_hysteresis = piezo_sim.identify:main',

@@ -29,15 +29,16 @@ class Topic:
 
 
 FORCE = Topic('force', 'geometry_msgs/msg/WrenchStamped', 'N', 'plant_sim',
-              ('disturbance_observer', 'force_controller'),
+              ('disturbance_observer', 'force_controller', 'excite'),
               'Measured contact force on the axis named by parameter `axis`; header stamp = '
               'sample time of the step, frame_id from parameter `frame_id`', stamped=True)
 JOINT_STATES = Topic('joint_states', 'sensor_msgs/msg/JointState', 'm, m/s', 'plant_sim',
-                     ('disturbance_observer', 'force_controller'),
+                     ('disturbance_observer', 'force_controller', 'excite'),
                      "Stage position x (and velocity x' only where measured) of joint "
                      '`joint_name`; header stamp = the sample time of the step, the same as '
                      'the force of that step', stamped=True)
-COMMAND = Topic('command', 'geometry_msgs/msg/Vector3Stamped', 'V, N, N', 'force_controller',
+COMMAND = Topic('command', 'geometry_msgs/msg/Vector3Stamped', 'V, N, N',
+                'force_controller (or excite: vector.y = vector.z = 0)',
                 ('plant_sim', 'disturbance_observer'),
                 'The answer to one step: header stamp = the stamp of the step it answers; '
                 'vector.x = voltage v = H^-1(T / k) (clamped), vector.y = applied effort T '

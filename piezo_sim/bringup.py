@@ -44,6 +44,7 @@ NODES = {
     params.NODE_OBSERVER: 'piezo_force_control.nodes.observer_node',
     params.NODE_CONTROLLER: 'piezo_force_control.nodes.controller_node',
     params.NODE_RECORDER: 'piezo_force_control.nodes.recorder_node',
+    params.NODE_EXCITE: 'piezo_force_control.nodes.excite_node',
 }
 """Module of each node; the console script of the same name runs the same ``main``."""
 
@@ -106,7 +107,7 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         log_dir: str | None = None, startup_timeout: float = 60.0,
         run_timeout: float | None = None, progress: bool = False,
         overrides: dict[str, Sequence[str]] | None = None, realtime: bool = False,
-        expect_fault: bool = False) -> Result:
+        expect_fault: bool = False, excite: bool = False, contact: bool = False) -> Result:
     """
     Run the system once; see the module docstring.
 
@@ -132,6 +133,11 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         Real-time mode (``config/realtime.yaml``: 1 kHz wall-clock loop, no sim time).
     expect_fault : bool
         A latched controller fault does not fail the run (it is still reported).
+    excite : bool
+        Identification run: ``plant_sim`` + ``excite`` (no observer, no controller), with the
+        object out of reach (``environment.contact_position`` 1 m) unless ``contact``.
+    contact : bool
+        With ``excite``: keep the scenario's object (a contact excitation for k, k_e, c_e).
 
     """
     if realtime:
@@ -150,10 +156,18 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         per_node[params.NODE_PLANT] += ['startup_subscribers:=3']
         if not realtime:  # flow control: lockstep waits for the recorder; real time cannot
             per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'recorder_window:=40']
+    if excite:  # plant + excite (+ recorder): one subscriber of force each besides the recorder
+        del per_node[params.NODE_OBSERVER], per_node[params.NODE_CONTROLLER]
+        per_node[params.NODE_EXCITE] = []
+        per_node[params.NODE_PLANT] += [f'startup_subscribers:={1 + (bag is not None)}']
+        if not contact:
+            per_node[params.NODE_PLANT] += ['environment.contact_position:=1.0']
+        if bag is not None:
+            per_node[params.NODE_RECORDER] += ['scenario:=excite', 'controller:=excite']
     for node, assignments in (overrides or {}).items():
         per_node.setdefault(node, []).extend(assignments)
     order = [n for n in (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,
-                         params.NODE_PLANT) if n in per_node]
+                         params.NODE_EXCITE, params.NODE_PLANT) if n in per_node]
     result = Result(expect_fault=expect_fault)
     procs: dict[str, subprocess.Popen] = {}
     logs = []
@@ -187,7 +201,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         elif plant.returncode == 0:
             result.sim_time = float(duration)
         if progress:
-            print(f'  {scenario} / {mode}: {result.sim_time:g} s of sim time in '
+            label = 'excite' if excite else f'{scenario} / {mode}'
+            print(f'  {label}: {result.sim_time:g} s of sim time in '
                   f'{time.monotonic() - start:.1f} s', file=sys.stderr)
     except Stop as stopped:
         result.error = f'stopped by {stopped}'
@@ -259,6 +274,10 @@ def main(argv: list[str] | None = None) -> int:
                         help='wall-time limit of the whole run (s)')
     parser.add_argument('--expect-fault', action='store_true',
                         help='a fault latched by the controller does not fail the run')
+    parser.add_argument('--excite', action='store_true',
+                        help='identification run: plant + excite (free space), see identify')
+    parser.add_argument('--contact', action='store_true',
+                        help='with --excite: keep the object (a contact excitation)')
     args = parser.parse_args(argv)
     if args.bag and os.path.exists(args.bag):
         parser.error(f'--bag {args.bag} exists; choose a new path')
@@ -281,7 +300,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = run(args.scenario, mode, args.duration, args.params, args.bag, log_dir,
                      run_timeout=args.timeout, progress=True, overrides=overrides,
-                     realtime=args.realtime, expect_fault=args.expect_fault)
+                     realtime=args.realtime, expect_fault=args.expect_fault,
+                     excite=args.excite, contact=args.contact)
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_DFL)

@@ -132,7 +132,7 @@ def load(path: str | os.PathLike, namespace: str = '') -> Recording:
     """
     from piezo_force_control.evaluation.bag import read_trace
     try:
-        trace = read_trace(path, namespace=namespace)
+        trace = read_trace(path, setpoint=0.0, namespace=namespace)  # no setpoint needed
     except (OSError, ValueError) as error:  # BagError is a ValueError
         raise RecordingError(f'{path}: cannot be read as a recording of the system: {error}; '
                              f'{RECORD_HINT}') from None
