@@ -186,3 +186,23 @@ def test_a_chirp_above_nyquist_is_refused():
     with pytest.raises(params.ParameterError, match='excite.chirp_stop'):
         params.load_params(params.NODE_EXCITE, (), {'excite.chirp_stop': 6000.0})
     assert math.isfinite(Excitation().duration)
+
+
+def test_noisy_sensors_without_velocity_still_give_m_c_k_within_two_percent(tmp_path):
+    """Force noise 1 mN (plant), position noise 10 nm and no velocity (added to the trace)."""
+    from dataclasses import replace
+    rng = np.random.default_rng(3)
+    for name, overrides in (('free', FREE), ('contact', {})):
+        values = params.load_params(params.NODE_PLANT, (), {**overrides,
+                                                            'sensor.force_noise': 1e-3})
+        trace = simulate_excitation(values, excite_values(values))
+        trace = replace(trace, position=trace.position + 10e-9 * rng.standard_normal(len(trace)),
+                        velocity=np.full(len(trace), np.nan))
+        write_trace(trace, tmp_path / name)
+    out = tmp_path / 'stage.yaml'
+    assert main([str(tmp_path / 'free'), str(tmp_path / 'contact'), '--out', str(out),
+                 '--no-figures']) == 0
+    true = ActuatorModel.from_params(params.load_params(params.NODE_PLANT))
+    found = ActuatorModel.from_params(params.load_params(params.NODE_CONTROLLER, [out]))
+    for name in ('mass', 'damping', 'stiffness'):
+        assert getattr(found, name) == pytest.approx(getattr(true, name), rel=0.02), name

@@ -61,9 +61,19 @@ class Recording:
         """Return the median difference of the sample times, in s."""
         return float(np.median(np.diff(self.time)))
 
+    @property
+    def force_noise(self) -> float:
+        """Return a robust estimate of the force-sensor noise (N, standard deviation)."""
+        # White noise of std s: the differences have std s sqrt(2); MAD * 1.4826 estimates it.
+        return 1.4826 * float(np.median(np.abs(np.diff(self.force)))) / np.sqrt(2.0)
+
     def in_contact(self, threshold: float) -> np.ndarray:
-        """Return the samples whose force exceeds ``threshold`` (N)."""
-        return self.force > threshold
+        """Return the samples whose force exceeds ``threshold`` (N) and 6 noise deviations."""
+        return self.force > max(threshold, 6.0 * self.force_noise)
+
+    def touches(self, threshold: float) -> bool:
+        """Return True if more than 0.5 % of the samples are in contact (:meth:`in_contact`)."""
+        return bool(np.mean(self.in_contact(threshold)) > 0.005)
 
 
 def _saturated(values: np.ndarray, voltage: np.ndarray, both: bool) -> float:

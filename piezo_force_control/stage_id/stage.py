@@ -88,8 +88,8 @@ def identify_stage(recordings: Sequence[Recording], stiffness: float | None = No
     Parameters
     ----------
     recordings : sequence of Recording
-        Sorted into free space (max force <= ``contact_force``) and contact; the first of each
-        is used.
+        Sorted into free space and contact (more than 0.5 % of the samples above
+        ``contact_force`` and six force-noise deviations); the first of each is used.
     stiffness : float, optional
         k (N/m) from a data sheet; needed when no contact recording is given.
     contact_force : float
@@ -107,8 +107,8 @@ def identify_stage(recordings: Sequence[Recording], stiffness: float | None = No
         No free-space recording, k neither identifiable nor given, or a fit refused.
 
     """
-    free = [r for r in recordings if not r.in_contact(contact_force).any()]
-    contact = [r for r in recordings if r.in_contact(contact_force).any()]
+    free = [r for r in recordings if not r.touches(contact_force)]
+    contact = [r for r in recordings if r.touches(contact_force)]
     if not free:
         raise IdentificationError(
             'every recording shows contact (force > ' f'{contact_force:g} N): the hysteresis '
