@@ -9,6 +9,7 @@ The main job: every paper scenario with every controller through the ROS nodes, 
    (one bag per run, under ``<out>/bags/``);
 3. ``evaluate`` on those bags (metrics and the paper-style figures);
 4. the control-rate sweep (:mod:`piezo_sim.rate_sweep`, offline);
+5. the identification of the stage from its own bags (:mod:`piezo_sim.ident_report`);
 
 and writes ``<out>/index.md`` with the tables and figures, after checking that the numbers
 from the bags equal the offline ones. A second run replaces ``<out>`` entirely.
@@ -69,7 +70,7 @@ def agreement(ros: Sequence[dict[str, Any]], offline: Sequence[dict[str, Any]]) 
 
 def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[Path],
                  sweep: list[dict] | None, runs: list[dict], duration: float,
-                 worst: float) -> Path:
+                 worst: float, extra: Sequence[str] = ()) -> Path:
     """Write ``<out>/index.md`` and return its path."""
     lines = [
         '# piezo_force_control: paper scenarios through the ROS nodes', '',
@@ -104,6 +105,7 @@ def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[
                   'RMS force error under the 20 Hz disturbance; the proposed controller with '
                   'gains scaled to the rate, the PI baseline re-tuned at each rate.', '',
                   rate_sweep.markdown(sweep), '', '![rate sweep](rate_sweep.png)', '']
+    lines += list(extra)
     path = out / 'index.md'
     path.write_text('\n'.join(lines), encoding='utf-8')
     return path
@@ -119,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--controller', action='append', choices=MODES,
                         help='only this controller (repeatable; default all three)')
     parser.add_argument('--no-sweep', action='store_true', help='skip the control-rate sweep')
+    parser.add_argument('--no-identify', action='store_true',
+                        help='skip the identification section')
     args = parser.parse_args(argv)
     scenarios = tuple(args.scenario or SCENARIOS)
     controllers = tuple(args.controller or MODES)
@@ -164,12 +168,17 @@ def main(argv: list[str] | None = None) -> int:
         _say('[4/4] control-rate sweep (offline; re-tunes PI at each rate)')
         sweep = rate_sweep.sweep(progress=False)
         rate_sweep.plot(sweep, str(out / 'rate_sweep.png'))
+    extra, identified = [], True
+    if not args.no_identify:
+        from piezo_sim.ident_report import section
+        _say('[+] identify the stage from excitation bags (through the nodes)')
+        extra, identified = section(out, _say)
     report = write_report(out, offline, ros, evaluated['figures'], sweep, runs, args.duration,
-                          worst)
+                          worst, extra)
     print(table.markdown(ros))
     print(f'\nbags vs offline runner: largest relative difference {worst:.1e}')
     print(f'report: {report}  ({time.monotonic() - start:.0f} s)')
-    if failed or evaluated['errors'] or worst > 1e-6:
+    if failed or evaluated['errors'] or worst > 1e-6 or not identified:
         _say(f'demo: FAILED runs {failed}, evaluation errors {len(evaluated["errors"])}, '
              f'disagreement {worst:.3g}')
         return 1

@@ -23,6 +23,6 @@ def test_short_main_job_writes_a_report_with_table_and_20hz_comparison(tmp_path)
     # A second run replaces the folder cleanly.
     (out / 'stale.txt').write_text('old')
     assert demo.main(['--out', str(out), '--duration', '0.05', '--scenario', 'nominal',
-                      '--controller', 'pi', '--no-sweep']) == 0
+                      '--controller', 'pi', '--no-sweep', '--no-identify']) == 0
     assert not (out / 'stale.txt').exists()
     assert [p.name for p in Path(out, 'bags').iterdir()] == ['nominal_pi']
