@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 
@@ -16,6 +15,7 @@ def write_figures(result: StageIdentification, folder: str | os.PathLike) -> lis
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+    from scipy import signal
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
@@ -35,10 +35,12 @@ def write_figures(result: StageIdentification, folder: str | os.PathLike) -> lis
 
     dyn = result.dynamics
     f, mag, phase = frequency_response(model, rec.position, rec.period, ~quasi)
-    s = 2j * math.pi * f
     wn, zeta = dyn.natural_frequency, dyn.damping_ratio
-    g = dyn.gain * wn ** 2 / (s ** 2 + 2 * zeta * wn * s + wn ** 2)
-    g *= np.exp(-s * rec.period)  # the sample the ZOH-held command takes to reach x
+    # The fitted model itself: the ZOH discretisation from w_k to x_k (fit.simulate_dynamics).
+    num, den, _ = signal.cont2discrete(([wn * wn], [1.0, 2.0 * zeta * wn, wn * wn]),
+                                       rec.period, 'zoh')
+    _, g = signal.freqz(np.ravel(num), den, worN=f, fs=1.0 / rec.period)
+    g = dyn.gain * g
     fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(6, 5))
     a1.loglog(f, mag, '.', ms=2, label='data (H1, Welch)')
     a1.loglog(f, np.abs(g), label='model')
@@ -52,8 +54,8 @@ def write_figures(result: StageIdentification, folder: str | os.PathLike) -> lis
     plt.close(fig)
 
     fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(6, 5))
-    a1.plot(rec.time, (rec.position - model) * 1e9, lw=0.5)
-    a1.set(ylabel='x - H(v) (nm)', title='residues (hysteresis: quasi-static part)')
+    a1.plot(rec.time, np.where(quasi, rec.position - model, np.nan) * 1e9, lw=0.5)
+    a1.set(ylabel='x - H(v) (nm)', title='residues (top: hysteresis on its quasi-static samples; bottom: dynamics)')
     a2.plot(rec.time, dyn.residue * 1e9, lw=0.5)
     a2.set(xlabel='time (s)', ylabel='x - model (nm)')
     paths.append(out / 'residues.png')
