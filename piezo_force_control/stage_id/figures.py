@@ -55,7 +55,8 @@ def write_figures(result: StageIdentification, folder: str | os.PathLike) -> lis
 
     fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(6, 5))
     a1.plot(rec.time, np.where(quasi, rec.position - model, np.nan) * 1e9, lw=0.5)
-    a1.set(ylabel='x - H(v) (nm)', title='residues (top: hysteresis on its quasi-static samples; bottom: dynamics)')
+    a1.set(ylabel='x - H(v) (nm)',
+           title='residues: hysteresis (quasi-static samples), dynamics (below)')
     a2.plot(rec.time, dyn.residue * 1e9, lw=0.5)
     a2.set(xlabel='time (s)', ylabel='x - model (nm)')
     paths.append(out / 'residues.png')
