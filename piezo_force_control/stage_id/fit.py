@@ -178,7 +178,7 @@ def fit_dynamics(rec: Recording, drive: np.ndarray, samples: np.ndarray,
             'the resonance (excite.chirp_*)')
     model = simulate_dynamics(sol.x, drive, x0, period)
     res = rec.position - model
-    return DynamicsFit(wn, zeta, float(sol.x[2]), float(sol.x[3]) * 1.0,
+    return DynamicsFit(wn, zeta, float(sol.x[2]), float(sol.x[3]),
                        tuple(float(s) for s in std),
                        float(np.sqrt(np.mean(res[samples] ** 2))), res, model)
 
