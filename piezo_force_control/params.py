@@ -264,6 +264,9 @@ EXCITE: tuple[ParamSpec, ...] = (
     _p('excite.chirp_stop', 2000.0, 'Hz', 'Excitation: chirp stop frequency (above the '
        'resonance, below control_rate / 2)', low=0.0, low_open=True),
     _p('excite.chirp_amplitude', 5.0, 'V', 'Excitation: chirp amplitude', low=0.0),
+    _p('excite.command_subscribers', 1, '', 'Excitation: subscribers `command` needs (the plant, '
+       '+1 for a recorder) before the first sample is answered; earlier samples are dropped, '
+       'so a recording starts with the excitation', low=0, high=100, read_only=True),
     _p('excite.force_limit', 1.0, 'N', 'Excitation: measured force above which the excitation '
        'latches voltage_min (full retract) for the rest of the run', low=0.0, low_open=True),
 )

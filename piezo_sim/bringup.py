@@ -158,7 +158,7 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
             per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'recorder_window:=40']
     if excite:  # plant + excite (+ recorder): one subscriber of force each besides the recorder
         del per_node[params.NODE_OBSERVER], per_node[params.NODE_CONTROLLER]
-        per_node[params.NODE_EXCITE] = []
+        per_node[params.NODE_EXCITE] = [f'excite.command_subscribers:={1 + (bag is not None)}']
         per_node[params.NODE_PLANT] += [f'startup_subscribers:={1 + (bag is not None)}']
         if not contact:
             per_node[params.NODE_PLANT] += ['environment.contact_position:=1.0']

@@ -31,6 +31,7 @@ class ExciteNode(Node):
         self.loop = ExciteLoop(values)
         self.axis = cdr.AXES[values['axis']]
         self._reported = ''
+        self._ready = False
         self._command = self.create_publisher(Vector3Stamped, topics.COMMAND.name,
                                               qos(topics.COMMAND))
         self._voltage = self.create_publisher(Float64, topics.VOLTAGE_COMMAND.name,
@@ -42,12 +43,23 @@ class ExciteNode(Node):
         self.get_logger().info(f'excitation of {self.loop.excitation.duration:g} s, then '
                                f'{self.loop.excitation.voltage_min:g} V')
 
+    def _connected(self) -> bool:
+        # Until every reader of `command` (plant, recorder) is matched, a sample is dropped:
+        # the plant sends it again (resend_timeout) and the recording misses no command.
+        if self._ready:
+            return True
+        need = self.parameters.values['excite.command_subscribers']
+        self._ready = self._command.get_subscription_count() >= need
+        return self._ready
+
     def _on_force(self, data: bytes) -> None:
-        self._send(self.loop.on_force(cdr.stamp(data), cdr.wrench_force(data, self.axis)))
+        if self._connected():
+            self._send(self.loop.on_force(cdr.stamp(data), cdr.wrench_force(data, self.axis)))
 
     def _on_state(self, data: bytes) -> None:
-        position, velocity = cdr.joint_state_values(data)
-        self._send(self.loop.on_state(cdr.stamp(data), position, velocity))
+        if self._connected():
+            position, velocity = cdr.joint_state_values(data)
+            self._send(self.loop.on_state(cdr.stamp(data), position, velocity))
 
     def _send(self, answers: list[ExciteAnswer]) -> None:
         for answer in answers:
