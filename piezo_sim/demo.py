@@ -12,6 +12,7 @@ The main job: every paper scenario with every controller through the ROS nodes, 
 5. the sensor sensitivity study (:mod:`piezo_sim.sensitivity`, offline; reduced grid unless
    ``--full-sensitivity``);
 6. a reduced robustness study (:mod:`piezo_sim.robustness`, offline, a process pool);
+7. the identification of the stage from its own bags (:mod:`piezo_sim.ident_report`);
 
 and writes ``<out>/index.md`` with the tables and figures, after checking that the numbers
 from the bags equal the offline ones. A second run replaces ``<out>`` entirely.
@@ -77,7 +78,7 @@ def agreement(ros: Sequence[dict[str, Any]], offline: Sequence[dict[str, Any]]) 
 def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[Path],
                  sweep: list[dict] | None, runs: list[dict], duration: float,
                  worst: float, study: list[dict] | None = None,
-                 robustness: Sequence[str] = ()) -> Path:
+                 robustness: Sequence[str] = (), extra: Sequence[str] = ()) -> Path:
     """Write ``<out>/index.md`` and return its path."""
     lines = [
         '# piezo_force_control: paper scenarios through the ROS nodes', '',
@@ -124,6 +125,7 @@ def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[
         lines += [f'- {line}' for line in sensitivity.breakdown(study)]
         lines += ['', '![sensitivity](sensitivity.png)', '']
     lines += list(robustness)
+    lines += list(extra)
     path = out / 'index.md'
     path.write_text('\n'.join(lines), encoding='utf-8')
     return path
@@ -147,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
                         'robustness study (0: skip it; 1000 with --robustness-duration 2: full)')
     parser.add_argument('--robustness-duration', type=float, default=0.5,
                         help='sim time per robustness run (s)')
+    parser.add_argument('--no-identify', action='store_true',
+                        help='skip the identification section')
     args = parser.parse_args(argv)
     scenarios = tuple(args.scenario or SCENARIOS)
     controllers = tuple(args.controller or CONTROLLERS)
@@ -156,14 +160,14 @@ def main(argv: list[str] | None = None) -> int:
     (out / 'bags').mkdir(parents=True)
     start = time.monotonic()
 
-    _say(f'[1/6] offline runner: {len(scenarios) * len(controllers)} runs')
+    _say(f'[1/7] offline runner: {len(scenarios) * len(controllers)} runs')
     # The node runs reproduce the paper: its ideal sensors (the sensitivity study and the
     # rate sweep cover the realistic ones).
     sensors = (ideal_sensors(),)
     offline = run_all(scenarios, controllers, args.duration, sensors)
     (out / 'offline.json').write_text(json.dumps(offline, indent=2) + '\n', encoding='utf-8')
 
-    _say(f'[2/6] ROS nodes in lockstep with bag_recorder ({args.duration:g} s sim each)')
+    _say(f'[2/7] ROS nodes in lockstep with bag_recorder ({args.duration:g} s sim each)')
     runs, bags, failed = [], [], []
     total = len(scenarios) * len(controllers)
     for scenario in scenarios:
@@ -183,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 failed.append(name)
 
-    _say('[3/6] evaluate the bags')
+    _say('[3/7] evaluate the bags')
     evaluated = evaluate(bags, str(out / 'figures'))
     for error in evaluated['errors']:
         _say(f'      {error}')
@@ -192,26 +196,31 @@ def main(argv: list[str] | None = None) -> int:
 
     sweep = study = None
     if not args.no_sweep:
-        _say('[4/6] control-rate sweep (offline; re-tunes PI at each rate)')
+        _say('[4/7] control-rate sweep (offline; re-tunes PI at each rate)')
         sweep = rate_sweep.sweep(progress=False)
         rate_sweep.plot(sweep, str(out / 'rate_sweep.png'))
         grid = 'full' if args.full_sensitivity else 'reduced'
-        _say(f'[5/6] sensor sensitivity study (offline, {grid} grid)')
+        _say(f'[5/7] sensor sensitivity study (offline, {grid} grid)')
         study = sensitivity.study(grid)
         sensitivity.plot(study, str(out / 'sensitivity.png'))
         (out / 'sensitivity.json').write_text(json.dumps(study, indent=2) + '\n',
                                               encoding='utf-8')
     robustness: list[str] = []
     if args.robustness_runs > 0:
-        _say(f'[6/6] robustness study: {args.robustness_runs} stages x {len(MODES)} controllers')
+        _say(f'[6/7] robustness study: {args.robustness_runs} stages x {len(MODES)} controllers')
         robustness = robustness_report.section(out, args.robustness_runs,
                                                args.robustness_duration)
+    extra, identified = [], True
+    if not args.no_identify:
+        from piezo_sim.ident_report import section
+        _say('[7/7] identify the stage from excitation bags (through the nodes)')
+        extra, identified = section(out, _say)
     report = write_report(out, offline, ros, evaluated['figures'], sweep, runs, args.duration,
-                          worst, study, robustness)
+                          worst, study, robustness, extra)
     print(table.markdown(ros))
     print(f'\nbags vs offline runner: largest relative difference {worst:.1e}')
     print(f'report: {report}  ({time.monotonic() - start:.0f} s)')
-    if failed or evaluated['errors'] or worst > 1e-6:
+    if failed or evaluated['errors'] or worst > 1e-6 or not identified:
         _say(f'demo: FAILED runs {failed}, evaluation errors {len(evaluated["errors"])}, '
              f'disagreement {worst:.3g}')
         return 1
