@@ -7,7 +7,9 @@ typestore, so this works on a machine without ROS.
 * :func:`read_trace`: a bag of the system's topics (``bag_recorder``, ``ros2 bag record``) as a
   Trace. The time base is the ``force`` header stamps; every per-step message carries the
   stamp of its step (``piezo_force_control.protocol``), so each signal is matched to its
-  sample by stamp, in lockstep and in real time alike. A step the plant sent twice (same
+  sample by stamp, in lockstep and in real time alike. Position and velocity are the
+  simulator's ground truth (``sim/joint_states``) where the bag has it, else what the stage
+  measured (``joint_states``), as the offline runner's trace holds them. A step the plant sent twice (same
   stamp) is kept once; a sample without a message of a topic gives NaN there.
 * :func:`write_trace`: a Trace as such a bag (tests, examples, replay with ``ros2 bag play``).
 * :func:`salvage`: the readable part of an MCAP bag whose recorder was killed (no summary, no
@@ -181,7 +183,10 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     stamps = np.asarray(sorted(forces), dtype=np.int64)
     force = np.asarray([forces[stamp][0] for stamp in stamps.tolist()])
     aligned: dict[str, np.ndarray] = {}
+    truth = by_stamp[topic_name(topics.SIM_JOINT_STATES, namespace)]
     for signal, topic, position in _SIGNALS:
+        if topic is topics.JOINT_STATES and truth:
+            topic = topics.SIM_JOINT_STATES  # the true state where the simulator gives it
         rows = by_stamp[topic_name(topic, namespace)]
         aligned[signal] = np.asarray([rows[stamp][position] if stamp in rows else math.nan
                                       for stamp in stamps.tolist()])
