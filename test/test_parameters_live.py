@@ -62,7 +62,11 @@ def _change_parameters(probe, marks):
 
 
 def test_gains_setpoint_and_mode_change_at_run_time(tmp_path):
-    probe = Probe(record=('sim/contact_force',), sensors_subscribed=True)
+    # The probe plays the recorder's flow control, so that the plant never runs further ahead
+    # than the probe's queues hold (without it a loaded machine lost ground-truth samples).
+    probe = Probe(record=('sim/contact_force', 'force'), sensors_subscribed=True,
+                  flow_control=True)
+    probe.start_flow()
     marks = {'period_ns': int(round(1e9 / params.defaults(params.NODE_PLANT)['control_rate'])),
              'ended': threading.Event()}
     failures = []
@@ -80,7 +84,8 @@ def test_gains_setpoint_and_mode_change_at_run_time(tmp_path):
     try:
         result = bringup.run('deviation_20', 'proposed', 1.0, log_dir=str(tmp_path),
                              startup_timeout=60, run_timeout=180,
-                             overrides={params.NODE_PLANT: ['startup_subscribers:=3']})
+                             overrides={params.NODE_PLANT: ['startup_subscribers:=3',
+                                                            'wait_for_recorder:=true']})
     finally:
         marks['ended'].set()
         worker.join(STEP_TIMEOUT)

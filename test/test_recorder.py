@@ -158,7 +158,7 @@ def test_sigint_mcap_every_message_twice_readable(tmp_path):
     trace = bagio.read_trace(bag, setpoint=0.05)
     assert len(trace) == steps and trace.meta['scenario'] == 'nominal'
     assert trace.voltage[7] == value_of(7, NAMES.index('/command'))
-    assert trace.position[7] == value_of(7, NAMES.index('/joint_states'))
+    assert trace.position[7] == value_of(7, NAMES.index('/sim/joint_states'))  # the truth
 
 
 def test_sigterm_sqlite3_in_a_namespace(tmp_path):

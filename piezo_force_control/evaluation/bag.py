@@ -8,9 +8,10 @@ typestore, so this works on a machine without ROS.
   Trace. The time base is the ``force`` header stamps; every per-step message carries the
   stamp of its step (``piezo_force_control.protocol``), so each signal is matched to its
   sample by stamp, in lockstep and in real time alike. Position and velocity are the
-  simulator's ground truth (``sim/joint_states``) where the bag has it, else what the stage
-  measured (``joint_states``), as the offline runner's trace holds them. A step the plant sent twice (same
-  stamp) is kept once; a sample without a message of a topic gives NaN there.
+  simulator's ground truth (``sim/joint_states``) where the bag has it, else what the
+  stage measured (``joint_states``), as the offline runner's trace holds them. A step the
+  plant sent twice (same stamp) is kept once; a sample without a message of a topic gives
+  NaN there.
 * :func:`write_trace`: a Trace as such a bag (tests, examples, replay with ``ros2 bag play``).
 * :func:`salvage`: the readable part of an MCAP bag whose recorder was killed (no summary, no
   metadata.yaml) as a proper bag.
