@@ -19,10 +19,8 @@ from piezo_force_control.discrete_law import DiscreteRobustController
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.modes import MODES  # noqa: F401 (re-exported: the one list of modes)
 from piezo_force_control.safety import SlewLimiter
-
-MODES = ('proposed', 'impedance', 'pi', 'adrc', 'proposed_discrete')
-"""Names of the control laws, as the ``mode`` parameter spells them."""
 
 
 def sat(value: float) -> float:

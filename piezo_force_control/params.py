@@ -16,6 +16,7 @@ import math
 import os
 from typing import Any, Union
 
+from piezo_force_control.modes import MODES
 import yaml
 
 ParamValue = Union[bool, int, float, str, list]
@@ -249,7 +250,7 @@ OBSERVER: tuple[ParamSpec, ...] = (
 
 CONTROLLER: tuple[ParamSpec, ...] = (
     _p('mode', 'proposed', '', 'Control law',
-       choices=('proposed', 'impedance', 'pi', 'adrc', 'proposed_discrete')),
+       choices=MODES),
     _p('force_setpoint', 0.05, 'N', 'Desired force F_d until a force_setpoint message arrives'),
     _p('desired_mass', 0.01, 'kg', 'Desired impedance mass M_c (eq. 19)', low=0.0,
        low_open=True),

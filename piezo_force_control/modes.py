@@ -1,0 +1,4 @@
+"""The names of the control laws, as the ``mode`` parameter spells them (the one list)."""
+
+MODES = ('proposed', 'impedance', 'pi', 'adrc', 'proposed_discrete')
+"""Paper's robust law, impedance only, PI baseline, ADRC baseline, discrete delay-aware form."""
