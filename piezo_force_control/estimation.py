@@ -28,14 +28,11 @@ from typing import Any
 
 import numpy as np
 from piezo_force_control.model import ActuatorModel
-from piezo_force_control.zoh import EffortDelay, zoh_model, ZohModel
+from piezo_force_control.zoh import EffortDelay, whole_periods, zoh_model, ZohModel
 from scipy.linalg import solve_discrete_are
 
 KINDS = ('kalman', 'difference', 'measured')
 """Names of the estimators, as the parameter ``estimator.kind`` spells them."""
-
-_PERIOD_TOLERANCE = 0.01
-"""A step whose dt is within this fraction of the design period uses the design matrices."""
 
 
 def kalman_design(zoh: ZohModel, position_noise: float, force_noise: float,
@@ -154,8 +151,7 @@ class StateEstimator:
                    int(values.get('transport_delay', 0)))
 
     def _design_for(self, dt: float) -> tuple[ZohModel, np.ndarray, np.ndarray]:
-        if abs(dt - self.period) <= _PERIOD_TOLERANCE * self.period:
-            dt = self.period
+        dt = whole_periods(dt, self.period)  # jitter ignored: one design per whole period
         design = self._designs.get(dt)
         if design is None:
             zoh = zoh_model(self.model, dt)

@@ -100,17 +100,24 @@ class EffortDelay:
         return list(self._line)[1:]
 
 
-PERIOD_TOLERANCE = 0.01
-"""A step whose dt is within this fraction of the design period uses the design period."""
+def whole_periods(dt: float, period: float) -> float:
+    """
+    Return ``dt`` (s) rounded to a whole number (>= 1) of control periods (s).
+
+    Samples come from a periodic timer: a dt off the period is jitter of the stamps, and a
+    missed sample is a whole period more. Designs are made (and cached) for whole periods
+    only, so that every node computes with the same numbers and a jittery real-time loop does
+    not solve a new discretisation at every sample.
+    """
+    return period * max(1, round(dt / period)) if math.isfinite(dt) else period
 
 
 class ZohDesign:
     """
     ZOH models of one actuator model, at the design period and at other periods seen.
 
-    A dt within :data:`PERIOD_TOLERANCE` of the design period (timer jitter) uses the design
-    period's model, so that every node computes with the same numbers; another dt (a missed
-    sample) gets its own model, cached.
+    A dt is taken as a whole number of periods (:func:`whole_periods`: timer jitter is
+    ignored, a missed sample is a period more); each gets its model once, cached.
 
     Parameters
     ----------
@@ -129,8 +136,7 @@ class ZohDesign:
 
     def at(self, dt: float) -> ZohModel:
         """Return the ZOH model for a step of ``dt`` (s)."""
-        if abs(dt - self.period) <= PERIOD_TOLERANCE * self.period:
-            dt = self.period
+        dt = whole_periods(dt, self.period)
         zoh = self._cache.get(dt)
         if zoh is None:
             zoh = self._cache[dt] = zoh_model(self.model, dt)
