@@ -3,10 +3,13 @@
 # of transport delay. Used by `bringup --realtime` and benchmarks/bench_nodes.py.
 #
 # The paper's continuous form is unstable here (its sampled k x cancellation diverges for
-# omega_n dt = 2.2 at 1 kHz, and the delay adds to it), so this file runs the discrete,
-# delay-aware form (mode proposed_discrete with observer_form zoh, DEVELOPERS.md) with the gains
-# of piezo_sim.runner.discrete_overrides(1000). The PI baseline is one parameter away
-# (`mode: pi`), with the gains `tune(rate=1000, delay=1)` (piezo_sim/tuning.py) finds.
+# omega_n dt = 2.2 at 1 kHz, and the delay adds to it). The discrete, delay-aware form (mode
+# proposed_discrete with observer_form zoh, DEVELOPERS.md, gains of
+# piezo_sim.runner.discrete_overrides(1000)) is stable offline with one period of delay, but
+# through the nodes a quarter of the answers come later than one period and it trips the force
+# limit within a second (README, "Known limits"). So this file runs the PI baseline, with the
+# gains `tune(rate=1000, delay=1)` (piezo_sim/tuning.py) finds; the discrete form is one
+# parameter away (`mode: proposed_discrete`) and its observer and gains are set below.
 /**:
   ros__parameters:
     control_rate: 1000.0
@@ -18,7 +21,7 @@ disturbance_observer:
     observer_gain: 10000.0
 force_controller:
   ros__parameters:
-    mode: proposed_discrete
+    mode: pi
     desired_damping: 100.0
     sliding_gain: 900.0
     switching_gain: 0.0

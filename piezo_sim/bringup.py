@@ -26,8 +26,10 @@ import argparse
 from collections.abc import Sequence
 import ctypes
 from dataclasses import dataclass, field
+import math
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -86,10 +88,22 @@ def _raise_stop(signum: int, frame: object) -> None:
     raise Stop(signal.Signals(signum).name)
 
 
-def latched_faults(log_text: str) -> list[str]:
-    """Return the reasons of every fault the controller's log says latched."""
-    return [line.split(FAULT_MARK, 1)[1].split('; commanding')[0]
-            for line in log_text.splitlines() if FAULT_MARK in line]
+def latched_faults(log_text: str, before: float = math.inf) -> list[str]:
+    """
+    Return the reasons of the faults the controller's log says latched before ``before``.
+
+    ``before`` is a system time (s), compared with the ROS log stamp of each line: in real
+    time the controller's watchdog rightly finds the samples stale once the plant has ended
+    the run, which is no fault of the run.
+    """
+    reasons = []
+    for line in log_text.splitlines():
+        if FAULT_MARK not in line:
+            continue
+        stamp = re.search(r'\[(\d+\.\d+)\]', line)
+        if stamp is None or float(stamp.group(1)) < before:
+            reasons.append(line.split(FAULT_MARK, 1)[1].split('; commanding')[0])
+    return reasons
 
 
 def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> list[str]:
@@ -171,6 +185,7 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
                          params.NODE_EXCITE, params.NODE_PLANT) if n in per_node]
     result = Result(expect_fault=expect_fault)
     procs: dict[str, subprocess.Popen] = {}
+    ended = math.inf  # system time (s) at which the plant ended the run
     logs = []
     start = time.monotonic()
     try:
@@ -195,6 +210,7 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
             if run_timeout is not None and time.monotonic() - start > run_timeout:
                 result.error = f'run did not finish within {run_timeout:g} s'
                 break
+        ended = time.time()
         if plant.returncode == 3:
             result.error = f'the nodes did not connect within {startup_timeout:g} s'
         elif plant.returncode not in (None, 0):
@@ -216,7 +232,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     if log_dir is not None:
         log = Path(log_dir) / f'{params.NODE_CONTROLLER}.log'
         if log.is_file():
-            result.faults = latched_faults(log.read_text(encoding='utf-8', errors='replace'))
+            result.faults = latched_faults(log.read_text(encoding='utf-8', errors='replace'),
+                                           ended)
     return result
 
 
