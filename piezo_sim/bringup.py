@@ -106,6 +106,18 @@ def latched_faults(log_text: str, before: float = math.inf) -> list[str]:
     return reasons
 
 
+def _end_of_run(plant_log: Path) -> float:
+    """Return the log stamp (s) of the plant's end-of-run line, or inf."""
+    if not plant_log.is_file():
+        return math.inf
+    for line in plant_log.read_text(encoding='utf-8', errors='replace').splitlines():
+        if 'end_time' in line or 'real-time:' in line:
+            stamp = re.search(r'\[(\d+\.\d+)\]', line)
+            if stamp is not None:
+                return float(stamp.group(1))
+    return math.inf
+
+
 def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> list[str]:
     """Return the command line that starts ``node`` with params files and ``-p`` arguments."""
     command = [sys.executable, '-m', NODES[node], '--ros-args']
@@ -231,6 +243,7 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
             out.close()
     if log_dir is not None:
         log = Path(log_dir) / f'{params.NODE_CONTROLLER}.log'
+        ended = min(ended, _end_of_run(Path(log_dir) / f'{params.NODE_PLANT}.log'))
         if log.is_file():
             result.faults = latched_faults(log.read_text(encoding='utf-8', errors='replace'),
                                            ended)
@@ -323,7 +336,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_DFL)
-    print(f'{args.scenario} / {mode or "proposed"}: {result.sim_time:.4f} s of sim time in '
+    label = mode or 'mode of the params files'
+    print(f'{args.scenario} / {label}: {result.sim_time:.4f} s of sim time in '
           f'{result.wall_time:.1f} s wall; exit codes {result.returncodes}'
           + (f'; ERROR: {result.error}' if result.error else ''), file=sys.stderr)
     for reason in result.faults:
