@@ -5,6 +5,7 @@ import threading
 import numpy as np
 from piezo_force_control import params
 from piezo_sim import bringup
+from piezo_sim.runner import ideal_sensors
 import pytest
 
 pytest.importorskip('rclpy')
@@ -82,7 +83,10 @@ def test_gains_setpoint_and_mode_change_at_run_time(tmp_path):
     worker = threading.Thread(target=talk, daemon=True)
     worker.start()
     try:
-        result = bringup.run('deviation_20', 'proposed', 1.0, log_dir=str(tmp_path),
+        # The paper's ideal sensors: the checks below pin its physics to 0.1 % of F_d, which a
+        # force sensor's noise (10 uN rms) would blur.
+        result = bringup.run('deviation_20', 'proposed', 1.0, [ideal_sensors()],
+                             log_dir=str(tmp_path),
                              startup_timeout=60, run_timeout=180,
                              overrides={params.NODE_PLANT: ['startup_subscribers:=3',
                                                             'wait_for_recorder:=true']})
