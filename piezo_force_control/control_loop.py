@@ -14,7 +14,9 @@ One lockstep step k (stamps in ns, :mod:`piezo_force_control.protocol`):
 * a latched controller waits for the same inputs, except one older than the watchdog timeout
   (a dead publisher): the safe voltage never waits for that;
 * a re-sent step (force stamped with the step answered last) is answered again with the same
-  command, or the safe one if a fault latched since; nothing is integrated twice;
+  command, or the safe one if a fault latched since; nothing is integrated twice; a re-sent
+  step still waiting for its estimate gets the previous answer again (the observer may have
+  missed it, and then cannot send the estimate the step waits for);
 * duplicates and late messages are dropped and counted.
 
 Real time: a step runs on every complete sample with the newest estimate terms; until every
@@ -32,12 +34,13 @@ from typing import Any
 
 from piezo_force_control.contact import ContactConfig, ContactSupervisor
 from piezo_force_control.controllers import Command, ForceController
+from piezo_force_control.estimation import StateEstimator
 from piezo_force_control.model import Measurement
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.profiles import from_params as profile_from_params
 from piezo_force_control.profiles import Profile
 from piezo_force_control.protocol import Arrival, StepBook
-from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT
+from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT, WATCHED
 
 SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
@@ -100,7 +103,15 @@ class ControlLoop:
         self.lockstep: bool = bool(values['lockstep'])
         self.period: float = 1.0 / float(values['control_rate'])  # s
         self.controller = ForceController.from_params(values)
-        self.safety = SafetySupervisor(SafetyConfig.from_params(values))
+        # The same estimator as the observer's loop, on the same inputs (the estimator.*
+        # parameters are shared); a velocity is watched only where the stage measures one.
+        self.estimator = StateEstimator.from_params(values)
+        self.velocity_measured = values['estimator.kind'] == 'measured'
+        watched = WATCHED if self.velocity_measured else tuple(
+            name for name in WATCHED if name != 'velocity')
+        self.safety = SafetySupervisor(SafetyConfig.from_params(values), watched)
+        self._last_force = math.nan   # F_{k-1} (N), the estimator's input
+        self._last_effort = 0.0       # T_{k-1} (N), the estimator's input
         self.setpoint: float = float(values['force_setpoint'])
         self.profile: Profile | None = profile_from_params(values)
         self.profile_start: int | None = None  # stamp (ns) of the profile's t = 0
@@ -184,6 +195,11 @@ class ControlLoop:
             # The plant re-sent the step: the same answer, or the safe one if latched since.
             command = self._hold() if self.safety.latched else self.last.command
             return answers + [self._send(stamp, command, self.last.estimate)]
+        if arrival is Arrival.DUPLICATE and self.last is not None:
+            # The plant re-sent a step this loop is still waiting on (for the observer's
+            # terms): the answer to the step before again, in case the observer never got it
+            # (then it cannot send those terms). The plant drops it as already applied.
+            return answers + [self.last] + self._try(now)
         return answers + self._try(now)
 
     def on_state(self, stamp: int, position: float, velocity: float,
@@ -191,7 +207,8 @@ class ControlLoop:
         """Take position (m) and velocity (m/s) of the sample stamped ``stamp`` (ns)."""
         sampled = self._sampled(stamp, now)
         answers = self._observe('position', position, sampled)
-        answers += self._observe('velocity', velocity, sampled)
+        if self.velocity_measured:
+            answers += self._observe('velocity', velocity, sampled)
         self.book.put('state', stamp, (position, velocity))
         return answers + self._try(now)
 
@@ -223,7 +240,7 @@ class ControlLoop:
         watchdog = self.safety.watchdog
         ages = watchdog.ages(now)
         fresh = {name: ages[name] <= watchdog.timeout for name in ages}
-        parts = _SAMPLE if fresh['position'] and fresh['velocity'] else _FORCE
+        parts = _SAMPLE if fresh['position'] and fresh.get('velocity', True) else _FORCE
         return fresh[ESTIMATE], parts
 
     def _try(self, now: float) -> list[Answer]:
@@ -243,23 +260,34 @@ class ControlLoop:
         inputs = self.book.take(stamp)
         for old in [s for s in self._terms if s < stamp]:
             del self._terms[old]
+        dt = self.period
+        if not self.lockstep and previous is not None:
+            dt = (stamp - previous) * 1e-9
+            if not 0.0 < dt < math.inf:
+                dt = self.period
+        state = inputs.get('state')
+        if state is not None:  # every step the observer's loop takes too: same estimates
+            state = self.estimator.step(state[0], self._last_force, self._last_effort, dt,
+                                        state[1])
+            self._last_force = inputs['force']
+        answers = self._step(stamp, inputs['force'], state, terms, dt, now)
+        self._last_effort = answers[0].command.effort
+        return answers
+
+    def _step(self, stamp: int, force: float, state: tuple[float, float] | None,
+              terms: EstimateTerms | None, dt: float, now: float) -> list[Answer]:
         safety = self.safety
         if not safety.latched and not self.lockstep and (terms is None or not safety.armed):
             # Real-time start-up: no control before every input has arrived once.
             return [self._send(stamp, self._hold(), 0.0)]
         if not safety.latched and safety.check_step(now) is not None:
             self._notify('error', self._latched_text())
-        if safety.latched:
+        if safety.latched or state is None:
             return [self._send(stamp, self._hold(), 0.0)]
-        position, velocity = inputs['state']
+        position, velocity = state
         estimate = 0.0 if terms is None else terms.at(velocity)
-        dt = self.period
-        if not self.lockstep and previous is not None:
-            dt = (stamp - previous) * 1e-9
-            if not 0.0 < dt < math.inf:
-                dt = self.period
         self.setpoint = self.profile_setpoint(stamp)
-        command = self._control(Measurement(position, velocity, inputs['force']), estimate, dt)
+        command = self._control(Measurement(position, velocity, force), estimate, dt)
         return [self._send(stamp, command, estimate if command is not None else 0.0)]
 
     def retract(self) -> str:

@@ -14,13 +14,13 @@ from dataclasses import dataclass
 import math
 from typing import Any, Protocol
 
+from piezo_force_control.adrc import ActiveDisturbanceRejectionController
+from piezo_force_control.discrete_law import DiscreteRobustController
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.modes import MODES  # noqa: F401 (re-exported: the one list of modes)
 from piezo_force_control.safety import SlewLimiter
-
-MODES = ('proposed', 'impedance', 'pi', 'proposed_2dof')
-"""Names of the control laws, as the ``mode`` parameter spells them."""
 
 
 def sat(value: float) -> float:
@@ -322,6 +322,10 @@ class ForceController:
             'impedance': impedance,
             'pi': PIForceController(values['pi.proportional_gain'], values['pi.integral_gain'],
                                     values['pi.antiwindup_gain']),
+            'adrc': ActiveDisturbanceRejectionController(values['adrc.controller_bandwidth'],
+                                                         values['adrc.observer_bandwidth'],
+                                                         values['adrc.input_gain']),
+            'proposed_discrete': DiscreteRobustController.from_params(values),
         }
         from piezo_force_control.two_dof import TwoDofController  # it builds on this module
         laws['proposed_2dof'] = TwoDofController.from_params(model, values)
@@ -359,9 +363,13 @@ class ForceController:
         # From here on nothing can raise: plain assignments of values built above.
         self.model = impedance.model = fresh.model
         for law, new in ((impedance, fresh.laws['impedance']), (robust, fresh.laws['proposed']),
-                         (pi, fresh.laws['pi'])):
+                         (pi, fresh.laws['pi']),
+                         (self.laws['proposed_discrete'], fresh.laws['proposed_discrete'])):
             law.__dict__.update({key: value for key, value in vars(new).items()
                                  if key in law.GAINS})
+        adrc = self.laws['adrc']
+        adrc.__dict__.update({key: value for key, value in vars(fresh.laws['adrc']).items()
+                              if key in ActiveDisturbanceRejectionController.GAINS})
         robust.impedance = impedance
         two_dof, fresh_two_dof = self.laws['proposed_2dof'], fresh.laws['proposed_2dof']
         for (part, names), (new_part, _) in zip(two_dof.gain_parts(),  # type: ignore[attr-defined]

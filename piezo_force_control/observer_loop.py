@@ -15,11 +15,15 @@ critical path (the controller completes ``d_hat[k+1] = z1 + L m x'[k+1]``).
   good sample (velocity gain 0), so the loop still gets one answer per step; at the next good
   sample the gap is bridged period by period with the last good sample held and the efforts
   that were applied (an outage longer than :data:`MAX_BRIDGED_PERIODS` is not bridged).
-* A re-sent step (force stamped with the step answered last) is answered again.
+* A re-sent step is answered again: if it was answered, with the same terms; if it is still
+  waiting for its command, with the terms of the step before (the controller may have missed
+  them: a restarted controller whose subscription matched late would wait for ever).
 * A non-finite estimate of its own restarts the observer from ``d_hat = 0``.
 
-The period of each Euler step is the control period, in real time too (the next sample's
-time is not known when the terms are sent).
+Position and velocity come from the state estimator (:mod:`piezo_force_control.estimation`),
+the same one the controller's loop runs on the same inputs, so both see the same x_hat, v_hat.
+The period of each observer step is the control period, in real time too (the next sample's
+time is not known when the terms are sent); the estimator takes the stamps' difference.
 """
 
 from __future__ import annotations
@@ -29,8 +33,10 @@ from dataclasses import dataclass, field
 import math
 from typing import Any
 
+from piezo_force_control.estimation import StateEstimator
 from piezo_force_control.model import Measurement
-from piezo_force_control.observer import DisturbanceObserver, EstimateTerms
+from piezo_force_control.observer import EstimateTerms
+from piezo_force_control.observer_zoh import observer_from_params
 from piezo_force_control.protocol import Arrival, StepBook
 
 MAX_BRIDGED_PERIODS = 1000
@@ -62,7 +68,14 @@ class ObserverLoop:
 
     def __init__(self, values: Mapping[str, Any]) -> None:
         self.period: float = 1.0 / float(values['control_rate'])  # s
-        self.observer = DisturbanceObserver.from_params(values)
+        self.lockstep: bool = bool(values['lockstep'])
+        self.observer = observer_from_params(values)  # eq. 33, or its ZOH form
+        # The same estimator as the controller's loop, on the same inputs (shared parameters).
+        self.estimator = StateEstimator.from_params(values)
+        self.velocity_measured = values['estimator.kind'] == 'measured'
+        self._last_force = math.nan   # F_{k-1} (N), the estimator's input
+        self._last_effort = 0.0       # T_{k-1} (N), the estimator's input
+        self._last_stamp: int | None = None
         self.book = StepBook(STEP)
         self.health = Health()
         self.held_total = 0
@@ -77,8 +90,12 @@ class ObserverLoop:
 
     def on_force(self, stamp: int, force: float) -> list[tuple[int, EstimateTerms]]:
         """Take the ``force`` (N) of the sample stamped ``stamp`` (ns)."""
-        if self.book.put('force', stamp, force) is Arrival.ANSWERED and self.last is not None:
-            return [self.last]  # a re-sent step: the same answer again
+        arrival = self.book.put('force', stamp, force)
+        if arrival in (Arrival.ANSWERED, Arrival.DUPLICATE) and self.last is not None:
+            # A re-sent step: the same answer again if it was this step, else the answer to
+            # the step before, which the controller may not have got (a restarted controller
+            # whose subscription matched too late waits for it).
+            return [self.last]
         return self._try()
 
     def on_state(self, stamp: int, position: float,
@@ -97,12 +114,24 @@ class ObserverLoop:
         if stamp is None:
             return []
         inputs = self.book.take(stamp)
-        position, velocity = inputs['state']
-        measurement = Measurement(position, velocity, inputs['force'])
-        effort = inputs['command']
-        bad = [name for name, value in (('force', measurement.force), ('position', position),
-                                        ('velocity', velocity), ('effort', effort))
-               if not math.isfinite(value)]
+        dt = self.period
+        if not self.lockstep and self._last_stamp is not None:
+            dt = (stamp - self._last_stamp) * 1e-9
+            if not 0.0 < dt < math.inf:
+                dt = self.period
+        self._last_stamp = stamp
+        force, effort = inputs['force'], inputs['command']
+        measured_position, measured_velocity = inputs['state']
+        position, velocity = self.estimator.step(measured_position, self._last_force,
+                                                 self._last_effort, dt, measured_velocity)
+        self._last_force, self._last_effort = force, effort
+        measurement = Measurement(position, velocity, force)
+        # The raw inputs decide (the estimator holds its estimate on a non-finite one); a
+        # velocity counts only where the stage measures one.
+        raw_velocity = measured_velocity if self.velocity_measured else velocity
+        bad = [name for name, value in (('force', force), ('position', measured_position),
+                                        ('velocity', raw_velocity), ('effort', effort))
+               if not (math.isfinite(value) and (name != 'position' or math.isfinite(position)))]
         if bad:
             terms = self._hold(bad, effort)
         else:

@@ -16,6 +16,7 @@ import math
 import os
 from typing import Any, Union
 
+from piezo_force_control.modes import MODES
 import yaml
 
 ParamValue = Union[bool, int, float, str, list]
@@ -24,6 +25,8 @@ NODE_PLANT = 'plant_sim'
 NODE_OBSERVER = 'disturbance_observer'
 NODE_CONTROLLER = 'force_controller'
 NODE_RECORDER = 'bag_recorder'
+NODE_BRIDGE = 'stage_bridge'
+NODE_EXCITE = 'excite'
 
 
 class ParameterError(ValueError):
@@ -136,6 +139,26 @@ SHARED: tuple[ParamSpec, ...] = (
     _p('model.damping', _DAMPING, 'N s/m', 'Identified viscous damping c', low=0.0),
     _p('model.stiffness', _STIFFNESS, 'N/m', 'Identified stiffness k (also T/k -> H^-1)',
        low=0.0, low_open=True),
+    # Transport delay and state estimation (piezo_force_control/estimation.py): shared, so that
+    # the observer and the controller run the same estimator on the same inputs.
+    _p('transport_delay', 0, 'periods', 'Control periods between the sample a command is '
+       'computed from and the period it is applied over (0: lockstep, 1: real time); the '
+       'estimator, observer_form zoh and mode proposed_discrete account for it, the offline '
+       'runner applies it', low=0, high=10, read_only=True),
+    _p('estimator.kind', 'kalman', '', 'Position/velocity estimate fed to the observer and the '
+       'laws: kalman (steady-state Kalman filter on the ZOH m-c-k model with a disturbance '
+       'state), difference (backward difference + first-order low-pass), measured (the '
+       'sensor\'s own velocity; needs sensor.velocity_measured)',
+       choices=('kalman', 'difference', 'measured'), read_only=True),
+    _p('estimator.position_noise', 0.5e-9, 'm', 'Kalman: position-sensor noise assumed '
+       '(standard deviation, incl. quantisation)', low=1e-15, high=1e-3, read_only=True),
+    _p('estimator.force_noise', 1e-5, 'N', 'Kalman: force-sensor noise assumed (standard '
+       'deviation), enters as input noise', low=0.0, high=10.0, read_only=True),
+    _p('estimator.disturbance_rate', 1.0, 'N/s^0.5', 'Kalman: random-walk intensity of the '
+       'lumped disturbance state (larger: faster disturbance tracking, noisier velocity)',
+       low=1e-6, high=1e6, read_only=True),
+    _p('estimator.bandwidth', 2000.0, 'Hz', 'Difference: cut-off of the first-order low-pass '
+       'on the backward-difference velocity', low=1.0, high=1e6, read_only=True),
 )
 
 
@@ -202,8 +225,19 @@ PLANT: tuple[ParamSpec, ...] = (
        'Force whose steady control input sizes disturbance.relative_amplitude', low=0.0),
     _p('disturbance.frequency', 0.0, 'Hz', 'Harmonic input disturbance frequency', low=0.0),
     _p('disturbance.phase', 0.0, 'rad', 'Harmonic input disturbance phase'),
-    _p('sensor.force_noise', 0.0, 'N', 'Force-sensor white noise (standard deviation)', low=0.0),
-    _p('sensor.force_bias', 0.0, 'N', 'Force-sensor offset'),
+    _p('sensor.force_noise', 1e-5, 'N', 'Force-sensor white noise (standard deviation)',
+       low=0.0, high=10.0),
+    _p('sensor.force_bias', 0.0, 'N', 'Force-sensor offset', low=-10.0, high=10.0),
+    _p('sensor.force_bandwidth', 0.0, 'Hz', 'Force-sensor first-order bandwidth (0: none)',
+       low=0.0, high=1e6),
+    _p('sensor.position_noise', 0.5e-9, 'm', 'Position-sensor white noise (standard '
+       'deviation)', low=0.0, high=1e-3),
+    _p('sensor.position_resolution', 0.4e-9, 'm', 'Position-sensor quantisation step (0: '
+       'none)', low=0.0, high=1e-3),
+    _p('sensor.delay', 0, 'periods', 'Measurement delay: a sample shows the sensors of this '
+       'many control periods earlier', low=0, high=100),
+    _p('sensor.velocity_measured', False, '', 'The stage measures velocity (exactly); false: '
+       'the measured velocity is NaN (not measured)'),
     # Time-varying scenario elements (piezo_sim/disturbances.py); empty: none.
     _p('disturbance.harmonic_amplitudes', [], 'N', 'Extra input harmonics: amplitudes A_i',
        low=0.0),
@@ -230,11 +264,14 @@ PLANT: tuple[ParamSpec, ...] = (
 OBSERVER: tuple[ParamSpec, ...] = (
     _p('observer_gain', 8000.0, '1/s', 'Disturbance-observer bandwidth L (eq. 33)',
        low=0.0, low_open=True),
+    _p('observer_form', 'continuous', '', 'continuous: the paper\'s eq. 33 (forward Euler); '
+       'zoh: its discrete form on the zero-order-hold model, aware of transport_delay',
+       choices=('continuous', 'zoh')),
 )
 
 CONTROLLER: tuple[ParamSpec, ...] = (
     _p('mode', 'proposed', '', 'Control law',
-       choices=('proposed', 'impedance', 'pi', 'proposed_2dof')),
+       choices=MODES),
     _p('force_setpoint', 0.05, 'N', 'Desired force F_d until a force_setpoint message arrives'),
     _p('desired_mass', 0.01, 'kg', 'Desired impedance mass M_c (eq. 19)', low=0.0,
        low_open=True),
@@ -258,6 +295,14 @@ CONTROLLER: tuple[ParamSpec, ...] = (
     _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
     _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
     _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),
+    # LADRC baseline (piezo_force_control/adrc.py); tuned values in config/adrc_tuned.yaml.
+    _p('adrc.controller_bandwidth', 2000.0, 'rad/s', 'ADRC baseline: force-loop bandwidth '
+       'omega_c; below adrc.observer_bandwidth and 1 / control period', low=0.0, low_open=True),
+    _p('adrc.observer_bandwidth', 10000.0, 'rad/s', 'ADRC baseline: extended-state-observer '
+       'bandwidth omega_o (discrete poles exp(-omega_o / control_rate))', low=0.0,
+       low_open=True, high=1.0e6),
+    _p('adrc.input_gain', 1.0e5, '1/s^2', 'ADRC baseline: input gain b0 of F_e\'\' = b0 T + f, '
+       'about k_e / (m + m_e)', low=0.0, low_open=True),
     # Safety layer (piezo_force_control/safety.py).
     _p('force_limit', 0.5, 'N', 'Measured force above which the controller latches a fault and '
        'commands safe_voltage until reset_fault; must exceed force_setpoint', low=0.0,
@@ -299,6 +344,100 @@ CONTROLLER: tuple[ParamSpec, ...] = (
 )
 
 
+BRIDGE: tuple[ParamSpec, ...] = (
+    # stage_bridge (piezo_force_control/hardware/, nodes/bridge_node.py): a real or emulated
+    # stage in real time.
+    _p('driver', 'pi_gcs', '', 'Stage driver: pi_gcs (PI GCS controller over TCP), sim (the '
+       'simulated plant in real time, in process); pi_gcs+netft: force from a Net F/T RDT '
+       'stream',
+       choices=('pi_gcs', 'sim', 'pi_gcs+netft'), read_only=True),
+    _p('control_rate', 1000.0, 'Hz', 'Wall-clock loop rate: one sample read, published and one '
+       'voltage written per period', low=1.0, high=20000.0, read_only=True),
+    _p('axis', 'z', '', 'Axis of the `force` WrenchStamped that carries the contact force',
+       choices=('x', 'y', 'z'), read_only=True),
+    _p('frame_id', 'piezo_tip', '', 'frame_id of the force and joint_states headers',
+       read_only=True),
+    _p('joint_name', 'piezo_axis', '', 'Name of the stage axis in joint_states',
+       read_only=True),
+    _p('voltage_min', -20.0, 'V', 'Lowest voltage the bridge applies; must lie inside the '
+       "device's output range", read_only=True),
+    _p('voltage_max', 120.0, 'V', 'Highest voltage the bridge applies; must lie inside the '
+       "device's output range", read_only=True),
+    _p('safe_voltage', -20.0, 'V', 'Voltage on start, on shutdown, on a device error and when '
+       'no fresh command arrives (default: full retract); inside [voltage_min, voltage_max]',
+       read_only=True),
+    _p('command_timeout', 0.05, 's', 'Watchdog: a command older than this (receipt time) is '
+       'replaced by safe_voltage', low=0.0, low_open=True, high=10.0, read_only=True),
+    _p('duration', 0.0, 's', 'Leave with exit code 0 after this wall time (0: run until a '
+       'signal)', low=0.0, read_only=True),
+    _p('reconnect_attempts', 0, '', 'Reconnections tried after a lost connection before the '
+       'node exits with code 4 (0: exit at once)', low=0, high=1000, read_only=True),
+    _p('reconnect_period', 0.5, 's', 'Wait before each reconnection attempt', low=0.0,
+       high=60.0, read_only=True),
+    _p('host', '127.0.0.1', '', 'pi_gcs: address of the controller', read_only=True),
+    _p('port', 50000, '', 'pi_gcs: TCP port of the controller (PI: 50000)', low=1, high=65535,
+       read_only=True),
+    _p('connect_timeout', 2.0, 's', 'pi_gcs: longest wait for the TCP connection', low=0.0,
+       low_open=True, high=60.0, read_only=True),
+    _p('reply_timeout', 0.2, 's', 'pi_gcs: longest wait for an answer (then the connection '
+       'counts as lost)', low=0.0, low_open=True, high=60.0, read_only=True),
+    _p('stage_axis', '1', '', 'pi_gcs: GCS axis identifier; must be one of SAI?',
+       read_only=True),
+    _p('output_channel', 1, '', 'pi_gcs: piezo output channel of the axis (VMI?/VMA?)',
+       low=1, high=64, read_only=True),
+    _p('position_unit', 'um', '', 'pi_gcs: position unit the controller must report (PUN?)',
+       choices=('um', 'nm', 'mm', 'm'), read_only=True),
+    _p('force_channel', 1, '', 'pi_gcs: analog input line of the force sensor (TAV?)', low=1,
+       high=64, read_only=True),
+    _p('force_gain', 0.1, 'N/V', 'pi_gcs: force = force_gain * TAV? + force_offset',
+       read_only=True),
+    _p('force_offset', 0.0, 'N', 'pi_gcs: force at 0 V on the analog input', read_only=True),
+    _p('netft.host', '127.0.0.1', '', '+netft: address of the Net F/T sensor', read_only=True),
+    _p('netft.port', 49152, '', '+netft: RDT UDP port (ATI: 49152)', low=1, high=65535,
+       read_only=True),
+    _p('netft.axis', 'z', '', '+netft: sensor force component that is the contact force',
+       choices=('x', 'y', 'z'), read_only=True),
+    _p('netft.counts_per_force', 1000000.0, 'counts/N', '+netft: calibration of the RDT '
+       'counts (netftapi2.xml cfgcpf)', low=0.0, low_open=True, read_only=True),
+    _p('netft.bias', 0.0, 'N', '+netft: force subtracted from the sensor value',
+       read_only=True),
+    _p('netft.max_age', 0.01, 's', '+netft: a force older than this is stale and the sample is '
+       'not published', low=0.0, low_open=True, high=10.0, read_only=True),
+    _p('sim.params_file', '', '', 'sim: plant_sim params file of the simulated stage (empty: '
+       "plant_sim's defaults at 10 kHz)", read_only=True),
+)
+
+
+EXCITE: tuple[ParamSpec, ...] = (
+    _p('excite.sine_duration', 3.0, 's', 'Excitation: decaying sine (hysteresis loops) duration',
+       low=0.0, high=3600.0),
+    _p('excite.sine_frequency', 1.0, 'Hz', 'Excitation: decaying sine frequency (keep it far '
+       'below the resonance: quasi-static)', low=0.0, low_open=True, high=100.0),
+    _p('excite.sine_final_fraction', 0.1, '', 'Excitation: sine amplitude at its end as a '
+       'fraction of the half span (linear decay)', low=0.0, high=1.0),
+    _p('excite.step_duration', 0.2, 's', 'Excitation: duration of the steps', low=0.0,
+       high=3600.0),
+    _p('excite.step_hold', 0.025, 's', 'Excitation: hold time of each step level', low=0.0,
+       low_open=True),
+    _p('excite.step_amplitude', 10.0, 'V', 'Excitation: step half height around '
+       'excite.dynamic_offset', low=0.0),
+    _p('excite.dynamic_offset', 50.0, 'V', 'Excitation: voltage the steps and the chirp are '
+       'centred on'),
+    _p('excite.chirp_duration', 1.0, 's', 'Excitation: logarithmic chirp (dynamics) duration',
+       low=0.0, high=3600.0),
+    _p('excite.chirp_start', 20.0, 'Hz', 'Excitation: chirp start frequency', low=0.0,
+       low_open=True),
+    _p('excite.chirp_stop', 2000.0, 'Hz', 'Excitation: chirp stop frequency (above the '
+       'resonance, below control_rate / 2)', low=0.0, low_open=True),
+    _p('excite.chirp_amplitude', 5.0, 'V', 'Excitation: chirp amplitude', low=0.0),
+    _p('excite.command_subscribers', 1, '', 'Excitation: subscribers `command` needs (the plant, '
+       '+1 for a recorder) before the first sample is answered; earlier samples are dropped, '
+       'so a recording starts with the excitation', low=0, high=100, read_only=True),
+    _p('excite.force_limit', 1.0, 'N', 'Excitation: measured force above which the excitation '
+       'latches voltage_min (full retract) for the rest of the run', low=0.0, low_open=True),
+)
+
+
 def _recorder_specs() -> tuple[ParamSpec, ...]:
     from piezo_force_control import topics
     return (
@@ -326,6 +465,9 @@ def _recorder_specs() -> tuple[ParamSpec, ...]:
            read_only=True),
         _p('controller', '', '', 'Controller name written into the bag metadata (custom_data)',
            read_only=True),
+        _p('wait_for_controller', False, '', 'Report ready (recorded_time) only once '
+           "force_controller's mode and setpoint are in the bag metadata (at most 10 s), so "
+           'that a short lockstep run cannot end before', read_only=True),
     )
 
 
@@ -340,6 +482,9 @@ def _build_nodes() -> None:
     NODES[NODE_RECORDER] = _recorder_specs()
     NODES[NODE_CONTROLLER] = (SHARED + AMPLIFIER + CONTROLLER
                               + _hysteresis_specs('Identified (compensation)'))
+    NODES[NODE_BRIDGE] = BRIDGE
+    NODES[NODE_EXCITE] = (tuple(s for s in SHARED if not s.name.startswith('model.'))
+                          + AMPLIFIER + EXCITE)
 
 
 def specs(node: str) -> dict[str, ParamSpec]:
@@ -363,12 +508,23 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
     if 'voltage_min' in values and not values['voltage_min'] < values['voltage_max']:
         raise ParameterError('voltage_min', values['voltage_min'],
                              f'must be below voltage_max = {values["voltage_max"]} V')
-    if node == NODE_OBSERVER:
+    if node == NODE_OBSERVER and values.get('observer_form', 'continuous') == 'continuous':
         limit = 2.0 * rate
         if not values['observer_gain'] < limit:
             raise ParameterError('observer_gain', values['observer_gain'],
                                  f'the discrete observer diverges for L >= 2 * control_rate '
                                  f'= {limit:g} 1/s')
+    if node == NODE_EXCITE:
+        from piezo_force_control.excitation import Excitation
+        nyquist = 0.5 * rate
+        if not values['excite.chirp_stop'] < nyquist:
+            raise ParameterError('excite.chirp_stop', values['excite.chirp_stop'],
+                                 f'must stay below control_rate / 2 = {nyquist:g} Hz')
+        try:
+            Excitation.from_params(values)
+        except ValueError as error:
+            raise ParameterError('excite.dynamic_offset', values['excite.dynamic_offset'],
+                                 str(error))
     if node == NODE_CONTROLLER:
         if not values['force_limit'] > values['force_setpoint']:
             raise ParameterError('force_limit', values['force_limit'],
@@ -388,11 +544,30 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
             raise ParameterError('contact.detect_force', values['contact.detect_force'], reason)
         linear_rate = values['sliding_gain'] + values['switching_gain'] / values['boundary_layer']
         limit = 2.0 * rate
+        if values['mode'] == 'proposed_discrete':
+            from piezo_force_control.discrete_law import discrete_sliding_limit
+            delay = values.get('transport_delay', 0)
+            limit = discrete_sliding_limit(1.0 / rate, delay)
+            if not linear_rate < limit:
+                raise ParameterError('sliding_gain', values['sliding_gain'],
+                                     f'sliding_gain + switching_gain / boundary_layer = '
+                                     f'{linear_rate:g} 1/s must stay below {limit:g} 1/s '
+                                     f'(discrete form, transport_delay {delay}) or the '
+                                     'sliding loop diverges')
         if not linear_rate < limit:
             raise ParameterError('sliding_gain', values['sliding_gain'],
                                  f'sliding_gain + switching_gain / boundary_layer = '
                                  f'{linear_rate:g} 1/s must stay below 2 * control_rate = '
                                  f'{limit:g} 1/s or the sliding loop diverges')
+        _check_adrc(values, rate)
+    if node == NODE_BRIDGE:
+        low, high = values['voltage_min'], values['voltage_max']
+        if not low <= values['safe_voltage'] <= high:
+            raise ParameterError('safe_voltage', values['safe_voltage'],
+                                 f'must lie inside [voltage_min, voltage_max] = '
+                                 f'[{low:g}, {high:g}] V')
+        if values['force_gain'] == 0.0 or not math.isfinite(values['force_gain']):
+            raise ParameterError('force_gain', values['force_gain'], 'must be finite, not 0')
     from piezo_force_control.hysteresis import from_params
     for prefix in ('hysteresis', 'reference_hysteresis'):
         weights = values.get(prefix + '.weights')
@@ -402,6 +577,21 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
             from_params(values, prefix)
         except ValueError as error:
             raise ParameterError(prefix + '.weights', weights, str(error))
+
+
+def _check_adrc(values: Mapping[str, Any], rate: float) -> None:
+    """Bandwidth separation and the discrete loop's bound ``omega_c / control_rate < 1``."""
+    from piezo_force_control.adrc import controller_stability_limit
+    wc = values['adrc.controller_bandwidth']
+    wo = values['adrc.observer_bandwidth']
+    limit = controller_stability_limit(1.0 / rate)
+    if not wc < wo:
+        raise ParameterError('adrc.controller_bandwidth', wc,
+                             f'must stay below adrc.observer_bandwidth = {wo:g} rad/s')
+    if not wc < limit:
+        raise ParameterError('adrc.controller_bandwidth', wc,
+                             f'the discrete ADRC loop diverges for omega_c * period >= 1, '
+                             f'omega_c >= {limit:g} rad/s at control_rate = {rate:g} Hz')
 
 
 def validate(node: str, values: Mapping[str, Any]) -> dict[str, ParamValue]:

@@ -23,9 +23,9 @@ T' then enters eq. 34 unchanged: ``T = T' - d_hat - eta1 S - eta2 sat(S / eps)``
 
 4. k_e_hat starts at the ``proposed_2dof.environment_stiffness`` prior and, with
    ``proposed_2dof.estimator_time`` > 0, follows the object online (:class:`StiffnessEstimator`:
-   exponentially weighted least squares of the force increments on the position and
-   velocity increments while in contact and moving), so M_c, C_c and the reference motion
-   track a stiffening or softening object.
+   exponentially weighted least squares of the force on the position and velocity while in
+   contact and moving), so M_c, C_c and the reference motion track a stiffening or softening
+   object.
 """
 
 from __future__ import annotations
@@ -65,14 +65,22 @@ def impedance_for(stiffness: float, natural_frequency: float,
 
 class StiffnessEstimator:
     """
-    Online object stiffness k_e_hat (N/m) from ``dF = k_e dx + c_e dv`` over sample increments.
+    Online object stiffness k_e_hat (N/m) from ``F = k_e x + c_e x' + b`` over the samples.
 
-    Exponentially weighted least squares of the force increments on the position and velocity
-    increments (the object's damping c_e is estimated alongside, so that it does not bias
-    k_e_hat during fast transients), the weight of a sample decaying with time constant
-    ``time_constant`` (s). Only samples in contact (F above ``min_force``) with ``|dx|``
-    above ``min_step`` (m) count, so a tip at rest or in free space keeps the last estimate;
-    the result is kept inside ``[prior / range_factor, prior * range_factor]``.
+    Exponentially weighted least squares of the force on the position and the velocity, with
+    an intercept ``b = -k_e x_c`` (the contact position is unknown too, and an object pushed
+    away or back moves it), the weight of a sample decaying with time constant
+    ``time_constant`` (s). The object's damping c_e is estimated alongside so that it does not
+    bias k_e_hat during fast transients. Levels, not sample increments, are regressed: a
+    measured position's noise (of the order of a nanometre) is small against the
+    micrometres the tip travels while the force changes, but as large as one sample's
+    increment, which would bias an increment regression toward zero stiffness. Only samples
+    in contact (F above ``min_force``) count; a sample out of contact forgets the data (not the
+    estimate), since the next contact may be on a moved object. The estimate moves only while
+    the weighted spreads of the positions and of the forces exceed ``min_spread`` (m) and
+    ``min_force_spread`` (N): a tip held still (noise alone) keeps the last estimate, and so
+    does a force held constant while the object moves (the tip's motion then says nothing
+    about k_e). The result is kept inside ``[prior / range_factor, prior * range_factor]``.
 
     Parameters
     ----------
@@ -80,8 +88,10 @@ class StiffnessEstimator:
         Initial k_e_hat (N/m), > 0.
     time_constant : float
         Forgetting time constant (s), > 0.
-    min_step : float
-        Smallest position increment (m) that counts.
+    min_spread : float
+        Smallest weighted standard deviation of the positions (m) that informs the estimate.
+    min_force_spread : float
+        Smallest weighted standard deviation of the forces (N) that informs the estimate.
     min_force : float
         Smallest force (N) that counts as contact.
     range_factor : float
@@ -89,11 +99,13 @@ class StiffnessEstimator:
 
     """
 
-    def __init__(self, prior: float, time_constant: float, min_step: float = 1e-10,
-                 min_force: float = 1e-3, range_factor: float = 10.0) -> None:
+    def __init__(self, prior: float, time_constant: float, min_spread: float = 20e-9,
+                 min_force_spread: float = 1e-3, min_force: float = 1e-3,
+                 range_factor: float = 10.0) -> None:
         self.prior = _positive('proposed_2dof.environment_stiffness', prior)
         self.time_constant = _positive('proposed_2dof.estimator_time', time_constant)
-        self.min_step = min_step
+        self.min_spread = min_spread
+        self.min_force_spread = min_force_spread
         self.min_force = min_force
         self.range_factor = range_factor
         self.reset()
@@ -101,28 +113,41 @@ class StiffnessEstimator:
     def reset(self) -> None:
         """Forget the data; the estimate returns to the prior."""
         self.stiffness = self.prior
-        self._last: tuple[float, float, float] | None = None  # (x, x', F)
-        self._sums = [0.0] * 5  # weighted sums of dx^2, dx dv, dv^2, dx dF, dv dF
+        self.forget()
+
+    def forget(self) -> None:
+        """Forget the data, keep the estimate."""
+        self._origin: float | None = None  # x of the first contact sample (m), for conditioning
+        # Weighted sums of 1, x, v, F, x^2, x v, v^2, x F, v F, F^2 (x from the origin).
+        self._sums = [0.0] * 10
 
     def update(self, measurement: Measurement, dt: float) -> float:
         """Take one sample after ``dt`` (s); return k_e_hat (N/m)."""
-        last = self._last
         x, v, force = measurement.position, measurement.velocity, measurement.force
-        self._last = (x, v, force)
-        if last is None or force < self.min_force or last[2] < self.min_force:
+        if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(force)):
             return self.stiffness
-        dx, dv, df = x - last[0], v - last[1], force - last[2]
-        if abs(dx) < self.min_step:
+        if force < self.min_force:
+            if self._origin is not None:
+                self.forget()  # out of contact: the next contact may be on a moved object
             return self.stiffness
+        if self._origin is None:
+            self._origin = x
+        x -= self._origin
         keep = math.exp(-dt / self.time_constant)
         sums = self._sums
-        for i, term in enumerate((dx * dx, dx * dv, dv * dv, dx * df, dv * df)):
+        for i, term in enumerate((1.0, x, v, force, x * x, x * v, v * v, x * force, v * force,
+                                  force * force)):
             sums[i] = keep * sums[i] + term
-        xx, xv, vv, xf, vf = sums
-        determinant = xx * vv - xv * xv
-        if not determinant > 1e-9 * xx * vv:
-            return self.stiffness  # increments not yet independent: keep the estimate
-        estimate = (vv * xf - xv * vf) / determinant  # normal equations, Cramer's rule
+        w, sx, sv, sf, sxx, sxv, svv, sxf, svf, _ = sums
+        mx, mv, mf = sx / w, sv / w, sf / w
+        cxx, cxv, cvv = sxx / w - mx * mx, sxv / w - mx * mv, svv / w - mv * mv
+        cxf, cvf = sxf / w - mx * mf, svf / w - mv * mf
+        cff = sums[9] / w - mf * mf
+        determinant = cxx * cvv - cxv * cxv
+        if not (cxx > self.min_spread ** 2 and cff > self.min_force_spread ** 2
+                and determinant > 1e-6 * cxx * cvv):
+            return self.stiffness  # not informative (yet): keep the estimate
+        estimate = (cvv * cxf - cxv * cvf) / determinant  # normal equations, Cramer's rule
         low, high = self.prior / self.range_factor, self.prior * self.range_factor
         self.stiffness = low if estimate < low else (high if estimate > high else estimate)
         return self.stiffness

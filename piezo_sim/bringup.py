@@ -26,8 +26,10 @@ import argparse
 from collections.abc import Sequence
 import ctypes
 from dataclasses import dataclass, field
+import math
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -44,6 +46,7 @@ NODES = {
     params.NODE_OBSERVER: 'piezo_force_control.nodes.observer_node',
     params.NODE_CONTROLLER: 'piezo_force_control.nodes.controller_node',
     params.NODE_RECORDER: 'piezo_force_control.nodes.recorder_node',
+    params.NODE_EXCITE: 'piezo_force_control.nodes.excite_node',
 }
 """Module of each node; the console script of the same name runs the same ``main``."""
 
@@ -85,10 +88,34 @@ def _raise_stop(signum: int, frame: object) -> None:
     raise Stop(signal.Signals(signum).name)
 
 
-def latched_faults(log_text: str) -> list[str]:
-    """Return the reasons of every fault the controller's log says latched."""
-    return [line.split(FAULT_MARK, 1)[1].split('; commanding')[0]
-            for line in log_text.splitlines() if FAULT_MARK in line]
+def latched_faults(log_text: str, before: float = math.inf) -> list[str]:
+    """
+    Return the reasons of the faults the controller's log says latched before ``before``.
+
+    ``before`` is a system time (s), compared with the ROS log stamp of each line: in real
+    time the controller's watchdog rightly finds the samples stale once the plant has ended
+    the run, which is no fault of the run.
+    """
+    reasons = []
+    for line in log_text.splitlines():
+        if FAULT_MARK not in line:
+            continue
+        stamp = re.search(r'\[(\d+\.\d+)\]', line)
+        if stamp is None or float(stamp.group(1)) < before:
+            reasons.append(line.split(FAULT_MARK, 1)[1].split('; commanding')[0])
+    return reasons
+
+
+def _end_of_run(plant_log: Path) -> float:
+    """Return the log stamp (s) of the plant's end-of-run line, or inf."""
+    if not plant_log.is_file():
+        return math.inf
+    for line in plant_log.read_text(encoding='utf-8', errors='replace').splitlines():
+        if 'end_time' in line or 'real-time:' in line:
+            stamp = re.search(r'\[(\d+\.\d+)\]', line)
+            if stamp is not None:
+                return float(stamp.group(1))
+    return math.inf
 
 
 def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> list[str]:
@@ -106,7 +133,7 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         log_dir: str | None = None, startup_timeout: float = 60.0,
         run_timeout: float | None = None, progress: bool = False,
         overrides: dict[str, Sequence[str]] | None = None, realtime: bool = False,
-        expect_fault: bool = False) -> Result:
+        expect_fault: bool = False, excite: bool = False, contact: bool = False) -> Result:
     """
     Run the system once; see the module docstring.
 
@@ -132,6 +159,11 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         Real-time mode (``config/realtime.yaml``: 1 kHz wall-clock loop, no sim time).
     expect_fault : bool
         A latched controller fault does not fail the run (it is still reported).
+    excite : bool
+        Identification run: ``plant_sim`` + ``excite`` (no observer, no controller), with the
+        object out of reach (``environment.contact_position`` 1 m) unless ``contact``.
+    contact : bool
+        With ``excite``: keep the scenario's object (a contact excitation for k, k_e, c_e).
 
     """
     if realtime:
@@ -146,16 +178,26 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     }
     if bag is not None:
         per_node[params.NODE_RECORDER] = [f'bag_path:={bag}', f'scenario:={scenario}',
-                                          f'controller:={mode or "pi"}']
+                                          f'controller:={mode or "pi"}',
+                                          'wait_for_controller:=true']
         per_node[params.NODE_PLANT] += ['startup_subscribers:=3']
         if not realtime:  # flow control: lockstep waits for the recorder; real time cannot
             per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'recorder_window:=40']
+    if excite:  # plant + excite (+ recorder): one subscriber of force each besides the recorder
+        del per_node[params.NODE_OBSERVER], per_node[params.NODE_CONTROLLER]
+        per_node[params.NODE_EXCITE] = [f'excite.command_subscribers:={1 + (bag is not None)}']
+        per_node[params.NODE_PLANT] += [f'startup_subscribers:={1 + (bag is not None)}']
+        if not contact:
+            per_node[params.NODE_PLANT] += ['environment.contact_position:=1.0']
+        if bag is not None:
+            per_node[params.NODE_RECORDER] += ['scenario:=excite', 'controller:=excite']
     for node, assignments in (overrides or {}).items():
         per_node.setdefault(node, []).extend(assignments)
     order = [n for n in (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,
-                         params.NODE_PLANT) if n in per_node]
+                         params.NODE_EXCITE, params.NODE_PLANT) if n in per_node]
     result = Result(expect_fault=expect_fault)
     procs: dict[str, subprocess.Popen] = {}
+    ended = math.inf  # system time (s) at which the plant ended the run
     logs = []
     start = time.monotonic()
     try:
@@ -180,6 +222,7 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
             if run_timeout is not None and time.monotonic() - start > run_timeout:
                 result.error = f'run did not finish within {run_timeout:g} s'
                 break
+        ended = time.time()
         if plant.returncode == 3:
             result.error = f'the nodes did not connect within {startup_timeout:g} s'
         elif plant.returncode not in (None, 0):
@@ -187,7 +230,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         elif plant.returncode == 0:
             result.sim_time = float(duration)
         if progress:
-            print(f'  {scenario} / {mode}: {result.sim_time:g} s of sim time in '
+            label = 'excite' if excite else f'{scenario} / {mode}'
+            print(f'  {label}: {result.sim_time:g} s of sim time in '
                   f'{time.monotonic() - start:.1f} s', file=sys.stderr)
     except Stop as stopped:
         result.error = f'stopped by {stopped}'
@@ -199,8 +243,10 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
             out.close()
     if log_dir is not None:
         log = Path(log_dir) / f'{params.NODE_CONTROLLER}.log'
+        ended = min(ended, _end_of_run(Path(log_dir) / f'{params.NODE_PLANT}.log'))
         if log.is_file():
-            result.faults = latched_faults(log.read_text(encoding='utf-8', errors='replace'))
+            result.faults = latched_faults(log.read_text(encoding='utf-8', errors='replace'),
+                                           ended)
     return result
 
 
@@ -259,6 +305,10 @@ def main(argv: list[str] | None = None) -> int:
                         help='wall-time limit of the whole run (s)')
     parser.add_argument('--expect-fault', action='store_true',
                         help='a fault latched by the controller does not fail the run')
+    parser.add_argument('--excite', action='store_true',
+                        help='identification run: plant + excite (free space), see identify')
+    parser.add_argument('--contact', action='store_true',
+                        help='with --excite: keep the object (a contact excitation)')
     args = parser.parse_args(argv)
     if args.bag and os.path.exists(args.bag):
         parser.error(f'--bag {args.bag} exists; choose a new path')
@@ -281,11 +331,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = run(args.scenario, mode, args.duration, args.params, args.bag, log_dir,
                      run_timeout=args.timeout, progress=True, overrides=overrides,
-                     realtime=args.realtime, expect_fault=args.expect_fault)
+                     realtime=args.realtime, expect_fault=args.expect_fault,
+                     excite=args.excite, contact=args.contact)
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_DFL)
-    print(f'{args.scenario} / {mode or "proposed"}: {result.sim_time:.4f} s of sim time in '
+    label = mode or 'mode of the params files'
+    print(f'{args.scenario} / {label}: {result.sim_time:.4f} s of sim time in '
           f'{result.wall_time:.1f} s wall; exit codes {result.returncodes}'
           + (f'; ERROR: {result.error}' if result.error else ''), file=sys.stderr)
     for reason in result.faults:

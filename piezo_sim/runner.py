@@ -4,10 +4,13 @@ Offline closed loop: the same step objects the ROS nodes use, wired in one proce
 One control period k (the lockstep order of the ROS nodes, see ``plant_node``):
 
 1. the plant samples its sensors at t_k (stamp t_k);
-2. the controller, with the observer's terms of d_hat_k (sent after step k-1), returns
-   T_k and v_k = H^-1(T_k / k) from sensors_k;
-3. the plant holds v_k over [t_k, t_k+1]; the observer integrates eq. 33 with sensors_k and
-   T_k and returns the terms of d_hat_{k+1}.
+2. the controller's loop estimates (x_hat_k, v_hat_k) from the measured position (and force
+   F_{k-1}, effort T_{k-1}: :mod:`piezo_force_control.estimation`), completes d_hat_k from the
+   observer's terms (sent after step k-1) and returns T_k and v_k = H^-1(T_k / k);
+3. the plant holds v_k over [t_{k+D}, t_{k+D+1}], D = ``transport_delay`` (0: at once, as in
+   lockstep; before the first command arrives it holds its voltage); the observer's loop runs
+   the same estimator on the same inputs, integrates its observer with sample k and T_k and
+   returns the terms of d_hat_{k+1}.
 
 Both loops are the nodes' own objects (``ControlLoop``, ``ObserverLoop``), fed the same
 stamped values the nodes receive.
@@ -15,8 +18,9 @@ stamped values the nodes receive.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import os
 from typing import Any
 
@@ -26,8 +30,8 @@ from piezo_force_control import params
 from piezo_force_control.control_loop import ControlLoop
 from piezo_force_control.controllers import ForceController
 from piezo_force_control.evaluation.trace import Trace
-from piezo_force_control.observer import DisturbanceObserver
 from piezo_force_control.observer_loop import ObserverLoop
+from piezo_force_control.observer_zoh import Observer
 from piezo_force_control.protocol import CommandGate
 from piezo_force_control.resources import config_path
 from piezo_sim.plant import config_from_params, PiezoPlant
@@ -49,8 +53,17 @@ TASK_CONTROLLERS = ('proposed', 'proposed_2dof', 'pi')
 ALL_SCENARIOS = SCENARIOS + TASK_SCENARIOS
 """Every scenario file under ``config/scenarios/``."""
 
-BASE_FILES = ('hysteresis_identified.yaml', 'pi_tuned.yaml', 'two_dof_tuned.yaml')
-"""Params files under ``config/`` that every run loads first (identification, PI tuning)."""
+BASE_FILES = ('hysteresis_identified.yaml', 'pi_tuned.yaml', 'adrc_tuned.yaml',
+              'two_dof_tuned.yaml')
+"""Params files under ``config/`` that every run loads first (identification, tuned baselines)."""
+
+IDEAL_SENSORS = ('sensors', 'ideal.yaml')
+"""The paper's ideal sensors (exact position and velocity): ``config/sensors/ideal.yaml``."""
+
+
+def ideal_sensors() -> str:
+    """Return the path of the params file of the paper's ideal sensors."""
+    return str(config_path(*IDEAL_SENSORS))
 
 
 def params_files(scenario: str | None = None,
@@ -73,28 +86,40 @@ class System:
     observer_loop: ObserverLoop
     control_loop: ControlLoop
     period: float
+    delay: int = 0
+    pending_voltages: deque = field(default_factory=deque)
 
     @classmethod
     def from_params(cls, values: Mapping[str, Mapping[str, Any]]) -> System:
         """Build from ``{node name: parameter set}`` of the three nodes."""
         controller_values = values[params.NODE_CONTROLLER]
         rate = controller_values['control_rate']
-        for node in (params.NODE_PLANT, params.NODE_OBSERVER):
-            if values[node]['control_rate'] != rate:
-                raise ValueError(f'{node} control_rate = {values[node]["control_rate"]} Hz '
-                                 f'differs from force_controller control_rate = {rate} Hz')
-        return cls(PiezoPlant(config_from_params(values[params.NODE_PLANT])),
+        plant_values = values[params.NODE_PLANT]
+        shared = [spec.name for spec in params.SHARED
+                  if spec.name in ('control_rate', 'transport_delay')
+                  or spec.name.startswith('estimator.')]
+        for name in shared:
+            for node in (params.NODE_PLANT, params.NODE_OBSERVER):
+                if values[node][name] != controller_values[name]:
+                    raise params.ParameterError(
+                        name, values[node][name], f'{node} differs from force_controller '
+                        f'({controller_values[name]!r}): the shared parameters must agree')
+        if (controller_values['estimator.kind'] == 'measured'
+                and not plant_values['sensor.velocity_measured']):
+            raise params.ParameterError('estimator.kind', 'measured', 'needs a measured '
+                                        'velocity, but sensor.velocity_measured is false')
+        return cls(PiezoPlant(config_from_params(plant_values)),
                    ObserverLoop(values[params.NODE_OBSERVER]), ControlLoop(controller_values),
-                   1.0 / rate)
+                   1.0 / rate, int(controller_values['transport_delay']))
 
     @property
-    def observer(self) -> DisturbanceObserver:
-        """The disturbance observer (paper eq. 33) of the observer's loop."""
+    def observer(self) -> Observer:
+        """Return the disturbance observer of the observer's loop (eq. 33 or its ZOH form)."""
         return self.observer_loop.observer
 
     @property
     def controller(self) -> ForceController:
-        """The force controller (law and compensation) of the controller's loop."""
+        """Return the controller's loop's force controller: law and compensation."""
         return self.control_loop.controller
 
     @property
@@ -126,14 +151,43 @@ def rate_overrides(rate: float) -> dict[str, dict[str, Any]]:
 
     The discrete observer and sliding loop are stable for ``L dt < 2`` and
     ``(eta1 + eta2 / eps) dt < 2``; the defaults use ``L dt = 0.8``, ``eta1 dt = 0.6`` and
-    ``(eta2 / eps) dt = 0.2`` at 10 kHz, and this keeps those products at any rate.
+    ``(eta2 / eps) dt = 0.2`` at 10 kHz, and this keeps those products at any rate. The ADRC
+    bandwidths get the defaults' ``omega_c dt = 0.2`` and ``omega_o dt = 1`` (inside the
+    ``omega_c dt < 1`` bound at any rate); ADRC gains tuned for a rate come from
+    :func:`piezo_sim.tuning_adrc.tune` at that rate, merged after these overrides.
     """
     controller = params.defaults(params.NODE_CONTROLLER)
     return {
         params.NODE_PLANT: {'control_rate': rate},
         params.NODE_OBSERVER: {'control_rate': rate, 'observer_gain': 0.8 * rate},
         params.NODE_CONTROLLER: {'control_rate': rate, 'sliding_gain': 0.6 * rate,
-                                 'switching_gain': 0.2 * rate * controller['boundary_layer']},
+                                 'switching_gain': 0.2 * rate * controller['boundary_layer'],
+                                 'adrc.controller_bandwidth': 0.2 * rate,
+                                 'adrc.observer_bandwidth': 1.0 * rate},
+    }
+
+
+def delay_overrides(delay: int) -> dict[str, dict[str, Any]]:
+    """Return overrides that set ``transport_delay`` (periods) in all three nodes."""
+    return {node: {'transport_delay': int(delay)}
+            for node in (params.NODE_PLANT, params.NODE_OBSERVER, params.NODE_CONTROLLER)}
+
+
+def discrete_overrides(rate: float) -> dict[str, dict[str, Any]]:
+    """
+    Return the gains of ``proposed_discrete`` with ``observer_form zoh`` at ``rate`` (Hz).
+
+    The ZOH observer's pole ``exp(-L dt)`` is stable for any L; ``L dt = 10`` makes it nearly
+    deadbeat. The sliding rate ``eta1 dt = 0.9`` stays below the one-period-delay limit
+    ``eta1 dt < 1`` (:func:`~piezo_force_control.discrete_law.discrete_sliding_limit`), the
+    switching term is off, and the desired damping C_c = 100 N s/m (M_c = 0.01 kg unchanged)
+    makes the impedance resist a residual disturbance ``Z_e / (Z_r + Z_e)`` about ten times
+    more than C_c = 8 at 20 Hz, at the price of a slower approach (C_c / k_e = 50 ms).
+    """
+    return {
+        params.NODE_OBSERVER: {'observer_form': 'zoh', 'observer_gain': 10.0 * rate},
+        params.NODE_CONTROLLER: {'sliding_gain': 0.9 * rate, 'switching_gain': 0.0,
+                                 'desired_damping': 100.0},
     }
 
 
@@ -151,25 +205,30 @@ def simulate(system: System, duration: float) -> Trace:
     Run the closed loop for ``duration`` (s) and return every sample.
 
     Each step goes through the nodes' step logic in the lockstep order (module docstring):
-    the plant's sample stamped t_k to both loops, the controller's answer to the plant
-    (through a :class:`~piezo_force_control.protocol.CommandGate`) and to the observer, whose
-    terms reach the controller before the next sample. The wall clock of the loops' watchdog
-    is simulated time. A run can be continued by calling this again.
+    the plant's sample stamped t_k (what its sensors measure) to both loops, the controller's
+    answer to the plant (through a :class:`~piezo_force_control.protocol.CommandGate`, then
+    ``transport_delay`` periods late) and to the observer, whose terms reach the controller
+    before the next sample. The wall clock of the loops' watchdog is simulated time. The
+    trace holds the true position and velocity (the ground truth ``sim/joint_states``), and
+    in ``meta`` how often the controller's safety layer latched (``faults``) and the reason
+    still latched (``fault``, empty if none). A run can be continued by calling this again.
     """
     plant, observer, controller = system.plant, system.observer_loop, system.control_loop
     period_ns = int(round(system.period * 1e9))
     gate = CommandGate()
+    pending = system.pending_voltages
     steps = int(round(duration / system.period))
     rows = np.empty((steps, 10))
     for k in range(steps):
         sample = plant.sample()
         stamp = plant.steps * period_ns
         now = stamp * 1e-9
+        position, velocity = sample.measured_position, sample.measured_velocity
         gate.expect(stamp)
         observer.on_force(stamp, sample.force)
-        observer.on_state(stamp, sample.position, sample.velocity)
+        observer.on_state(stamp, position, velocity)
         answers = controller.on_force(stamp, sample.force, now)
-        answers += controller.on_state(stamp, sample.position, sample.velocity, now)
+        answers += controller.on_state(stamp, position, velocity, now)
         if len(answers) != 1 or not gate.offer(answers[0].stamp):
             raise RuntimeError(f'step {stamp} ns got {len(answers)} answers: {answers}')
         answer = answers[0]
@@ -179,8 +238,12 @@ def simulate(system: System, duration: float) -> Trace:
         rows[k] = (sample.time, controller.setpoint, sample.force, sample.contact_force,
                    sample.position, sample.velocity, sample.disturbance, answer.estimate,
                    command.effort, command.voltage)
-        plant.step(command.voltage)
-    return Trace(*rows.T)
+        pending.append(command.voltage)
+        plant.step(pending.popleft() if len(pending) > system.delay else plant.voltage)
+    trace = Trace(*rows.T)
+    safety = controller.safety
+    trace.meta.update(faults=safety.faults, fault=safety.reason)  # the safety layer's trips
+    return trace
 
 
 def default_duration(scenario: str) -> float:

@@ -1,17 +1,17 @@
 """The three nodes as separate processes over real DDS on loopback (lockstep)."""
 
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.bag import read_trace
 from piezo_sim import bringup
-from piezo_sim.runner import run_scenario
+from piezo_sim.runner import ideal_sensors, run_scenario
 import pytest
 
 pytest.importorskip('rclpy')
 
 pytestmark = pytest.mark.ros
+
+IDEAL = [ideal_sensors()]  # the nodes pass the plant's x and x' through: the ideal sensors
 
 SIGNALS = ('force', 'contact_force', 'position', 'velocity', 'disturbance',
            'disturbance_estimate', 'effort', 'voltage')
@@ -20,8 +20,8 @@ SIGNALS = ('force', 'contact_force', 'position', 'velocity', 'disturbance',
 def _recorded(tmp_path, name, scenario, mode, duration):
     """Run the nodes with bag_recorder (the plant waits for it: nothing is lost)."""
     bag = tmp_path / name
-    result = bringup.run(scenario, mode, duration, bag=str(bag), log_dir=str(tmp_path / 'logs'),
-                         startup_timeout=60, run_timeout=180)
+    result = bringup.run(scenario, mode, duration, IDEAL, bag=str(bag),
+                         log_dir=str(tmp_path / 'logs'), startup_timeout=60, run_timeout=180)
     assert result.ok, result
     return read_trace(bag)
 
@@ -29,13 +29,15 @@ def _recorded(tmp_path, name, scenario, mode, duration):
 def test_lockstep_trace_equals_the_offline_runner(tmp_path):
     duration = 0.15  # 1500 steps: through contact and the first transient
     ros = _recorded(tmp_path, 'deviation_20_proposed', 'deviation_20', 'proposed', duration)
-    offline = run_scenario('deviation_20', 'proposed', duration)
+    offline = run_scenario('deviation_20', 'proposed', duration, IDEAL)
     assert len(ros) == len(offline) == 1500
+    # Bag time is the stamp (integer ns), offline time the plant's float sample time.
     assert np.allclose(ros.time, offline.time, rtol=0.0, atol=1e-12)
+    # The nodes run the offline core's own step objects on the same stamped values, and CDR
+    # carries every double unchanged: the signals are equal bit for bit, not just close.
     for name in SIGNALS:
         a, b = getattr(ros, name), getattr(offline, name)
-        scale = max(np.max(np.abs(b)), 1e-300)
-        assert np.max(np.abs(a - b)) <= 1e-9 * scale, name
+        assert np.array_equal(a, b), (name, np.max(np.abs(a - b)))
     assert offline.contact_force[-1] == pytest.approx(0.05, rel=1e-3)  # it reached F_d
 
 
@@ -45,7 +47,7 @@ def test_lockstep_trace_equals_the_offline_runner(tmp_path):
 ])
 def test_task_scenarios_play_identically_through_the_nodes(tmp_path, scenario, mode, duration):
     ros = _recorded(tmp_path, f'{scenario}_{mode}', scenario, mode, duration)
-    offline = run_scenario(scenario, mode, duration)
+    offline = run_scenario(scenario, mode, duration, IDEAL)
     assert len(ros) == len(offline)
     for name in SIGNALS:
         a, b = getattr(ros, name), getattr(offline, name)
@@ -63,11 +65,9 @@ def test_two_lockstep_runs_are_identical(tmp_path):
 
 
 def test_a_node_that_dies_makes_bringup_fail(tmp_path):
-    with ThreadPoolExecutor(1) as pool:
-        future = pool.submit(bringup.run, 'nominal', 'proposed', 5.0,
-                             overrides={params.NODE_CONTROLLER: ['desired_mass:=-1.0']},
-                             startup_timeout=30, run_timeout=60, log_dir=str(tmp_path))
-        result = future.result()
+    result = bringup.run('nominal', 'proposed', 5.0,
+                         overrides={params.NODE_CONTROLLER: ['desired_mass:=-1.0']},
+                         startup_timeout=30, run_timeout=60, log_dir=str(tmp_path))
     assert not result.ok
     assert 'died' in result.error
     log = (tmp_path / 'force_controller.log').read_text()

@@ -9,7 +9,7 @@ from piezo_force_control.resources import config_path
 from piezo_sim.disturbances import EnvironmentSchedule, InputDisturbance, SensorFault
 from piezo_sim.paper_scenarios import main as paper_scenarios
 from piezo_sim.plant import config_from_params, PiezoPlant
-from piezo_sim.runner import load_system_params, TASK_SCENARIOS
+from piezo_sim.runner import ideal_sensors, load_system_params, TASK_SCENARIOS
 import pytest
 
 
@@ -30,7 +30,7 @@ def test_input_disturbance_is_the_sum_its_definition_gives():
 
 
 def _plant(**plant_overrides):
-    values = load_system_params('nominal', 'proposed',
+    values = load_system_params('nominal', 'proposed', (ideal_sensors(),),  # exact readings
                                 overrides={params.NODE_PLANT: plant_overrides})
     return PiezoPlant(config_from_params(values[params.NODE_PLANT]))
 

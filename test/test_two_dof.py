@@ -8,7 +8,7 @@ from piezo_force_control.controllers import ForceController, MODES
 from piezo_force_control.evaluation.task_metrics import task_metrics
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.two_dof import impedance_for, ReferenceImpedanceLaw, StiffnessEstimator
-from piezo_sim.runner import load_system_params, run_scenario, simulate, System
+from piezo_sim.runner import ideal_sensors, load_system_params, run_scenario, simulate, System
 import pytest
 
 
@@ -66,8 +66,8 @@ def test_on_the_nominal_object_a_ramp_lags_only_by_the_prefilter():
     rate, prefilter = 1.0, 325.0
     ramp = {'profile.times': [0.0, 0.1, 0.14], 'profile.forces': [0.05, 0.05, 0.09],
             'proposed_2dof.prefilter_bandwidth': prefilter}
-    system = System.from_params(load_system_params('nominal', 'proposed_2dof', overrides={
-        params.NODE_CONTROLLER: ramp}))
+    system = System.from_params(load_system_params(
+        'nominal', 'proposed_2dof', (ideal_sensors(),), {params.NODE_CONTROLLER: ramp}))
     trace = simulate(system, 0.14)
     late = (trace.time > 0.125) & (trace.time < 0.14)
     lag = trace.setpoint[late] - trace.contact_force[late]

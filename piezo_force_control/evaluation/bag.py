@@ -7,8 +7,11 @@ typestore, so this works on a machine without ROS.
 * :func:`read_trace`: a bag of the system's topics (``bag_recorder``, ``ros2 bag record``) as a
   Trace. The time base is the ``force`` header stamps; every per-step message carries the
   stamp of its step (``piezo_force_control.protocol``), so each signal is matched to its
-  sample by stamp, in lockstep and in real time alike. A step the plant sent twice (same
-  stamp) is kept once; a sample without a message of a topic gives NaN there.
+  sample by stamp, in lockstep and in real time alike. Position and velocity are the
+  simulator's ground truth (``sim/joint_states``) where the bag has it, else what the
+  stage measured (``joint_states``), as the offline runner's trace holds them. A step the
+  plant sent twice (same stamp) is kept once; a sample without a message of a topic gives
+  NaN there.
 * :func:`write_trace`: a Trace as such a bag (tests, examples, replay with ``ros2 bag play``).
 * :func:`salvage`: the readable part of an MCAP bag whose recorder was killed (no summary, no
   metadata.yaml) as a proper bag.
@@ -164,7 +167,10 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     with AnyReader([path], default_typestore=typestore()) as reader:
         wanted = set(stamped) | {setpoint_name}
         connections = [c for c in reader.connections if c.topic in wanted]
-        for connection, timestamp, raw in reader.messages(connections=connections):
+        found = sorted({c.topic for c in reader.connections})
+        # An empty list would mean "no filter" to rosbags: read nothing then.
+        messages = reader.messages(connections=connections) if connections else ()
+        for connection, timestamp, raw in messages:
             if connection.topic == setpoint_name:
                 log.append(timestamp)
                 values.append(cdr.float64_value(raw))
@@ -176,12 +182,15 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     forces = by_stamp[force_name]
     if not forces:
         raise BagError(f'{path}: no {force_name} messages (namespace {namespace!r}?); topics: '
-                       + ', '.join(sorted(name for name, rows in by_stamp.items() if rows)))
+                       + ', '.join(found))
 
     stamps = np.asarray(sorted(forces), dtype=np.int64)
     force = np.asarray([forces[stamp][0] for stamp in stamps.tolist()])
     aligned: dict[str, np.ndarray] = {}
+    truth = by_stamp[topic_name(topics.SIM_JOINT_STATES, namespace)]
     for signal, topic, position in _SIGNALS:
+        if topic is topics.JOINT_STATES and truth:
+            topic = topics.SIM_JOINT_STATES  # the true state where the simulator gives it
         rows = by_stamp[topic_name(topic, namespace)]
         aligned[signal] = np.asarray([rows[stamp][position] if stamp in rows else math.nan
                                       for stamp in stamps.tolist()])
@@ -211,16 +220,6 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     if sent > stamps.size:
         meta['samples_dropped'] = sent - int(stamps.size)
     return Trace(time=time, setpoint=desired, force=force, **aligned, meta=meta)
-
-
-def _qos(latched: bool) -> list[Any]:
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
-    infinite = QosTime(2147483647, 4294967295)
-    durability = QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE
-    return [Qos(QosHistory.KEEP_LAST, 1 if latched else topics.CONTROL_DEPTH,
-                QosReliability.RELIABLE, durability, infinite, infinite,
-                QosLiveliness.AUTOMATIC, infinite, False)]
 
 
 def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
@@ -254,6 +253,7 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
         The bag folder.
 
     """
+    from piezo_force_control.recording.qos import for_topic
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -283,7 +283,7 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
                 continue
             connections[topic] = writer.add_connection(
                 topic_name(topic, namespace), topic.type, typestore=store,
-                offered_qos_profiles=_qos(topic.latched))
+                offered_qos_profiles=[for_topic(topic)])
         last_setpoint = math.nan
         columns = {name: np.asarray(getattr(trace, name), dtype=float).tolist()
                    for name in ('force', 'setpoint', *(row[0] for row in _SIGNALS))}

@@ -1,0 +1,99 @@
+"""
+The main job's force-task section: every task scenario offline, a few through the nodes.
+
+Every scenario of :data:`~piezo_sim.runner.TASK_SCENARIOS` with the controllers of
+:data:`~piezo_sim.runner.TASK_CONTROLLERS` through the offline runner on the default
+(realistic) sensors, :data:`~piezo_sim.runner.TASK_DURATION` of sim time each; the runs of
+:data:`NODE_RUNS` also through ``plant_sim``, ``disturbance_observer``, ``force_controller``
+and ``bag_recorder`` in lockstep, read back from their bags and compared with the offline
+figures; one figure of the force in the step, ramp and contact-loss scenarios.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+import math
+from pathlib import Path
+
+from piezo_force_control.evaluation.bag import read_trace
+from piezo_force_control.evaluation.task_metrics import task_metrics, TaskMetrics
+from piezo_force_control.evaluation.trace import Trace
+from piezo_sim import bringup
+from piezo_sim.runner import run_scenario, TASK_CONTROLLERS, TASK_DURATION, TASK_SCENARIOS
+
+NODE_RUNS = (('approach', 'proposed_2dof'), ('setpoint_step', 'proposed_2dof'))
+"""(scenario, controller) runs the main job also makes through the nodes."""
+
+DRAWN = ('setpoint_step', 'setpoint_ramp', 'contact_loss')
+"""Scenarios of the figure."""
+
+
+def _row(scenario: str, controller: str, m: TaskMetrics) -> str:
+    return (f'| {scenario} | {controller} | {m.rms_force_error_N * 1e3:.4g} | '
+            f'{m.overshoot_N * 1e3:.4g} | {m.peak_force_N * 1e3:.4g} |')
+
+
+def _plot(traces: dict[tuple[str, str], Trace], path: Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(len(DRAWN), 1, figsize=(8, 2.6 * len(DRAWN)), sharex=True)
+    for axis, scenario in zip(axes, DRAWN):
+        first = traces[scenario, TASK_CONTROLLERS[0]]
+        axis.plot(first.time, first.setpoint * 1e3, 'k--', lw=1, label='F_d')
+        for controller in TASK_CONTROLLERS:
+            trace = traces[scenario, controller]
+            axis.plot(trace.time, trace.contact_force * 1e3, lw=1, label=controller)
+        axis.set_xlim(TASK_DURATION / 2, TASK_DURATION)
+        axis.set_ylabel('F_e (mN)')
+        axis.set_title(scenario)
+        axis.grid(True, alpha=0.3)
+    axes[0].legend(loc='upper right', fontsize=8)
+    axes[-1].set_xlabel('time (s)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def section(out: Path, say: Callable[[str], None] = print,
+            node_runs: Sequence[tuple[str, str]] = NODE_RUNS) -> tuple[list[str], bool]:
+    """Run, compare, draw; return the report's Markdown lines and whether all went."""
+    folder = out / 'tasks'
+    traces = {(s, c): run_scenario(s, c, TASK_DURATION)
+              for s in TASK_SCENARIOS for c in TASK_CONTROLLERS}
+    offline = {key: task_metrics(trace) for key, trace in traces.items()}
+    ok, worst, rows = True, 0.0, []
+    for scenario, controller in node_runs:
+        name = f'{scenario}_{controller}'
+        result = bringup.run(scenario, controller, TASK_DURATION, bag=str(folder / 'bags' / name),
+                             log_dir=str(folder / 'logs' / name))
+        say(f'      {scenario:17s} {controller:13s} {result.wall_time:6.1f} s wall  '
+            + ('ok' if result.ok else f'FAILED: {result.error or result.returncodes}'))
+        if not result.ok:
+            ok = False
+            continue
+        ros = task_metrics(read_trace(folder / 'bags' / name))
+        ref = offline[scenario, controller]
+        for a, b in zip(ros.__dict__.values(), ref.__dict__.values()):
+            worst = max(worst, abs(a - b) / max(abs(b), 1e-12) if abs(a - b) > 1e-12 else 0.0)
+        rows.append(_row(scenario, controller, ros))
+    _plot(traces, folder / 'tasks.png')
+    agree = worst < 1e-6
+    lines = ['## Force tasks (README "Force tasks")', '',
+             f'Every task scenario (`config/scenarios/`) offline on the default realistic '
+             f'sensors, {TASK_DURATION:g} s of sim time at 10 kHz, figures over '
+             f'[{TASK_DURATION / 2:g}, {TASK_DURATION:g}) s where the events are; overshoot: '
+             'the contact force above the largest setpoint of the last 20 ms; peak: over the '
+             'whole run (mN).', '',
+             '| scenario | controller | RMS error (mN) | overshoot (mN) | peak force (mN) |',
+             '| --- | --- | --- | --- | --- |',
+             *[_row(s, c, offline[s, c]) for s, c in offline], '',
+             'Through the nodes (lockstep, `bag_recorder`, read back from `tasks/bags/`):', '',
+             '| scenario | controller | RMS error (mN) | overshoot (mN) | peak force (mN) |',
+             '| --- | --- | --- | --- | --- |', *rows, '',
+             ('The bags give the offline figures: largest relative difference '
+              f'{worst:.1e}.' if agree else f'**The bags and the offline runner disagree** '
+              f'(largest relative difference {worst:.3g}).'), '',
+             '![force tasks](tasks/tasks.png)', '']
+    return lines, ok and agree and all(math.isfinite(m.rms_force_error_N)
+                                       for m in offline.values())
