@@ -150,11 +150,18 @@ class ControlLoop:
             self.setpoint = float(values['force_setpoint'])
 
     def on_setpoint(self, value: float, now: float) -> list[Answer]:
-        """Take a ``force_setpoint`` message (N) received at ``now`` (s)."""
+        """
+        Take a ``force_setpoint`` message (N) received at ``now`` (s).
+
+        A non-finite value or one not below ``force_limit`` is ignored with a warning (a
+        note on ``/diagnostics``): the setpoint in use, or the running profile, holds.
+        """
+        if not math.isfinite(value):
+            self.note(f'force_setpoint message {value!r} ignored: not finite (holding '
+                      f'{self.setpoint:g} N)')
+            return []
         if self.safety.observe(SETPOINT, value, now) is not None:
             return self._tripped(self.safety.reason)
-        if not math.isfinite(value):
-            return []  # latched already; never used
         limit = self.safety.config.force_limit
         if not value < limit:
             self.note(f'force_setpoint message {value:g} N ignored: not below force_limit '

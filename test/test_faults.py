@@ -404,22 +404,16 @@ class TestControllerAlone:
               f'mirror {counts}')
 
     @pytest.mark.parametrize('value', [math.nan, math.inf], ids=['nan', 'inf'])
-    def test_a_non_finite_setpoint_is_never_used_and_latches(self, loop, value):
+    def test_a_non_finite_setpoint_is_ignored_with_a_warning(self, loop, value):
         rig = loop.rig
         loop.begin()
-        loop.run(100)
+        loop.run(50)
         since = time.monotonic()
         loop.setpoint(value)
-        rig.wait_status(SAFETY, 2, ['non-finite force_setpoint'], since)
-        loop.step('safe')
-        ok, message = loop.reset()
-        assert not ok and 'force_setpoint' in message, message
-        loop.setpoint(F_D)
-        # Taken when the process's state says so (the refusal goes away); the mirror likewise.
-        rig.wait(lambda: rig.reset()[0], ANSWER_TIMEOUT, 'a reset after a finite setpoint')
-        assert loop.mirror.reset_fault(loop.clock())[0]
-        loop.run(250)  # the mirror's setpoint never changed: neither did the controller's
-        assert loop.forces[-1] == pytest.approx(F_D, rel=2e-2)
+        rig.wait_status(SAFETY, 1, [f'force_setpoint message {value!r} ignored'], since)
+        loop.run(50)  # every command still equals the mirror's, on the old setpoint
+        assert loop.mirror.setpoint == F_D and not loop.mirror.safety.latched
+        loop.check()
 
     def test_a_setpoint_at_the_limit_is_ignored_with_a_warning(self, loop):
         loop.begin()

@@ -67,8 +67,9 @@ def test_a_setpoint_message_ends_the_profile_and_a_nan_message_changes_nothing()
                                       'profile.forces': [0.05, 0.07]}))
     assert loop.profile_setpoint(0) == 0.05
     assert loop.profile_setpoint(500_000_000) == pytest.approx(0.06, rel=1e-12)
-    loop.on_setpoint(math.nan, 0.0)  # latches the fault (safety), never used
-    assert loop.profile is not None and loop.setpoint == 0.05
+    loop.on_setpoint(math.nan, 0.0)  # ignored with a warning
+    assert loop.profile is not None and loop.setpoint == 0.05 and not loop.safety.latched
+    assert loop.notes == ['force_setpoint message nan ignored: not finite (holding 0.05 N)']
     loop.on_setpoint(0.03, 0.0)
     assert loop.profile is None and loop.profile_setpoint(900_000_000) == 0.03
 

@@ -392,7 +392,7 @@ def test_a_dead_observer_trips_the_watchdog_and_the_waiting_step_is_answered_saf
     assert answer.stamp == 200_000 and answer.command.voltage == values['safe_voltage']
 
 
-INPUTS = ('force', 'position', 'velocity', 'offset', 'velocity_gain', 'setpoint')
+INPUTS = ('force', 'position', 'velocity', 'offset', 'velocity_gain')
 
 
 def _nan_run(name, nan, fault=150, reset=250, steps=900):
@@ -438,21 +438,11 @@ def _nan_run(name, nan, fault=150, reset=250, steps=900):
         if nan and message.to == 'controller' and hit(message) and not refused:
             refused.append(rig.ctl.reset_fault(rig.now))
 
-    def at_fault(rig):
-        if name == 'setpoint':
-            if nan:
-                rig.ctl.on_setpoint(math.nan, rig.now)
-                refused.append(rig.ctl.reset_fault(rig.now))
-            else:
-                rig.ctl.trip('twin fault', rig.now)
-
     def at_reset(rig):
-        if name == 'setpoint':
-            rig.ctl.on_setpoint(rig.ctl.setpoint, rig.now)  # a finite value again
         assert rig.ctl.reset_fault(rig.now)[0], rig.ctl.safety.conditions(rig.now)
 
     rig.corrupt, rig.before, rig.after = corrupt, before, after
-    rig.hooks = {fault: at_fault, reset: at_reset}
+    rig.hooks = {reset: at_reset}
     rows = rig.go(steps)
     return rows, rig, refused
 
@@ -470,8 +460,7 @@ def test_a_nan_on_each_input_latches_until_a_finite_value_then_control_resumes(n
     assert rig.ctl.safety.faults == 1 and not rig.ctl.safety.latched
     # ... a reset is refused while the latest value is the NaN ...
     [(ok, message)] = refused
-    label = {'offset': 'disturbance', 'velocity_gain': 'disturbance',
-             'setpoint': 'force_setpoint'}.get(name, name)
+    label = {'offset': 'disturbance', 'velocity_gain': 'disturbance'}.get(name, name)
     assert not ok and f'non-finite {label}' in message
     # ... and the NaN was never used: the run is that of a controller tripped at that step.
     np.testing.assert_array_equal(rows, twin_rows)
@@ -479,6 +468,24 @@ def test_a_nan_on_each_input_latches_until_a_finite_value_then_control_resumes(n
     # Control after the reset: the force settles on the setpoint again (2 % band).
     setpoint = values['force_setpoint']
     assert abs(rig.plant.sample().contact_force - setpoint) < 0.02 * setpoint
+
+
+@pytest.mark.parametrize('value', [math.nan, math.inf], ids=['nan', 'inf'])
+def test_a_non_finite_setpoint_message_is_ignored_with_a_warning(value):
+    """The setpoint in use holds: the run equals its twin without the message, no fault."""
+    twin_rows = Rig('nominal', 'proposed').go(400)
+    rig = Rig('nominal', 'proposed')
+    notes = []
+
+    def at_fault(rig):
+        rig.ctl.on_setpoint(value, rig.now)
+        notes.extend(rig.ctl.notes)
+
+    rig.hooks = {150: at_fault}
+    rows = rig.go(400)
+    np.testing.assert_array_equal(rows, twin_rows)
+    assert rig.ctl.safety.faults == 0
+    assert notes == [f'force_setpoint message {value!r} ignored: not finite (holding 0.05 N)']
 
 
 # -- the observer: holding and bridging ------------------------------------------------------
