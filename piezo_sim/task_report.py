@@ -6,7 +6,7 @@ Every scenario of :data:`~piezo_sim.runner.TASK_SCENARIOS` with the controllers 
 (realistic) sensors, :data:`~piezo_sim.runner.TASK_DURATION` of sim time each; the runs of
 :data:`NODE_RUNS` also through ``plant_sim``, ``disturbance_observer``, ``force_controller``
 and ``bag_recorder`` in lockstep, read back from their bags and compared with the offline
-figures; one figure of the force in the step, ramp and contact-loss scenarios.
+figures; one figure of the force in every task scenario.
 """
 
 from __future__ import annotations
@@ -24,8 +24,6 @@ from piezo_sim.runner import run_scenario, TASK_CONTROLLERS, TASK_DURATION, TASK
 NODE_RUNS = (('approach', 'proposed_2dof'), ('setpoint_step', 'proposed_2dof'))
 """(scenario, controller) runs the main job also makes through the nodes."""
 
-DRAWN = ('setpoint_step', 'setpoint_ramp', 'contact_loss')
-"""Scenarios of the figure."""
 
 
 def _row(scenario: str, controller: str, m: TaskMetrics) -> str:
@@ -37,19 +35,23 @@ def _plot(traces: dict[tuple[str, str], Trace], path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(len(DRAWN), 1, figsize=(8, 2.6 * len(DRAWN)), sharex=True)
-    for axis, scenario in zip(axes, DRAWN):
+    columns = 3
+    rows = -(-len(TASK_SCENARIOS) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(12, 2.4 * rows), sharex=True)
+    for axis, scenario in zip(axes.flat, TASK_SCENARIOS):
         first = traces[scenario, TASK_CONTROLLERS[0]]
         axis.plot(first.time, first.setpoint * 1e3, 'k--', lw=1, label='F_d')
         for controller in TASK_CONTROLLERS:
             trace = traces[scenario, controller]
             axis.plot(trace.time, trace.contact_force * 1e3, lw=1, label=controller)
-        axis.set_xlim(TASK_DURATION / 2, TASK_DURATION)
-        axis.set_ylabel('F_e (mN)')
-        axis.set_title(scenario)
+        axis.set_xlim(0.0 if scenario == 'approach' else TASK_DURATION / 2, TASK_DURATION)
+        axis.set_title(scenario, fontsize=9)
         axis.grid(True, alpha=0.3)
-    axes[0].legend(loc='upper right', fontsize=8)
-    axes[-1].set_xlabel('time (s)')
+    for axis in axes[:, 0]:
+        axis.set_ylabel('F_e (mN)')
+    for axis in axes[-1]:
+        axis.set_xlabel('time (s)')
+    axes.flat[0].legend(loc='upper right', fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
