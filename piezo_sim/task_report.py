@@ -25,7 +25,6 @@ NODE_RUNS = (('approach', 'proposed_2dof'), ('setpoint_step', 'proposed_2dof'))
 """(scenario, controller) runs the main job also makes through the nodes."""
 
 
-
 def _row(scenario: str, controller: str, m: TaskMetrics) -> str:
     return (f'| {scenario} | {controller} | {m.rms_force_error_N * 1e3:.4g} | '
             f'{m.overshoot_N * 1e3:.4g} | {m.peak_force_N * 1e3:.4g} |')

@@ -32,6 +32,59 @@ def test_stiffness_estimate_recovers_k_e_and_ignores_the_damping_term():
     assert held == estimate
 
 
+def _oscillation(k_e, x_c, steps, dt, rng=None, start=0):
+    """Return samples of F = k_e (x - x_c) + 1 N s/m x' along a decaying oscillation."""
+    out = []
+    for k in range(start, start + steps):
+        t = k * dt
+        x = x_c + 10e-6 + 5e-6 * math.exp(-20 * t) * math.sin(300 * t)
+        v = 5e-6 * math.exp(-20 * t) * (300 * math.cos(300 * t) - 20 * math.sin(300 * t))
+        force = k_e * (x - x_c) + 1.0 * v
+        if rng is not None:  # the realistic sensors: 0.5 nm, 0.1 mm/s (estimated), 10 uN
+            x, v, force = (x + 0.5e-9 * rng.standard_normal(), v + 1e-4 * rng.standard_normal(),
+                           force + 1e-5 * rng.standard_normal())
+        out.append(Measurement(x, v, force))
+    return out
+
+
+def test_stiffness_estimate_is_not_biased_by_nanometre_noise():
+    """
+    Errors in x bias a least-squares slope by var(x) / (var(x) + sigma^2) (attenuation).
+
+    On levels var(x) is the oscillation's, about (3.5 um)^2, against sigma = 0.5 nm: a bias
+    below 1e-7, so what remains is the scatter of the noise, well inside 1 %.
+    """
+    estimator = StiffnessEstimator(2000.0, 0.005)
+    for measurement in _oscillation(5000.0, 20e-6, 400, 1e-4, np.random.default_rng(1)):
+        estimate = estimator.update(measurement, 1e-4)
+    assert estimate == pytest.approx(5000.0, rel=0.01)
+
+
+def test_stiffness_estimate_holds_on_noise_alone_and_on_a_constant_force():
+    rng = np.random.default_rng(2)
+    estimator = StiffnessEstimator(2000.0, 0.005)
+    for _ in range(2000):  # at rest in contact: noise only
+        estimator.update(Measurement(30e-6 + 0.5e-9 * rng.standard_normal(),
+                                     1e-4 * rng.standard_normal(),
+                                     0.05 + 1e-5 * rng.standard_normal()), 1e-4)
+    assert estimator.stiffness == 2000.0
+    for k in range(2000):  # the object moves, the force is held: nothing to learn about k_e
+        estimator.update(Measurement(30e-6 - k * 1e-8, -1e-4, 0.05), 1e-4)
+    assert estimator.stiffness == 2000.0
+
+
+def test_a_new_contact_on_a_moved_object_is_learnt_afresh():
+    """Out of contact the data go (not the estimate): the old intercept does not bias it."""
+    estimator = StiffnessEstimator(2000.0, 0.005)
+    for measurement in _oscillation(5000.0, 20e-6, 400, 1e-4):
+        estimator.update(measurement, 1e-4)
+    estimator.update(Measurement(0.0, 0.0, 0.0), 1e-4)  # contact lost
+    assert estimator.stiffness == pytest.approx(5000.0, rel=1e-6)
+    for measurement in _oscillation(3000.0, 60e-6, 20, 1e-4):  # 40 um further on, softer
+        estimate = estimator.update(measurement, 1e-4)
+    assert estimate == pytest.approx(3000.0, rel=1e-6)
+
+
 def test_prefilter_is_critically_damped():
     """The prefilter r'' = w^2 (F_d - r) - 2 w r' reaches F_d as 1 - (1 + w t) e^(-w t)."""
     law = ReferenceImpedanceLaw(ActuatorModel(0.02, 4.47, 1e5), 2000.0, 150.0, 1.0, 100.0)
