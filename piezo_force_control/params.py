@@ -313,6 +313,9 @@ BRIDGE: tuple[ParamSpec, ...] = (
        'replaced by safe_voltage', low=0.0, low_open=True, high=10.0, read_only=True),
     _p('duration', 0.0, 's', 'Leave with exit code 0 after this wall time (0: run until a '
        'signal)', low=0.0, read_only=True),
+    _p('startup_subscribers', 0, '', 'Hold the safe voltage and publish nothing until force '
+       'and joint_states have this many subscribers each (0: start at once); duration counts '
+       'from then', low=0, high=100, read_only=True),
     _p('reconnect_attempts', 0, '', 'Reconnections tried after a lost connection before the '
        'node exits with code 4 (0: exit at once)', low=0, high=1000, read_only=True),
     _p('reconnect_period', 0.5, 's', 'Wait before each reconnection attempt', low=0.0,

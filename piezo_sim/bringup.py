@@ -18,6 +18,11 @@ when ``bringup`` dies.
 
 Faults: the controller's log is read at the end; a run during which it latched a fault
 reports the reason and fails (exit code 1) unless ``--expect-fault``.
+
+Stages (``--stage``): ``sim`` (the above), ``emulator`` (``stage_emulator`` + ``stage_bridge``
+instead of ``plant_sim``) and ``pi_gcs`` (``stage_bridge`` on a real PI controller at
+``--host``/``--port``); both run in real time for ``--duration`` s of wall time from the
+first accepted command (:mod:`piezo_sim.stage_run`).
 """
 
 from __future__ import annotations
@@ -47,8 +52,12 @@ NODES = {
     params.NODE_CONTROLLER: 'piezo_force_control.nodes.controller_node',
     params.NODE_RECORDER: 'piezo_force_control.nodes.recorder_node',
     params.NODE_EXCITE: 'piezo_force_control.nodes.excite_node',
+    params.NODE_BRIDGE: 'piezo_force_control.nodes.bridge_node',
 }
 """Module of each node; the console script of the same name runs the same ``main``."""
+
+STAGES = ('sim', 'emulator', 'pi_gcs')
+"""What ``--stage`` drives: the simulator, the device emulator or a PI controller."""
 
 
 @dataclass
@@ -133,7 +142,9 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         log_dir: str | None = None, startup_timeout: float = 60.0,
         run_timeout: float | None = None, progress: bool = False,
         overrides: dict[str, Sequence[str]] | None = None, realtime: bool = False,
-        expect_fault: bool = False, excite: bool = False, contact: bool = False) -> Result:
+        expect_fault: bool = False, excite: bool = False, contact: bool = False,
+        stage: str = 'sim', host: str | None = None, port: int | None = None,
+        emulator_args: Sequence[str] = ()) -> Result:
     """
     Run the system once; see the module docstring.
 
@@ -164,8 +175,21 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         object out of reach (``environment.contact_position`` 1 m) unless ``contact``.
     contact : bool
         With ``excite``: keep the scenario's object (a contact excitation for k, k_e, c_e).
+    stage : str
+        ``sim`` (``plant_sim``), ``emulator`` or ``pi_gcs``: the latter two run
+        :func:`piezo_sim.stage_run.run_stage` (real time, ``duration`` in wall time).
+    host, port, emulator_args
+        ``pi_gcs``: the controller's address; ``emulator``: extra ``stage_emulator``
+        arguments.
 
     """
+    if stage != 'sim':
+        if excite:
+            raise ValueError(f'excite runs on the simulator only, not on stage {stage!r}')
+        from piezo_sim.stage_run import run_stage
+        return run_stage(stage, scenario, mode, duration, extra_files, bag, log_dir,
+                         startup_timeout, run_timeout, progress, overrides, expect_fault,
+                         host, port, emulator_args)
     if realtime:
         extra_files = [str(config_path('realtime.yaml')), *extra_files]
     files = params_files(scenario, extra_files)
@@ -292,7 +316,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--scenario', default='nominal', choices=SCENARIOS)
     parser.add_argument('--mode', default=None, choices=MODES,
                         help='control law (default: proposed; pi with --realtime)')
-    parser.add_argument('--duration', type=float, default=2.0, help='sim time to run (s)')
+    parser.add_argument('--duration', type=float, default=2.0,
+                        help='sim time to run (s; on a stage: wall time)')
     parser.add_argument('--params', action='append', default=[], metavar='FILE',
                         help='extra ROS params file, loaded last (repeatable)')
     parser.add_argument('--set', action='append', default=[], metavar='NODE:NAME:=VALUE',
@@ -309,7 +334,22 @@ def main(argv: list[str] | None = None) -> int:
                         help='identification run: plant + excite (free space), see identify')
     parser.add_argument('--contact', action='store_true',
                         help='with --excite: keep the object (a contact excitation)')
+    parser.add_argument('--stage', default='sim', choices=STAGES,
+                        help='sim: plant_sim; emulator: stage_emulator + stage_bridge; '
+                        'pi_gcs: stage_bridge on a PI controller (both real time, '
+                        '--duration in wall time from the first command)')
+    parser.add_argument('--host', help='--stage pi_gcs: address of the controller')
+    parser.add_argument('--port', type=int, help='--stage pi_gcs: its TCP port (50000)')
+    parser.add_argument('--emulator-arg', action='append', default=[], metavar='ARG',
+                        help='--stage emulator: one stage_emulator argument, e.g. '
+                        '--emulator-arg=--fault=error@1:10 (repeatable)')
     args = parser.parse_args(argv)
+    if args.stage != 'sim' and args.excite:
+        parser.error(f'--excite runs on the simulator only, not with --stage {args.stage}')
+    if args.stage != 'pi_gcs' and (args.host or args.port):
+        parser.error('--host and --port go with --stage pi_gcs')
+    if args.stage != 'emulator' and args.emulator_arg:
+        parser.error('--emulator-arg goes with --stage emulator')
     if args.bag and os.path.exists(args.bag):
         parser.error(f'--bag {args.bag} exists; choose a new path')
     overrides: dict[str, list[str]] = {}
@@ -319,7 +359,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f'--set {item}: expected NODE:NAME:=VALUE with NODE one of '
                          f'{", ".join(NODES)}')
         overrides.setdefault(node, []).append(assignment)
-    mode = args.mode or (None if args.realtime else 'proposed')
+    realtime = args.realtime or args.stage != 'sim'  # a stage only runs in real time
+    mode = args.mode or (None if realtime else 'proposed')
     log_dir = args.log_dir
     temporary = None
     if log_dir is None:  # the controller's log tells whether a fault latched
@@ -331,8 +372,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = run(args.scenario, mode, args.duration, args.params, args.bag, log_dir,
                      run_timeout=args.timeout, progress=True, overrides=overrides,
-                     realtime=args.realtime, expect_fault=args.expect_fault,
-                     excite=args.excite, contact=args.contact)
+                     realtime=realtime, expect_fault=args.expect_fault,
+                     excite=args.excite, contact=args.contact, stage=args.stage,
+                     host=args.host, port=args.port, emulator_args=args.emulator_arg)
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_DFL)

@@ -15,6 +15,11 @@ import threading
 
 import numpy as np
 
+LOOP_CLOSED_MARK = 'loop closed: first command accepted'
+"""Logged once by ``stage_bridge`` at its first accepted command: the run's clock starts."""
+END_OF_RUN_MARK = 'end of run:'
+"""Start of the line ``stage_bridge`` logs when its ``duration`` has elapsed."""
+
 
 class DeadlineClock:
     """

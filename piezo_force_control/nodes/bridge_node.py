@@ -29,7 +29,8 @@ from piezo_force_control import params, topics
 from piezo_force_control.hardware.bridge import StageBridge
 from piezo_force_control.hardware.driver import (ConnectError, ConnectionLost, DriverError,
                                                  make_driver, Sample)
-from piezo_force_control.hardware.loop import DeadlineClock, LatencyStats
+from piezo_force_control.hardware.loop import (DeadlineClock, END_OF_RUN_MARK, LatencyStats,
+                                               LOOP_CLOSED_MARK)
 from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERIOD,
                                               DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
                                               ParameterBinding, qos, spin_node)
@@ -85,6 +86,7 @@ class StageBridgeNode(Node):
                                f'safe voltage {values["safe_voltage"]:g} V')
         self._exit: int | None = None
         self.create_timer(0.02, self._check_exit, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._loop_closed = False
         self._faults_reported = 0  # device errors and reconnections already reported ERROR
         self.clock = DeadlineClock(self.period, time.monotonic())
         self._stop = threading.Event()
@@ -96,6 +98,9 @@ class StageBridgeNode(Node):
         received = time.time()
         if self.bridge.gate.offer(stamp, msg.vector.x, time.monotonic()):
             self.latency.add(received - stamp)
+            if not self._loop_closed:
+                self._loop_closed = True
+                self.get_logger().info(LOOP_CLOSED_MARK)
 
     def _publish(self, sample: Sample) -> None:
         stamp = _stamp(sample.time)
@@ -107,8 +112,20 @@ class StageBridgeNode(Node):
         self._pub_force.publish(self._force)
         self._pub_joints.publish(self._joints)
 
+    def _wait_for_subscribers(self) -> None:
+        """Hold the safe voltage (commanded on open) until the nodes have subscribed."""
+        need = self.values['startup_subscribers']
+        publishers = (self._pub_force, self._pub_joints)
+        while need and not self._stop.is_set():
+            if min(p.get_subscription_count() for p in publishers) >= need:
+                self.get_logger().info(f'{need} subscriber(s) connected: the loop starts')
+                break
+            self._stop.wait(0.01)
+        self.clock = DeadlineClock(self.period, time.monotonic())
+
     def _run(self) -> None:
         duration = self.values['duration']
+        self._wait_for_subscribers()
         while not self._stop.is_set():
             delay = self.clock.delay(time.monotonic())
             if delay > 0.0 and self._stop.wait(delay):
@@ -129,6 +146,7 @@ class StageBridgeNode(Node):
                     self._finish(1)
                 return
             if duration and now - self.clock.start >= duration:
+                self.get_logger().info(f'{END_OF_RUN_MARK} duration {duration:g} s reached')
                 self._finish(0)
                 return
 
@@ -144,6 +162,8 @@ class StageBridgeNode(Node):
             self.context.try_shutdown()
 
     def _report(self) -> None:
+        if not self.context.ok():  # shutting down: the publisher may be gone
+            return
         bridge, decision = self.bridge, self.bridge.last_decision
         p50, p99 = self.latency.percentiles(50.0, 99.0)
         faults = bridge.counters['device_errors'] + bridge.counters['reconnects']

@@ -6,7 +6,11 @@ Prints one line ``stage_emulator ready: gcs HOST:PORT rdt HOST:PORT`` when both 
 faults (``--fault``, repeatable; T in seconds after the start):
 ``drop@T`` (hang up every client), ``error@T:CODE`` (the next ERR? reports CODE),
 ``rdt-malformed@T:N``, ``rdt-out-of-order@T:N``, ``rdt-status@T:N`` (the next N packets) and
-``rdt-pause@T:S`` (no packet for S seconds).
+``rdt-pause@T:S`` (no packet for S seconds). With ``--faults-from command`` T counts from
+the first ``SVA`` that changes the voltage (a closed loop's first command) instead of the
+start; each fault prints ``stage_emulator fault SPEC at T_SYS`` (system time, s).
+``--event-log PATH`` writes, at exit, every applied ``SVA`` and every non-zero ``ERR?`` reply
+as CSV ``time_s,event,value`` (system time, s; ``SVA``: V; ``ERR``: the code).
 """
 
 from __future__ import annotations
@@ -58,6 +62,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--force-sensitivity', type=float, default=10.0,
                         help='analog input volts per newton')
     parser.add_argument('--fault', action='append', default=[], help='scheduled fault')
+    parser.add_argument('--faults-from', choices=('start', 'command'), default='start',
+                        help='what fault times count from (command: the first SVA that '
+                        'changes the voltage)')
+    parser.add_argument('--event-log', metavar='PATH', help='CSV of SVA and ERR? events')
     parser.add_argument('--duration', type=float, default=0.0, help='s (0: until a signal)')
     args = parser.parse_args(argv)
     try:
@@ -81,19 +89,53 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    timers = [threading.Timer(when, action) for when, action in faults]
+    timers = [threading.Timer(when, _announced(spec, action))
+              for spec, (when, action) in zip(args.fault, faults)]
     with emulator:
         rdt = f' rdt {args.host}:{emulator.rdt.port}' if emulator.rdt else ''
         print(f'stage_emulator ready: gcs {args.host}:{emulator.gcs.port}{rdt}', flush=True)
+        end = time.monotonic() + args.duration if args.duration else float('inf')
+        if args.faults_from == 'command':
+            _wait_for_command(emulator, stop, end)
         for timer in timers:
             timer.daemon = True
             timer.start()
-        end = time.monotonic() + args.duration if args.duration else float('inf')
         while not stop.wait(0.1) and time.monotonic() < end:
             pass
         for timer in timers:
             timer.cancel()
+    if args.event_log:
+        _write_events(emulator, args.event_log)
     return 0
+
+
+def _announced(spec: str, action: Callable[[], None]) -> Callable[[], None]:
+    def run() -> None:
+        print(f'stage_emulator fault {spec} at {time.time():.6f}', flush=True)
+        action()
+    return run
+
+
+def _wait_for_command(emulator: Emulator, stop: threading.Event, end: float) -> None:
+    """Return once an SVA has changed the voltage of the first one (or at a stop)."""
+    seen = 0
+    while not stop.wait(0.001) and time.monotonic() < end:
+        voltages = emulator.gcs.voltages
+        if len(voltages) > 1 and any(value != voltages[0][1]
+                                     for _, value in voltages[max(seen, 1):]):
+            return
+        seen = len(voltages)
+
+
+def _write_events(emulator: Emulator, path: str) -> None:
+    """Write the SVA and ERR? events as CSV in system time (s)."""
+    offset = time.time() - time.monotonic()
+    events = sorted([(t, 'SVA', v) for t, v in emulator.gcs.voltages]
+                    + [(t, 'ERR', float(c)) for t, c in emulator.gcs.errors])
+    with open(path, 'w', encoding='utf-8') as out:
+        out.write('time_s,event,value\n')
+        for when, event, value in events:
+            out.write(f'{when + offset:.6f},{event},{value!r}\n')
 
 
 if __name__ == '__main__':

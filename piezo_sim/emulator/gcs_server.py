@@ -78,6 +78,7 @@ class GcsServer(socketserver.ThreadingTCPServer):
         self.servo = True  # a controller starts in closed loop
         self.commands = 0
         self.voltages: list[tuple[float, float]] = []  # (monotonic s, V) of every SVA applied
+        self.errors: list[tuple[float, int]] = []  # (monotonic s, code) of every ERR? != 0
         self._clients: set[socket.socket] = set()
         self._thread: threading.Thread | None = None
 
@@ -160,6 +161,8 @@ class GcsServer(socketserver.ThreadingTCPServer):
     def _q_ERR(self, args: list[str]) -> str:
         with self.lock:
             code, self.error = self.error, 0
+            if code:
+                self.errors.append((time.monotonic(), code))
         return str(code)
 
     def _q_PUN(self, args: list[str]) -> str:

@@ -1,0 +1,199 @@
+"""
+``bringup --stage emulator|pi_gcs``: the control loop on a stage through ``stage_bridge``.
+
+Processes, each started like ``bringup``'s nodes (``PR_SET_PDEATHSIG``, one log per process
+in the log folder): ``stage_emulator`` (stage ``emulator`` only: the scenario's plant in real
+time behind a GCS server on a free loopback port, which its ready line names),
+``bag_recorder`` (with a bag; it also records ``/diagnostics``), ``disturbance_observer``,
+``force_controller`` and ``stage_bridge`` (driver ``pi_gcs``, pointed at the emulator or at
+``host``/``port``). A stage runs in real time: ``config/realtime.yaml`` is loaded first.
+
+The run's clock starts when the bridge logs that it accepted its first command (the loop is
+closed); after ``duration`` s of wall time ``bringup`` ends the run: the bridge is stopped
+first (it commands the safe voltage), then the observer, the controller and the emulator,
+the recorder last. Faults the controller latched before the end fail the run, as with the
+simulator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import math
+import os
+from pathlib import Path
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+from piezo_force_control import params, topics
+from piezo_force_control.hardware.loop import LOOP_CLOSED_MARK
+from piezo_force_control.resources import config_path
+from piezo_sim import bringup
+from piezo_sim.runner import params_files
+
+EMULATOR = 'stage_emulator'
+EMULATOR_MODULE = 'piezo_sim.emulator.cli'
+_READY = re.compile(r'stage_emulator ready: gcs (\S+):(\d+)')
+
+
+def bag_topics() -> list[str]:
+    """Return what the recorder records on a stage: the system's topics and diagnostics."""
+    from piezo_force_control.nodes.common import DIAGNOSTICS_TOPIC
+    own = [t.name for t in topics.ALL if t.publisher != 'plant_sim' or t is topics.FORCE
+           or t is topics.JOINT_STATES]  # no simulator ground truth, no /clock
+    return own + [f'{DIAGNOSTICS_TOPIC}:diagnostic_msgs/msg/DiagnosticArray']
+
+
+def _yaml_list(items: Sequence[str]) -> str:
+    return '[' + ', '.join(f"'{item}'" for item in items) + ']'
+
+
+def _wait_for_line(path: Path, pattern: re.Pattern[str] | str, proc: subprocess.Popen,
+                   timeout: float) -> re.Match[str] | None:
+    """Return the first match of ``pattern`` in the log at ``path``; None on exit/timeout."""
+    pattern = re.compile(re.escape(pattern)) if isinstance(pattern, str) else pattern
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        match = pattern.search(path.read_text(encoding='utf-8', errors='replace'))
+        if match is not None or proc.poll() is not None:
+            return match
+        time.sleep(0.02)
+    return None
+
+
+def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
+              duration: float = 2.0, extra_files: Sequence[str] = (), bag: str | None = None,
+              log_dir: str | None = None, startup_timeout: float = 60.0,
+              run_timeout: float | None = None, progress: bool = False,
+              overrides: dict[str, Sequence[str]] | None = None, expect_fault: bool = False,
+              host: str | None = None, port: int | None = None,
+              emulator_args: Sequence[str] = ()) -> bringup.Result:
+    """
+    Run the loop on ``stage`` (``emulator`` or ``pi_gcs``) once; see the module docstring.
+
+    Parameters
+    ----------
+    stage : str
+        ``emulator`` (start ``stage_emulator``) or ``pi_gcs`` (a real controller).
+    scenario, mode, extra_files, bag, overrides, expect_fault, progress
+        As :func:`piezo_sim.bringup.run`.
+    duration : float
+        Wall time (s) to run from the first accepted command on.
+    log_dir : str, optional
+        Where each process's output goes (default: a temporary folder, removed after).
+    startup_timeout : float
+        Wall time (s) for the emulator to listen and for the loop to close.
+    run_timeout : float, optional
+        Wall-time limit (s) of the whole run.
+    host, port : str, int, optional
+        ``pi_gcs``: the controller's address (default: what the params files say).
+    emulator_args : sequence of str
+        Extra ``stage_emulator`` arguments, e.g. ``--fault=error@0.5:10``.
+
+    """
+    if stage not in bringup.STAGES[1:]:
+        raise ValueError(f'stage = {stage!r} must be one of {", ".join(bringup.STAGES[1:])}')
+    temporary = None
+    if log_dir is None:  # the bridge's and the controller's logs drive the run
+        temporary = tempfile.TemporaryDirectory(prefix='bringup-stage-')
+        log_dir = temporary.name
+    logs_path = Path(log_dir)
+    logs_path.mkdir(parents=True, exist_ok=True)
+    files = params_files(scenario, [str(config_path('realtime.yaml')), *extra_files])
+    common = ['use_sim_time:=false']
+    per_node: dict[str, list[str]] = {
+        params.NODE_OBSERVER: [],
+        params.NODE_CONTROLLER: [] if mode is None else [f'mode:={mode}'],
+        params.NODE_BRIDGE: ['driver:=pi_gcs', f'startup_subscribers:={2 + (bag is not None)}']
+        + ([] if host is None else [f'host:={host}'])
+        + ([] if port is None else [f'port:={int(port)}']),
+    }
+    if bag is not None:
+        per_node[params.NODE_RECORDER] = [
+            f'bag_path:={bag}', f'scenario:={scenario}', f'controller:={mode or "pi"}',
+            'wait_for_controller:=true', f'topics:={_yaml_list(bag_topics())}']
+    for node, assignments in (overrides or {}).items():
+        per_node.setdefault(node, []).extend(assignments)
+    result = bringup.Result(expect_fault=expect_fault)
+    procs: dict[str, subprocess.Popen] = {}
+    outs = []
+    ended = math.inf
+    start = time.monotonic()
+
+    def launch(name: str, command: list[str]) -> subprocess.Popen:
+        out = open(logs_path / f'{name}.log', 'w', encoding='utf-8')
+        outs.append(out)
+        procs[name] = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT,
+                                       env=dict(os.environ, PYTHONUNBUFFERED='1'),
+                                       preexec_fn=bringup._die_with_parent)
+        return procs[name]
+
+    try:
+        if stage == 'emulator':
+            command = [sys.executable, '-m', EMULATOR_MODULE, '--host', '127.0.0.1',
+                       '--port', '0', '--rdt-port', '-1']
+            for path in files:
+                command += ['--params', path]
+            emulator = launch(EMULATOR, command + list(emulator_args))
+            ready = _wait_for_line(logs_path / f'{EMULATOR}.log', _READY, emulator,
+                                   startup_timeout)
+            if ready is None:
+                raise _Failed(f'{EMULATOR} did not get ready within {startup_timeout:g} s '
+                              f'(exit code {emulator.poll()})')
+            per_node[params.NODE_BRIDGE] += [f'host:={ready.group(1)}',
+                                             f'port:={ready.group(2)}']
+        for node in (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,
+                     params.NODE_BRIDGE):
+            if node in per_node:
+                launch(node, bringup.node_command(node, files, common + per_node[node]))
+        bridge = procs[params.NODE_BRIDGE]
+        bridge_log = logs_path / f'{params.NODE_BRIDGE}.log'
+        if _wait_for_line(bridge_log, LOOP_CLOSED_MARK, bridge, startup_timeout) is None:
+            raise _Failed(f'the loop did not close within {startup_timeout:g} s'
+                          if bridge.poll() is None else
+                          f'{params.NODE_BRIDGE} exited with {bridge.returncode}')
+        closed = time.monotonic()
+        while time.monotonic() - closed < duration:
+            time.sleep(0.02)
+            dead = {n: p.returncode for n, p in procs.items() if p.poll() is not None}
+            if dead:
+                raise _Failed(f'process(es) died: {dead}')
+            if run_timeout is not None and time.monotonic() - start > run_timeout:
+                raise _Failed(f'run did not finish within {run_timeout:g} s')
+        ended = time.time()
+        result.sim_time = float(duration)
+        if progress:
+            print(f'  {stage} {scenario} / {mode or "pi"}: {duration:g} s closed loop in '
+                  f'{time.monotonic() - start:.1f} s', file=sys.stderr)
+    except _Failed as failed:
+        result.error = str(failed)
+    except bringup.Stop as stopped:
+        result.error = f'stopped by {stopped}'
+    finally:
+        result.wall_time = time.monotonic() - start
+        with bringup._signals_deferred():
+            result.returncodes = _stop(procs)
+        for out in outs:
+            out.close()
+    log = logs_path / f'{params.NODE_CONTROLLER}.log'
+    if log.is_file():
+        result.faults = bringup.latched_faults(log.read_text(encoding='utf-8',
+                                                             errors='replace'), ended)
+    if temporary is not None:
+        temporary.cleanup()
+    return result
+
+
+class _Failed(Exception):
+    """The run cannot go on: the reason."""
+
+
+def _stop(procs: dict[str, subprocess.Popen]) -> dict[str, int | None]:
+    """Stop the bridge first (safe voltage), then the nodes and the emulator, the recorder last."""
+    codes = {}
+    first = {n: p for n, p in procs.items() if n == params.NODE_BRIDGE}
+    codes.update(bringup.stop(first))
+    codes.update(bringup.stop({n: p for n, p in procs.items() if n not in first}))
+    return codes
