@@ -8,8 +8,8 @@ time behind a GCS server on a free loopback port, which its ready line names),
 ``force_controller`` and ``stage_bridge`` (driver ``pi_gcs``, pointed at the emulator or at
 ``host``/``port``). A stage runs in real time: ``config/realtime.yaml`` is loaded first.
 
-The run's clock starts when the bridge logs that it accepted its first command (the loop is
-closed); after ``duration`` s of wall time ``bringup`` ends the run: the bridge is stopped
+The run's clock starts when the bridge logs that it accepted the first command other than
+the safe voltage (the controller controls: every input of it arrived); after ``duration`` s of wall time ``bringup`` ends the run: the bridge is stopped
 first (it commands the safe voltage), then the observer, the controller and the emulator,
 the recorder last. Faults the controller latched before the end fail the run, as with the
 simulator.

@@ -98,7 +98,7 @@ class StageBridgeNode(Node):
         received = time.time()
         if self.bridge.gate.offer(stamp, msg.vector.x, time.monotonic()):
             self.latency.add(received - stamp)
-            if not self._loop_closed:
+            if not self._loop_closed and msg.vector.x != self.values['safe_voltage']:
                 self._loop_closed = True
                 self.get_logger().info(LOOP_CLOSED_MARK)
 
