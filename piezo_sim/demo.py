@@ -13,6 +13,8 @@ The main job: every paper scenario with every controller through the ROS nodes, 
    ``--full-sensitivity``);
 6. a reduced robustness study (:mod:`piezo_sim.robustness`, offline, a process pool);
 7. the identification of the stage from its own bags (:mod:`piezo_sim.ident_report`);
+8. a short closed-loop run through ``stage_emulator`` and ``stage_bridge`` in real time
+   (``bringup --stage emulator``, :func:`emulator_leg`);
 
 and writes ``<out>/index.md`` with the tables and figures, after checking that the numbers
 from the bags equal the offline ones. A second run replaces ``<out>`` entirely.
@@ -36,6 +38,7 @@ from typing import Any
 from piezo_force_control.controllers import MODES
 from piezo_force_control.evaluation import table
 from piezo_force_control.evaluation.cli import evaluate
+from piezo_force_control.resources import config_path
 from piezo_sim import bringup, rate_sweep, sensitivity
 from piezo_sim.paper_scenarios import PAPER_MODES, run_all
 from piezo_sim.robustness import report as robustness_report
@@ -131,6 +134,40 @@ def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[
     return path
 
 
+def emulator_leg(out: Path, seconds: float = 3.0) -> tuple[list[str], bool]:
+    """
+    Run PI through ``stage_emulator`` + ``stage_bridge`` for ``seconds`` (s); return the section.
+
+    ``bringup --stage emulator`` with ``config/stage_200hz.yaml`` (a rate a shared machine
+    sustains), recorded into ``<out>/emulator/bag`` (logs beside it); the figures are the
+    bridge's rate and latency and the RMS error of the measured force from 1 s after the
+    loop closed.
+    """
+    from piezo_sim.stage_figures import loop_figures
+    _say(f'[emulator] the loop through stage_emulator + stage_bridge ({seconds:g} s)')
+    bag, logs = out / 'emulator' / 'bag', out / 'emulator' / 'logs'
+    result = bringup.run('nominal', 'pi', seconds, [str(config_path('stage_200hz.yaml'))],
+                         bag=str(bag), log_dir=str(logs), stage='emulator')
+    lines = ['## Through the device emulator (real time)', '',
+             f'`bringup --stage emulator --mode pi --params config/stage_200hz.yaml --duration '
+             f'{seconds:g}`: the GCS emulator, `stage_bridge` (driver `pi_gcs`, through '
+             f'pipython), observer, controller and recorder as processes; F_d = 50 mN.', '']
+    if not result.ok or not bag.exists():
+        lines += [f'**The run failed**: {result.error or result.returncodes}; faults '
+                  f'{result.faults}; logs in `emulator/logs/`.', '']
+        _say(f'      FAILED: {result.error or result.returncodes} {result.faults}')
+        return lines, False
+    fig = loop_figures(bag, settle=1.0)
+    lines += ['| rate (Hz) | missed deadlines | latency p50 / p99 (ms) | RMS error (mN) | '
+              'samples answered |', '| --- | --- | --- | --- | --- |',
+              f'| {fig.get("rate")} | {fig.get("missed_deadlines")} | '
+              f'{fig.get("latency_p50_ms")} / {fig.get("latency_p99_ms")} | '
+              f'{fig["rms_force_error_N"] * 1e3:.4g} | {fig["answered"] * 100:.1f} % |', '']
+    _say(f'      {fig.get("rate")} Hz, latency p50 {fig.get("latency_p50_ms")} ms, RMS '
+         f'{fig["rms_force_error_N"] * 1e3:.4g} mN ({result.wall_time:.0f} s wall)')
+    return lines, True
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the main job; exit code 1 if a run failed or the numbers disagree."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0].strip())
@@ -215,12 +252,14 @@ def main(argv: list[str] | None = None) -> int:
         from piezo_sim.ident_report import section
         _say('[7/7] identify the stage from excitation bags (through the nodes)')
         extra, identified = section(out, _say)
+    stage_lines, stage_ok = emulator_leg(out)
+    extra = [*extra, *stage_lines]
     report = write_report(out, offline, ros, evaluated['figures'], sweep, runs, args.duration,
                           worst, study, robustness, extra)
     print(table.markdown(ros))
     print(f'\nbags vs offline runner: largest relative difference {worst:.1e}')
     print(f'report: {report}  ({time.monotonic() - start:.0f} s)')
-    if failed or evaluated['errors'] or worst > 1e-6 or not identified:
+    if failed or evaluated['errors'] or worst > 1e-6 or not identified or not stage_ok:
         _say(f'demo: FAILED runs {failed}, evaluation errors {len(evaluated["errors"])}, '
              f'disagreement {worst:.3g}')
         return 1

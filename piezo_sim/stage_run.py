@@ -6,12 +6,13 @@ in the log folder): ``stage_emulator`` (stage ``emulator`` only: the scenario's 
 time behind a GCS server on a free loopback port, which its ready line names),
 ``bag_recorder`` (with a bag; it also records ``/diagnostics``), ``disturbance_observer``,
 ``force_controller`` and ``stage_bridge`` (driver ``pi_gcs``, pointed at the emulator or at
-``host``/``port``). A stage runs in real time: ``config/realtime.yaml`` is loaded first.
+``host``/``port``). A stage runs in real time: ``config/realtime.yaml`` is loaded after the
+scenario's files, before the extra ones. The bridge waits until the nodes subscribed.
 
 The run's clock starts when the bridge logs that it accepted the first command other than
-the safe voltage (the controller controls: every input of it arrived); after ``duration`` s of wall time ``bringup`` ends the run: the bridge is stopped
-first (it commands the safe voltage), then the observer, the controller and the emulator,
-the recorder last. Faults the controller latched before the end fail the run, as with the
+the safe voltage (the controller controls: every input of it arrived); after ``duration`` s
+of wall time ``bringup`` ends the run: the bridge is stopped first (it commands the safe
+voltage), then the observer, the controller and the emulator, the recorder last. Faults the controller latched before the end fail the run, as with the
 simulator.
 """
 

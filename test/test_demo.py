@@ -20,6 +20,8 @@ def test_short_main_job_writes_a_report_with_table_and_20hz_comparison(tmp_path)
     assert figure.is_file() and figure.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert f'({figure.relative_to(out).as_posix()})' in index
     assert len(list((out / 'bags').iterdir())) == len(demo.CONTROLLERS)
+    assert '## Through the device emulator (real time)' in index   # the emulator leg ran
+    assert 'The run failed' not in index
     # A second run replaces the folder cleanly.
     (out / 'stale.txt').write_text('old')
     assert demo.main(['--out', str(out), '--duration', '0.05', '--scenario', 'nominal',
