@@ -11,7 +11,8 @@ For each controller, measured in this run on this machine:
 2. ``bringup --stage sim`` in lockstep with the same params files at the same rate (plus
    ``lockstep: true``, ``transport_delay: 0``: no transport delay is what lockstep means), the
    same sensors, for the same time: the same RMS error;
-3. their ratio (target: <= 2).
+3. their ratio (target: <= 2), only where neither run latched a fault (a latched run's error
+   is that of a retracted stage).
 
 Usage: ``python benchmarks/bench_stage_loop.py [--modes pi,proposed_discrete,proposed]
 [--params FILE] [--seconds S] [--settle S]``.
@@ -72,10 +73,12 @@ def main():
             emulator, lockstep = measure(mode, args.params, args.seconds, args.settle,
                                          Path(tmp))
             rt, ls = emulator.get('rms_force_error_N'), lockstep.get('rms_force_error_N')
-            ratio = rt / ls if rt is not None and ls and math.isfinite(rt) else math.nan
-            faults = '; '.join(emulator['faults']) or emulator['error'] or 'none'
+            clean = not any(run['faults'] or run['error'] for run in (emulator, lockstep))
+            ratio = rt / ls if clean and rt is not None and ls else math.nan  # both held
+            faults = '; '.join(emulator['faults'] + [emulator['error']][:bool(emulator['error'])])
             if lockstep['faults'] or lockstep['error']:
                 faults += f' (lockstep: {"; ".join(lockstep["faults"]) or lockstep["error"]})'
+            faults = faults or 'none'
             print(f'| {mode} | {emulator.get("rate", "-")} | '
                   f'{emulator.get("missed_deadlines", "-")} | '
                   f'{emulator.get("latency_p50_ms", "-")} / {emulator.get("latency_p99_ms", "-")} '
