@@ -379,7 +379,8 @@ def main(argv: list[str] | None = None) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_DFL)
     label = mode or 'mode of the params files'
-    print(f'{args.scenario} / {label}: {result.sim_time:.4f} s of sim time in '
+    what = 'sim time' if args.stage == 'sim' else f'closed loop on stage {args.stage}'
+    print(f'{args.scenario} / {label}: {result.sim_time:.4f} s of {what} in '
           f'{result.wall_time:.1f} s wall; exit codes {result.returncodes}'
           + (f'; ERROR: {result.error}' if result.error else ''), file=sys.stderr)
     for reason in result.faults:

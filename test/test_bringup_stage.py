@@ -9,6 +9,7 @@ use ``config/stage_200hz.yaml`` (a loop rate this shared machine sustains).
 
 from pathlib import Path
 import re
+import socket
 import subprocess
 import sys
 
@@ -120,3 +121,19 @@ def test_a_device_error_through_bringup_ends_in_the_safe_voltage(tmp_path):
                 if level == 2 and text in message]
     assert reported and reported[0][0] >= int(injected * 1e9)
     assert statuses[-1][3]['device_errors'] == '1'
+
+
+def test_pi_gcs_stage_on_an_unreachable_controller_fails_with_the_bridges_reason(tmp_path):
+    with socket.socket() as probe:       # a free loopback port nothing listens on
+        probe.bind(('127.0.0.1', 0))
+        port = probe.getsockname()[1]
+    logs = tmp_path / 'logs'
+    done = subprocess.run(
+        [sys.executable, '-m', 'piezo_sim.bringup', '--stage', 'pi_gcs', '--host', '127.0.0.1',
+         '--port', str(port), '--duration', '1', '--log-dir', str(logs), '--timeout', '120'],
+        capture_output=True, text=True)
+    assert done.returncode == 1
+    assert f'{params.NODE_BRIDGE} exited with 3' in done.stderr
+    log = (logs / f'{params.NODE_BRIDGE}.log').read_text()
+    assert '127.0.0.1' in log and str(port) in log    # the one line naming host and port
+    assert not (logs / 'stage_emulator.log').exists()   # no emulator on a real stage
