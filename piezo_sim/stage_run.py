@@ -12,8 +12,8 @@ scenario's files, before the extra ones. The bridge waits until the nodes subscr
 The run's clock starts when the bridge logs that it accepted the first command other than
 the safe voltage (the controller controls: every input of it arrived); after ``duration`` s
 of wall time ``bringup`` ends the run: the bridge is stopped first (it commands the safe
-voltage), then the observer, the controller and the emulator, the recorder last. Faults the controller latched before the end fail the run, as with the
-simulator.
+voltage), then the observer, the controller and the emulator, the recorder last. Faults
+the controller latched before the end fail the run, as with the simulator.
 """
 
 from __future__ import annotations
