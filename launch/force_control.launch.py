@@ -3,31 +3,22 @@ Launch the simulated stage, the disturbance observer and the force controller (R
 
     ros2 launch piezo_force_control force_control.launch.py scenario:=disturbance_20hz mode:=pi
 
-<<<<<<< HEAD
-Arguments: ``scenario`` (nominal, deviation_20, disturbance_1hz, disturbance_20hz or a task
-scenario: any config/scenarios/<id>.yaml), ``mode`` (proposed, impedance, pi, proposed_2dof),
-``duration`` (s of sim time, 0: run until stopped), ``record`` (true: also start bag_recorder)
-and ``bag_path``. The params files are the ones the offline runner and ``bringup`` load:
-config/hysteresis_identified.yaml, config/pi_tuned.yaml, config/two_dof_tuned.yaml and
-config/scenarios/<scenario>.yaml. This file mirrors ``bringup`` (piezo_sim/bringup.py), which
-does the same where ``ros2 launch`` is not installed.
-=======
     ros2 launch piezo_force_control force_control.launch.py stage:=pi_gcs host:=192.168.0.10
 
-Arguments: ``scenario`` (nominal, deviation_20, disturbance_1hz, disturbance_20hz), ``mode``
-(proposed, impedance, pi, ...; default proposed, on a stage pi as config/realtime.yaml),
+Arguments: ``scenario`` (nominal, deviation_20, disturbance_1hz, disturbance_20hz or a task
+scenario: any config/scenarios/<id>.yaml), ``mode`` (proposed, impedance, pi, adrc,
+proposed_discrete, proposed_2dof; default proposed, on a stage what config/realtime.yaml says),
 ``duration`` (s of sim time, on a stage s of wall time; 0: run until stopped), ``record``
 (true: also start bag_recorder) and ``bag_path``; ``stage``: ``sim`` (plant_sim, lockstep),
 ``emulator`` (stage_emulator + stage_bridge on ``port``) or ``pi_gcs`` (stage_bridge on the
 PI controller at ``host``:``port``), both in real time with config/realtime.yaml. The params
 files are the ones the offline runner and ``bringup`` load: config/hysteresis_identified.yaml,
-config/pi_tuned.yaml and config/scenarios/<scenario>.yaml (then config/realtime.yaml on a
-stage). This file mirrors ``bringup`` (piezo_sim/bringup.py, ``--stage``), which does the
-same where ``ros2 launch`` is not installed; unlike bringup it uses the fixed ``port``
-(default 50000) for the emulator and lets the bridge's ``duration`` end the run (from the
-moment the nodes subscribed); a bridge that starts before the emulator listens exits with
-code 3 (start it again).
->>>>>>> stage
+config/pi_tuned.yaml, config/adrc_tuned.yaml, config/two_dof_tuned.yaml and
+config/scenarios/<scenario>.yaml (then config/realtime.yaml on a stage). This file mirrors
+``bringup`` (piezo_sim/bringup.py, ``--stage``), which does the same where ``ros2 launch`` is
+not installed; unlike bringup it uses the fixed ``port`` (default 50000) for the emulator and
+lets the bridge's ``duration`` end the run (from the moment the nodes subscribed); a bridge
+that starts before the emulator listens exits with code 3 (start it again).
 """
 
 import os
@@ -56,21 +47,14 @@ def generate_launch_description():
     scenario_file = PathJoinSubstitution([config, 'scenarios',
                                           PythonExpression(["'", scenario, "' + '.yaml'"])])
     files = [os.path.join(config, 'hysteresis_identified.yaml'),
-<<<<<<< HEAD
-             os.path.join(config, 'pi_tuned.yaml'),
-             os.path.join(config, 'two_dof_tuned.yaml'),
-             PathJoinSubstitution([config, 'scenarios',
-                                   PythonExpression(["'", scenario, "' + '.yaml'"])])]
-    sim_time = {'use_sim_time': True}
-=======
-             os.path.join(config, 'pi_tuned.yaml'), scenario_file]
+             os.path.join(config, 'pi_tuned.yaml'), os.path.join(config, 'adrc_tuned.yaml'),
+             os.path.join(config, 'two_dof_tuned.yaml'), scenario_file]
     realtime = os.path.join(config, 'realtime.yaml')
     on_stage = PythonExpression(["'", stage, "' != 'sim'"])
     # On a stage: real time (realtime.yaml last), system time, the mode only where given.
     stage_files = [*files, realtime]
     sim_time = {'use_sim_time': ParameterValue(PythonExpression(["'", stage, "' == 'sim'"]),
                                                value_type=bool)}
->>>>>>> stage
     record = LaunchConfiguration('record')
     duration = ParameterValue(LaunchConfiguration('duration'), value_type=float)
     mode = LaunchConfiguration('mode')  # '': proposed in lockstep, realtime.yaml's pi on a stage

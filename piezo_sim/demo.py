@@ -189,6 +189,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--no-identify', action='store_true',
                         help='skip the identification section')
     parser.add_argument('--no-tasks', action='store_true', help='skip the force-task section')
+    parser.add_argument('--no-emulator', action='store_true',
+                        help='skip the run through the device emulator')
     args = parser.parse_args(argv)
     scenarios = tuple(args.scenario or SCENARIOS)
     controllers = tuple(args.controller or CONTROLLERS)
@@ -259,8 +261,10 @@ def main(argv: list[str] | None = None) -> int:
         _say('[8/8] force-task scenarios (offline, and a few through the nodes)')
         lines, tasks_ok = task_report.section(out, _say)
         extra += lines
-    stage_lines, stage_ok = emulator_leg(out)
-    extra = [*extra, *stage_lines]
+    stage_ok = True
+    if not args.no_emulator:
+        stage_lines, stage_ok = emulator_leg(out)
+        extra = [*extra, *stage_lines]
     report = write_report(out, offline, ros, evaluated['figures'], sweep, runs, args.duration,
                           worst, study, robustness, extra)
     print(table.markdown(ros))

@@ -30,14 +30,17 @@ def _row(scenario: str, controller: str, m: TaskMetrics) -> str:
             f'{m.overshoot_N * 1e3:.4g} | {m.peak_force_N * 1e3:.4g} |')
 
 
-def _plot(traces: dict[tuple[str, str], Trace], path: Path) -> None:
+def _plot(traces: dict[tuple[str, str], Trace], scenarios: Sequence[str], path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     columns = 3
-    rows = -(-len(TASK_SCENARIOS) // columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(12, 2.4 * rows), sharex=True)
-    for axis, scenario in zip(axes.flat, TASK_SCENARIOS):
+    rows = -(-len(scenarios) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(12, 2.4 * rows), sharex=True,
+                             squeeze=False)
+    for axis in axes.flat[len(scenarios):]:
+        axis.set_visible(False)
+    for axis, scenario in zip(axes.flat, scenarios):
         first = traces[scenario, TASK_CONTROLLERS[0]]
         axis.plot(first.time, first.setpoint * 1e3, 'k--', lw=1, label='F_d')
         for controller in TASK_CONTROLLERS:
@@ -57,11 +60,12 @@ def _plot(traces: dict[tuple[str, str], Trace], path: Path) -> None:
 
 
 def section(out: Path, say: Callable[[str], None] = print,
+            scenarios: Sequence[str] = TASK_SCENARIOS,
             node_runs: Sequence[tuple[str, str]] = NODE_RUNS) -> tuple[list[str], bool]:
     """Run, compare, draw; return the report's Markdown lines and whether all went."""
     folder = out / 'tasks'
     traces = {(s, c): run_scenario(s, c, TASK_DURATION)
-              for s in TASK_SCENARIOS for c in TASK_CONTROLLERS}
+              for s in scenarios for c in TASK_CONTROLLERS}
     offline = {key: task_metrics(trace) for key, trace in traces.items()}
     ok, worst, rows = True, 0.0, []
     for scenario, controller in node_runs:
@@ -72,13 +76,15 @@ def section(out: Path, say: Callable[[str], None] = print,
             + ('ok' if result.ok else f'FAILED: {result.error or result.returncodes}'))
         if not result.ok:
             ok = False
+            rows.append(f'| {scenario} | {controller} | run failed: '
+                        f'{result.error or result.returncodes} | | |')
             continue
         ros = task_metrics(read_trace(folder / 'bags' / name))
         ref = offline[scenario, controller]
         for a, b in zip(ros.__dict__.values(), ref.__dict__.values()):
             worst = max(worst, abs(a - b) / max(abs(b), 1e-12) if abs(a - b) > 1e-12 else 0.0)
         rows.append(_row(scenario, controller, ros))
-    _plot(traces, folder / 'tasks.png')
+    _plot(traces, scenarios, folder / 'tasks.png')
     agree = worst < 1e-6
     lines = ['## Force tasks (README "Force tasks")', '',
              f'Every task scenario (`config/scenarios/`) offline on the default realistic '

@@ -11,7 +11,8 @@ pytestmark = pytest.mark.ros
 def test_short_main_job_writes_a_report_with_table_and_20hz_comparison(tmp_path):
     out = tmp_path / 'report'
     code = demo.main(['--out', str(out), '--duration', '0.3', '--scenario', 'disturbance_20hz',
-                      '--no-sweep'])
+                      '--no-sweep', '--robustness-runs', '2', '--robustness-duration', '0.1',
+                      '--no-tasks'])  # the task section: test_task_report.py
     assert code == 0
     index = (out / 'index.md').read_text(encoding='utf-8')
     assert '| disturbance_20hz | proposed |' in index and '| disturbance_20hz | pi |' in index
@@ -25,6 +26,7 @@ def test_short_main_job_writes_a_report_with_table_and_20hz_comparison(tmp_path)
     # A second run replaces the folder cleanly.
     (out / 'stale.txt').write_text('old')
     assert demo.main(['--out', str(out), '--duration', '0.05', '--scenario', 'nominal',
-                      '--controller', 'pi', '--no-sweep', '--no-identify']) == 0
+                      '--controller', 'pi', '--no-sweep', '--no-identify', '--robustness-runs',
+                      '0', '--no-tasks', '--no-emulator']) == 0
     assert not (out / 'stale.txt').exists()
     assert [p.name for p in Path(out, 'bags').iterdir()] == ['nominal_pi']
