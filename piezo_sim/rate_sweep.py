@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+import functools
 import json
 import math
 from typing import Any
@@ -38,14 +39,19 @@ STABLE_ERROR = 0.5
 the controller's safety layer never latched (an unstable loop trips the force limit)."""
 
 
+@functools.lru_cache(maxsize=None)
+def _tuned_pi(rate: float, delay: int) -> tuple[float, float]:
+    """Return (Kp, Ki) of ``tune`` at ``rate`` and ``delay``: deterministic, so tuned once."""
+    best = tune(rate=rate, delay=delay)
+    return best.proportional_gain, best.integral_gain
+
+
 def pi_overrides(rate: float, delay: int = 0) -> dict[str, dict[str, Any]]:
     """Return the PI gains that ``tune`` finds at ``rate`` (Hz) and ``delay`` (periods)."""
-    best = tune(rate=rate, delay=delay)
+    kp, ki = _tuned_pi(float(rate), int(delay))
     return {params.NODE_CONTROLLER: {
-        'pi.proportional_gain': best.proportional_gain,
-        'pi.integral_gain': best.integral_gain,
-        'pi.antiwindup_gain': antiwindup_gain(best.proportional_gain, best.integral_gain,
-                                              rate)}}
+        'pi.proportional_gain': kp, 'pi.integral_gain': ki,
+        'pi.antiwindup_gain': antiwindup_gain(kp, ki, rate)}}
 
 
 def adrc_overrides(rate: float) -> dict[str, dict[str, Any]]:
