@@ -80,8 +80,8 @@ def vector3_values(data: bytes) -> tuple[float, float, float]:
 
 
 def joint_state(stamp_ns: int, frame_id: bytes, name: bytes, position: float,
-                velocity: float | None) -> bytes:
-    """Return a JointState of one joint: position (m), velocity (m/s) or none, no effort."""
+                velocity: float | None, effort: float | None = None) -> bytes:
+    """Return a JointState of one joint: position (m), velocity (m/s), effort (N) (None: empty)."""
     body = _aligned(_header(stamp_ns, frame_id), 4)
     body += _U.pack(1) + _U.pack(len(name) + 1) + name + b'\x00'
     body = _aligned(body, 4) + _U.pack(1)
@@ -91,7 +91,11 @@ def joint_state(stamp_ns: int, frame_id: bytes, name: bytes, position: float,
     else:
         body += _U.pack(1)
         body = _aligned(body, 8) + _D.pack(velocity)
-    body = _aligned(body, 4) + _U.pack(0)
+    if effort is None:
+        body = _aligned(body, 4) + _U.pack(0)
+    else:
+        body = _aligned(body, 4) + _U.pack(1)
+        body = _aligned(body, 8) + _D.pack(effort)
     return HEADER + body
 
 
@@ -101,6 +105,17 @@ def joint_state_values(data: bytes) -> tuple[float, float]:
 
     A missing value (an empty array) is NaN.
     """
+    position, velocity, _ = _joint_values(data)
+    return position, velocity
+
+
+def joint_state_effort(data: bytes) -> float:
+    """Return the effort (N) of the first joint of a JointState (NaN if it carries none)."""
+    return _joint_values(data)[2]
+
+
+def _joint_values(data: bytes) -> tuple[float, float, float]:
+    """Return the first position, velocity and effort of a JointState (NaN: empty array)."""
     offset = _after_header(data)
     offset += _pad(offset - 4, 4)
     (count,) = _U.unpack_from(data, offset)
@@ -109,7 +124,7 @@ def joint_state_values(data: bytes) -> tuple[float, float]:
         (length,) = _U.unpack_from(data, offset + _pad(offset - 4, 4))
         offset += _pad(offset - 4, 4) + 4 + length
     values = []
-    for _ in range(2):
+    for _ in range(3):
         offset += _pad(offset - 4, 4)
         (count,) = _U.unpack_from(data, offset)
         offset += 4
@@ -119,7 +134,7 @@ def joint_state_values(data: bytes) -> tuple[float, float]:
             offset += 8 * count
         else:
             values.append(float('nan'))
-    return values[0], values[1]
+    return values[0], values[1], values[2]
 
 
 def float64(value: float) -> bytes:

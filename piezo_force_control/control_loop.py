@@ -179,13 +179,18 @@ class ControlLoop:
         return answers + self._try(now)
 
     def on_state(self, stamp: int, position: float, velocity: float,
-                 now: float) -> list[Answer]:
-        """Take position (m) and velocity (m/s) of the sample stamped ``stamp`` (ns)."""
+                 now: float, applied: float = math.nan) -> list[Answer]:
+        """
+        Take position (m) and velocity (m/s) of the sample stamped ``stamp`` (ns).
+
+        ``applied`` (N): the effort the stage reports it applies from this sample on (NaN:
+        none; :meth:`piezo_force_control.zoh.EffortDelay.applies_next`).
+        """
         sampled = self._sampled(stamp, now)
         answers = self._observe('position', position, sampled)
         if self.velocity_measured:
             answers += self._observe('velocity', velocity, sampled)
-        self.book.put('state', stamp, (position, velocity))
+        self.book.put('state', stamp, (position, velocity, applied))
         return answers + self._try(now)
 
     def on_terms(self, stamp: int, terms: EstimateTerms, now: float) -> list[Answer]:
@@ -243,15 +248,19 @@ class ControlLoop:
                 dt = self.period
         state = inputs.get('state')
         if state is not None:  # every step the observer's loop takes too: same estimates
+            applied = state[2]
             state = self.estimator.step(state[0], self._last_force, self._last_effort, dt,
-                                        state[1])
+                                        state[1], applied)
             self._last_force = inputs['force']
-        answers = self._step(stamp, inputs['force'], state, terms, dt, now)
+        else:
+            applied = math.nan
+        answers = self._step(stamp, inputs['force'], state, terms, dt, now, applied)
         self._last_effort = answers[0].command.effort
         return answers
 
     def _step(self, stamp: int, force: float, state: tuple[float, float] | None,
-              terms: EstimateTerms | None, dt: float, now: float) -> list[Answer]:
+              terms: EstimateTerms | None, dt: float, now: float,
+              applied: float = math.nan) -> list[Answer]:
         safety = self.safety
         if not safety.latched and not self.lockstep and (terms is None or not safety.armed):
             # Real-time start-up: no control before every input has arrived once.
@@ -262,7 +271,7 @@ class ControlLoop:
             return [self._send(stamp, self._hold(), 0.0)]
         position, velocity = state
         estimate = 0.0 if terms is None else terms.at(velocity)
-        command = self._control(Measurement(position, velocity, force), estimate, dt)
+        command = self._control(Measurement(position, velocity, force, applied), estimate, dt)
         return [self._send(stamp, command, estimate if command is not None else 0.0)]
 
     def _control(self, measurement: Measurement, estimate: float, dt: float) -> Command:

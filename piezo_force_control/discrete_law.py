@@ -122,6 +122,7 @@ class DiscreteRobustController:
         d_hat = disturbance_estimate
         if self._started:
             self.delay.push(previous_effort)
+            self.delay.applies_next(measurement.applied_effort)  # the stage's report, if any
             if self._commanded is not None and self._targets:
                 # Anti-windup: the last target assumed the commanded effort, not the applied.
                 self._targets[-1] += zoh.b2 * (previous_effort - self._commanded)

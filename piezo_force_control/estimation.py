@@ -174,7 +174,7 @@ class StateEstimator:
         self.disturbance = 0.0
 
     def step(self, position: float, force: float, effort: float, dt: float,
-             velocity: float = math.nan) -> tuple[float, float]:
+             velocity: float = math.nan, applied: float = math.nan) -> tuple[float, float]:
         """
         Advance to sample k and return ``(x_hat, v_hat)`` (m, m/s).
 
@@ -190,6 +190,9 @@ class StateEstimator:
             Time since the previous sample (s), > 0.
         velocity : float
             Measured velocity (m/s), used by ``measured`` only (NaN: not measured).
+        applied : float
+            Effort (N) the stage reports it applies over the period starting at sample k
+            (:meth:`piezo_force_control.zoh.EffortDelay.applies_next`; NaN: no report).
 
         """
         if self.kind == 'measured':
@@ -208,6 +211,7 @@ class StateEstimator:
             zoh, _, gain = self._design_for(dt)
             x, v, d = self._state
             u = self.delay.push(effort) - force + d
+            self.delay.applies_next(applied)  # the stage's report of the next period
             x_pred, v_pred = zoh.predict(x, v, u)
             innovation = position - x_pred
             self._state = [x_pred + gain[0] * innovation, v_pred + gain[1] * innovation,

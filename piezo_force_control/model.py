@@ -20,12 +20,16 @@ class Measurement(NamedTuple):
         Actuator velocity x' (m/s).
     force : float
         Measured contact force F_e (N), positive when the tip pushes on the object.
+    applied_effort : float
+        Effort T (N) the stage reports it applies over the period starting at this sample
+        (real time with a command gate delay, ``joint_states`` effort); NaN: not reported.
 
     """
 
     position: float
     velocity: float
     force: float
+    applied_effort: float = math.nan
 
     def is_finite(self) -> bool:
         """Return True when every field is a finite number."""

@@ -98,10 +98,15 @@ class ObserverLoop:
             return [self.last]
         return self._try()
 
-    def on_state(self, stamp: int, position: float,
-                 velocity: float) -> list[tuple[int, EstimateTerms]]:
-        """Take position (m) and velocity (m/s) of the sample stamped ``stamp`` (ns)."""
-        self.book.put('state', stamp, (position, velocity))
+    def on_state(self, stamp: int, position: float, velocity: float,
+                 applied: float = math.nan) -> list[tuple[int, EstimateTerms]]:
+        """
+        Take position (m) and velocity (m/s) of the sample stamped ``stamp`` (ns).
+
+        ``applied`` (N): the effort the stage reports it applies from this sample on (NaN:
+        none; :meth:`piezo_force_control.zoh.EffortDelay.applies_next`).
+        """
+        self.book.put('state', stamp, (position, velocity, applied))
         return self._try()
 
     def on_command(self, stamp: int, effort: float) -> list[tuple[int, EstimateTerms]]:
@@ -121,11 +126,12 @@ class ObserverLoop:
                 dt = self.period
         self._last_stamp = stamp
         force, effort = inputs['force'], inputs['command']
-        measured_position, measured_velocity = inputs['state']
+        measured_position, measured_velocity, applied = inputs['state']
         position, velocity = self.estimator.step(measured_position, self._last_force,
-                                                 self._last_effort, dt, measured_velocity)
+                                                 self._last_effort, dt, measured_velocity,
+                                                 applied)
         self._last_force, self._last_effort = force, effort
-        measurement = Measurement(position, velocity, force)
+        measurement = Measurement(position, velocity, force, applied)
         # The raw inputs decide (the estimator holds its estimate on a non-finite one); a
         # velocity counts only where the stage measures one.
         raw_velocity = measured_velocity if self.velocity_measured else velocity
@@ -162,6 +168,6 @@ class ObserverLoop:
             observer.reset()
             self._good = None
             return EstimateTerms(0.0, 0.0)
-        self._good = measurement
+        self._good = measurement._replace(applied_effort=math.nan)  # bridged: no report
         self._good_effort = effort
         return terms

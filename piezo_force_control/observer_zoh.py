@@ -103,6 +103,7 @@ class ZohDisturbanceObserver:
         if self._last is not None:
             self.estimate = self._terms.at(measurement.velocity)
         zoh = self.design.at(dt)
+        self.delay.applies_next(measurement.applied_effort)  # the stage's report, if any
         applied = self.delay.push(effort)
         _, v_pred = zoh.predict(measurement.position, measurement.velocity,
                                 applied - measurement.force)

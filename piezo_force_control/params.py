@@ -311,6 +311,11 @@ BRIDGE: tuple[ParamSpec, ...] = (
        read_only=True),
     _p('command_timeout', 0.05, 's', 'Watchdog: a command older than this (receipt time) is '
        'replaced by safe_voltage', low=0.0, low_open=True, high=10.0, read_only=True),
+    _p('transport_delay', 0, 'periods', 'Command gate: 0 applies the newest command as soon as '
+       'it is in (the delay jitters with its latency); D >= 1 applies, at each period, the '
+       'command answering the sample read D periods before, exactly, and holds the last one '
+       'when it has not come (counted as missed); set it to the controller\'s transport_delay',
+       low=0, high=10, read_only=True),
     _p('duration', 0.0, 's', 'Leave with exit code 0 after this wall time (0: run until a '
        'signal)', low=0.0, read_only=True),
     _p('reconnect_attempts', 0, '', 'Reconnections tried after a lost connection before the '
@@ -501,6 +506,11 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
             raise ParameterError('safe_voltage', values['safe_voltage'],
                                  f'must lie inside [voltage_min, voltage_max] = '
                                  f'[{low:g}, {high:g}] V')
+        held = values['transport_delay'] / rate
+        if not values['command_timeout'] > held:
+            raise ParameterError('command_timeout', values['command_timeout'],
+                                 f'must exceed transport_delay / control_rate = {held:g} s, '
+                                 'or every delayed command is stale when applied')
         if values['force_gain'] == 0.0 or not math.isfinite(values['force_gain']):
             raise ParameterError('force_gain', values['force_gain'], 'must be finite, not 0')
     from piezo_force_control.hysteresis import from_params

@@ -11,8 +11,10 @@ every decision here is made by stamp, never by arrival order:
   one, to be answered again) or to an older one (late: dropped);
 * :class:`CommandGate` is the lockstep plant's side: it applies a command only to the step it
   answers;
-* :class:`NewestCommand` is the real-time side (plant and stage bridge): the newest command by
-  stamp, with a watchdog.
+* :class:`NewestCommand` is the real-time side (plant and stage bridge) with
+  ``transport_delay`` 0: the newest command by stamp, with a watchdog; with a delay of D >= 1
+  periods they use :class:`piezo_force_control.delayed_command.DelayedCommand` (the answer to
+  the sample D ticks old, exactly).
 
 Stamps are integers (ns); the lockstep grid is ``t_k = k * period``.
 """
@@ -175,15 +177,16 @@ class CommandGate:
 
 @dataclass(frozen=True)
 class Decision:
-    """The voltage (V) to apply and why: ``command``, ``no command yet``, ``watchdog``..."""
+    """The voltage (V) to apply and why: ``command``, ``held``, ``no command``, ``watchdog``."""
 
     voltage: float
     reason: str
+    effort: float = math.nan  # N: the effort T the applied command carried (NaN: unknown)
 
     @property
     def safe(self) -> bool:
-        """Return True when this is the safe voltage, not a command."""
-        return self.reason != 'command'
+        """Return True when this is the safe voltage, not a command (applied or held)."""
+        return self.reason not in ('command', 'held')
 
 
 class NewestCommand:
@@ -219,12 +222,18 @@ class NewestCommand:
         self._stamp = -math.inf
         self._void = -math.inf  # void(): only samples after this count again
         self._voltage: float | None = None
+        self._effort = math.nan
         self._received = -math.inf
         self.counters = {'accepted': 0, 'out_of_order': 0, 'non_finite': 0, 'watchdog': 0}
         self._expired = False
 
-    def offer(self, stamp: float, voltage: float, now: float) -> bool:
-        """Take the command ``voltage`` (V) answering sample ``stamp`` (s), received ``now``."""
+    def offer(self, stamp: float, voltage: float, now: float, effort: float = math.nan) -> bool:
+        """
+        Take the command ``voltage`` (V) answering sample ``stamp`` (s), received ``now``.
+
+        ``effort`` (N), the effort T the command carries, comes back with it from
+        :meth:`decide`.
+        """
         with self._lock:
             if not (math.isfinite(voltage) and math.isfinite(stamp)):
                 self.counters['non_finite'] += 1
@@ -233,9 +242,19 @@ class NewestCommand:
                 self.counters['out_of_order'] += 1
                 return False
             self._stamp, self._voltage, self._received = stamp, voltage, now
+            self._effort = effort
             self._expired = False
             self.counters['accepted'] += 1
             return True
+
+    def tick(self, now: float, stamp: float | None = None) -> Decision:
+        """
+        Return :meth:`decide` at ``now`` (s): the call of a loop's tick.
+
+        ``stamp`` (s), the sample the tick sends, does not matter to the newest command; the
+        delayed gate (:class:`piezo_force_control.delayed_command.DelayedCommand`) needs it.
+        """
+        return self.decide(now)
 
     def void(self, stamp: float) -> None:
         """Forget the command; accept only commands answering samples after ``stamp`` (s)."""
@@ -253,4 +272,4 @@ class NewestCommand:
                     self._expired = True
                     self.counters['watchdog'] += 1
                 return Decision(self.safe_voltage, 'watchdog')
-            return Decision(self._voltage, 'command')
+            return Decision(self._voltage, 'command', self._effort)

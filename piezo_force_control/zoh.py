@@ -95,6 +95,20 @@ class EffortDelay:
             self._line.append(effort)
         return self._line[0]
 
+    def applies_next(self, applied: float) -> None:
+        """
+        Take the effort (N) the stage reports it applies over the period starting now.
+
+        Between the push at sample k (of T_{k-1}) and the next one, the first pending effort
+        T_{k-D} is the one the line expects over ``[t_k, t_k+1]``; a real-time stage whose
+        command gate held the previous command instead (a late answer: a miss) says so in its
+        sample (``joint_states`` effort), and that value replaces it: the next :meth:`push`
+        returns it and :meth:`pending` starts with it. NaN (no report) changes nothing, as
+        does D = 0 (no pending effort).
+        """
+        if math.isfinite(applied) and len(self._line) > 1:
+            self._line[1] = applied
+
     def pending(self) -> list[float]:
         """Return the efforts pushed but not yet applied, oldest first (D values at most)."""
         return list(self._line)[1:]

@@ -25,9 +25,15 @@ reports on ``recorder/recorded_time`` that it is at most ``recorder_window`` ste
 ``end_time`` it publishes a last ``/clock`` and stops.
 
 Real time (``lockstep: false``): a wall-clock timer at ``control_rate`` advances the stage one
-period per tick with the voltage of the newest command (by stamp); samples are stamped with the
-system time at which they are taken, so that a sample's age is what the controller's clock
-says. The achieved rate and period jitter are logged at ``end_time``.
+period per tick; samples are stamped with the system time at which they are taken, so that a
+sample's age is what the controller's clock says. With ``transport_delay`` 0 each period is
+integrated with the newest command (by stamp), whenever it came; with D >= 1 the voltage held
+over the period that starts at tick n is the command answering the sample of tick n - D
+(:class:`piezo_force_control.delayed_command.DelayedCommand`; the last one is held when it has
+not come, a miss), exactly the offline runner's delay line, and each sample's
+``joint_states`` carries in ``effort`` the effort T of the command it applies over the period
+that starts with it (none before the first), so that the loops know a held command. The achieved rate, period jitter, latency and the gate's
+counts (applied, missed, late) are logged at ``end_time``.
 """
 
 from __future__ import annotations
@@ -41,7 +47,8 @@ import numpy as np
 from piezo_force_control import cdr, params, topics
 from piezo_force_control.hardware.loop import LatencyStats
 from piezo_force_control.nodes.common import ParameterBinding, qos, spin_node
-from piezo_force_control.protocol import CommandGate, NewestCommand
+from piezo_force_control.delayed_command import command_gate
+from piezo_force_control.protocol import CommandGate, Decision
 from piezo_sim.plant import config_from_params, PiezoPlant, PlantSample
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -80,10 +87,13 @@ class PlantNode(Node):
         self.create_subscription(Vector3Stamped, topics.COMMAND.name, self._on_command,
                                  qos(topics.COMMAND), raw=True)
         self.gate = CommandGate()
-        # Real time: the newest command by stamp (a stage without an amplifier watchdog holds
-        # the last voltage), its latency, and the samples whose answer had not come by the
-        # next tick (missed deadlines).
-        self.newest = NewestCommand(values['initial_voltage'], math.inf)
+        # Real time: the newest command by stamp (transport_delay 0) or the one answering the
+        # sample transport_delay ticks old (a stage without an amplifier watchdog holds the
+        # last voltage), its latency, and the samples whose answer had not come by the next
+        # tick (missed deadlines).
+        self.delay = values['transport_delay']
+        self.newest = command_gate(self.delay, values['initial_voltage'], math.inf)
+        self._decision = Decision(values['initial_voltage'], 'no command')
         self.latency = LatencyStats()
         self._sent_stamp = -1
         self._answered_stamp = -1
@@ -158,12 +168,12 @@ class PlantNode(Node):
 
     def _on_command(self, data: bytes) -> None:
         stamp = cdr.stamp(data)
-        voltage = cdr.vector3_values(data)[0]
+        voltage, effort, _ = cdr.vector3_values(data)
         if not self.lockstep:
             now = self.get_clock().now().nanoseconds
-            if self.newest.offer(stamp * 1e-9, voltage, now * 1e-9):
+            self.latency.add((now - stamp) * 1e-9)  # every answer, in time or late
+            if self.newest.offer(stamp * 1e-9, voltage, now * 1e-9, effort):
                 self._answered_stamp = max(self._answered_stamp, stamp)
-                self.latency.add((now - stamp) * 1e-9)
             return
         if not self.gate.offer(stamp):
             return  # not the answer to the step sent: a duplicate, late or foreign command
@@ -199,7 +209,9 @@ class PlantNode(Node):
         if self._started:
             if self._answered_stamp < self._sent_stamp:
                 self.missed += 1  # the last sample's answer did not come within the period
-            self.plant.step(self.newest.decide(0.0).voltage)
+            if not self.delay:
+                self._decision = self.newest.decide(0.0)
+            self.plant.step(self._decision.voltage)  # over the period that ends now
         else:
             self._start_ns = self.get_clock().now().nanoseconds
         self._started = True
@@ -211,7 +223,12 @@ class PlantNode(Node):
             return
         # Stamped with the real sample time, on the clock the controller ages samples by.
         self._sent_stamp = self.get_clock().now().nanoseconds
-        self._publish(self.plant.sample(), self._sent_stamp)
+        applied = None
+        if self.delay:  # the voltage of the period starting now, filed before the sample goes
+            self._decision = self.newest.tick(self._sent_stamp * 1e-9, self._sent_stamp * 1e-9)
+            if math.isfinite(self._decision.effort):
+                applied = self._decision.effort
+        self._publish(self.plant.sample(), self._sent_stamp, applied)
 
     def timing_report(self) -> str:
         """Return the achieved rate and period jitter of real-time mode."""
@@ -221,18 +238,25 @@ class PlantNode(Node):
         nominal = self.period_ns * 1e-9
         jitter = np.abs(ticks - nominal) * 1e6
         p50, p99 = self.latency.percentiles(50.0, 99.0)
+        gate = self.newest.counters
+        late = self.latency.share_above(nominal, 2.0 * nominal, 3.0 * nominal)
         return (f'real-time: {1.0 / np.mean(ticks):.1f} Hz achieved of {1.0 / nominal:.1f} Hz, '
                 f'period jitter p50 {np.percentile(jitter, 50):.1f} us, '
                 f'p99 {np.percentile(jitter, 99):.1f} us over {ticks.size} periods; '
-                f'command latency p50 {p50 * 1e6:.0f} us, p99 {p99 * 1e6:.0f} us; '
-                f'{self.missed} samples not answered within one period')
+                f'command latency p50 {p50 * 1e6:.0f} us, p99 {p99 * 1e6:.0f} us, above 1, 2, '
+                f'3 periods: {late[0]:.2%}, {late[1]:.2%}, {late[2]:.2%}; '
+                f'{self.missed} samples not answered within one period'
+                + (f'; transport_delay {self.delay}: {gate["applied"]} commands applied, '
+                   f'{gate["missed"]} periods held (answer not in {self.delay} periods), '
+                   f'{gate["late"]} late' if self.delay else ''))
 
     # -- messages --------------------------------------------------------------------------
 
     def _time_ns(self) -> int:
         return self.plant.steps * self.period_ns
 
-    def _publish(self, sample: PlantSample, stamp_ns: int | None = None) -> None:
+    def _publish(self, sample: PlantSample, stamp_ns: int | None = None,
+                 effort: float | None = None) -> None:
         stamp = self._time_ns() if stamp_ns is None else stamp_ns
         if self.lockstep and self.plant.steps % self.clock_decimation == 0:
             self._clock_pub.publish(ClockMsg(clock=_stamp(stamp)))
@@ -250,7 +274,7 @@ class PlantNode(Node):
         velocity = sample.measured_velocity  # NaN where the stage measures none: not sent
         pubs[topics.JOINT_STATES.name].publish(cdr.joint_state(
             stamp, frame, self._joint, sample.measured_position,
-            velocity if math.isfinite(velocity) else None))
+            velocity if math.isfinite(velocity) else None, effort))
         pubs[topics.FORCE.name].publish(cdr.wrench(stamp, frame, axis, sample.force))
         self._sent_at = time.monotonic()
 

@@ -177,6 +177,32 @@ def test_bridge_publishes_nothing_on_a_stale_force_but_still_applies_the_gate():
     assert driver.written == [30.0] and bridge.counters['stale_samples'] == 1
 
 
+class TickingDriver(FakeDriver):
+    """A fault-free driver whose sample n is stamped ``1000 + n`` ms (system time, s)."""
+
+    def read_sample(self):
+        self.n = getattr(self, 'n', -1) + 1
+        return Sample(1000.0 + 1e-3 * self.n, 2e-5, 0.05)
+
+
+def test_bridge_with_a_transport_delay_writes_the_answer_to_the_sample_read_that_long_ago():
+    driver = TickingDriver(_values(transport_delay=2))
+    bridge = StageBridge(driver, driver.values, clock=lambda: 0.0)
+    stamps = []
+    for n in range(6):
+        stamps.append(bridge.step().time)
+        if n != 3:  # sample 3 is never answered: its period holds the answer to sample 2
+            assert bridge.gate.offer(stamps[-1], float(n), 0.0)
+    # two periods of no command (safe), then sample n - 2's answer at step n
+    assert driver.written == [-20.0, -20.0, 0.0, 1.0, 2.0, 2.0]
+    assert (bridge.gate.counters['missed'], bridge.last_decision.reason) == (1, 'held')
+
+
+def test_bridge_delay_must_fit_inside_the_command_timeout():
+    with pytest.raises(params.ParameterError, match='command_timeout.*transport_delay'):
+        _values(transport_delay=10, control_rate=100.0, command_timeout=0.1)
+
+
 def test_bridge_reconnects_then_gives_up_after_the_configured_attempts():
     waits = []
     driver = FakeDriver(_values(reconnect_attempts=2, reconnect_period=0.25),

@@ -46,16 +46,19 @@ def test_vector3_round_trips_through_rclpy(frame):
 @pytest.mark.parametrize('frame', FRAMES)
 @pytest.mark.parametrize('name', [b'z', b'piezo_z', b'abcd'])
 @pytest.mark.parametrize('velocity', [None, -3.5e-4])
-def test_joint_state_round_trips_through_rclpy(frame, name, velocity):
-    data = cdr.joint_state(STAMPS[2], frame, name, 2.5e-5, velocity)
+@pytest.mark.parametrize('effort', [None, 0.0375])
+def test_joint_state_round_trips_through_rclpy(frame, name, velocity, effort):
+    data = cdr.joint_state(STAMPS[2], frame, name, 2.5e-5, velocity, effort)
     msg = deserialize_message(data, JointState)
     assert list(msg.name) == [name.decode()]
     assert list(msg.position) == [2.5e-5]
     assert list(msg.velocity) == ([] if velocity is None else [velocity])
-    assert list(msg.effort) == []
+    assert list(msg.effort) == ([] if effort is None else [effort])
     position, measured = cdr.joint_state_values(serialize_message(msg))
     assert position == 2.5e-5
     assert (math.isnan(measured) if velocity is None else measured == velocity)
+    applied = cdr.joint_state_effort(serialize_message(msg))
+    assert (math.isnan(applied) if effort is None else applied == effort)
 
 
 def test_joint_state_of_a_foreign_publisher_with_several_joints_reads_the_first():
@@ -63,6 +66,7 @@ def test_joint_state_of_a_foreign_publisher_with_several_joints_reads_the_first(
                      effort=[5.0, 6.0])
     msg.header.stamp = _time(7)
     assert cdr.joint_state_values(serialize_message(msg)) == (1.0, 3.0)
+    assert cdr.joint_state_effort(serialize_message(msg)) == 5.0
 
 
 def test_float64_round_trips_through_rclpy():

@@ -46,6 +46,37 @@ def test_zoh_observer_recovers_a_constant_disturbance_with_its_exact_pole(dt):
         state = ad @ state + bd.ravel() * (effort + d)
 
 
+@pytest.mark.parametrize('reported', [True, False])
+def test_a_held_command_the_stage_reports_is_no_disturbance_to_the_zoh_observer(reported):
+    # One period of transport delay: the stage applies over [k, k+1] the effort computed at
+    # k-1, except at k = 6, where the answer came late and it held the one before (a miss).
+    # It reports what it applies from each sample on; with the report the estimate follows
+    # the exact pole as without a miss, without it the held effort passes for a disturbance.
+    dt = 1e-3
+    a = np.array([[0.0, 1.0], [-MODEL.stiffness / MODEL.mass, -MODEL.damping / MODEL.mass]])
+    b = np.array([[0.0], [1.0 / MODEL.mass]])
+    ad, bd, *_ = cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), dt, method='zoh')
+    gain, d = 3.0 / dt, 0.2
+    observer = ZohDisturbanceObserver(MODEL, gain, dt, transport_delay=1)
+    state = np.zeros(2)
+    computed = [1.0 + 0.5 * math.sin(k) for k in range(12)]  # T_k, computed at sample k
+    applied = computed[0]
+    errors = []
+    for k in range(12):
+        applied = applied if k == 6 else computed[max(k - 1, 0)]
+        report = applied if reported else math.nan
+        previous = computed[k - 1] if k else 0.0
+        estimate = observer.step(Measurement(state[0], state[1], 0.0, report), previous, dt)
+        errors.append(estimate - d * (1.0 - math.exp(-gain * dt * k)))
+        state = ad @ state + bd.ravel() * (applied + d)
+    if reported:
+        assert np.allclose(errors, 0.0, rtol=0.0, atol=1e-6 * d)
+    else:
+        assert np.allclose(errors[:7], 0.0, rtol=0.0, atol=1e-6 * d)  # up to the miss
+        # sample 7 measures the period of the miss: T_4 applied, T_5 assumed
+        assert abs(errors[7]) > 0.5 * abs(computed[5] - computed[4]) * (1 - math.exp(-3.0))
+
+
 def test_zoh_observer_holds_on_a_non_finite_input():
     observer = ZohDisturbanceObserver(MODEL, 8000.0, 1e-4)
     observer.step(Measurement(1e-6, 0.0, 0.0), 0.0, 1e-4)

@@ -22,7 +22,8 @@ from typing import Any
 from piezo_force_control.hardware.driver import (ConnectError, ConnectionLost, DeviceError,
                                                  DriverError, Sample, StageDriver)
 from piezo_force_control.hardware.netft import StaleForce
-from piezo_force_control.protocol import Decision, NewestCommand
+from piezo_force_control.delayed_command import command_gate
+from piezo_force_control.protocol import Decision
 
 
 class StageBridge:
@@ -34,8 +35,10 @@ class StageBridge:
     driver : StageDriver
         An opened driver.
     values : Mapping
-        ``safe_voltage`` (V), ``command_timeout`` (s), ``reconnect_attempts``,
-        ``reconnect_period`` (s), ``voltage_min`` / ``voltage_max`` (V).
+        ``safe_voltage`` (V), ``command_timeout`` (s), ``transport_delay`` (periods: the
+        command gate, :func:`~piezo_force_control.delayed_command.command_gate`),
+        ``reconnect_attempts``, ``reconnect_period`` (s), ``voltage_min`` / ``voltage_max``
+        (V).
     clock : callable, optional
         Monotonic time (s) for the watchdog; ``time.monotonic`` by default.
     sleep : callable, optional
@@ -48,7 +51,8 @@ class StageBridge:
                  sleep: Callable[[float], None] = time.sleep) -> None:
         self.driver = driver
         self.values = dict(values)
-        self.gate = NewestCommand(values['safe_voltage'], values['command_timeout'])
+        self.gate = command_gate(values['transport_delay'], values['safe_voltage'],
+                                 values['command_timeout'])
         self.clock = clock
         self.sleep = sleep
         self.counters = {'device_errors': 0, 'stale_samples': 0, 'reconnects': 0}
@@ -74,7 +78,8 @@ class StageBridge:
         except ConnectionLost as error:
             self._reconnect(error)
             return None
-        decision = self.gate.decide(self.clock())
+        # The sample is published after this step: its answer is filed by its stamp.
+        decision = self.gate.tick(self.clock(), None if sample is None else sample.time)
         self.last_decision = decision
         try:
             self.applied = self.driver.write_voltage(self.limit(decision.voltage))

@@ -83,6 +83,14 @@ class LatencyStats:
             self._values[self.count % self._values.size] = latency
             self.count += 1
 
+    def share_above(self, *limits: float) -> tuple[float, ...]:
+        """Return the share (0..1) of the newest values above each of ``limits`` (s)."""
+        with self._lock:
+            data = self._values[:min(self.count, self._values.size)].copy()
+        if not data.size:
+            return tuple(math.nan for _ in limits)
+        return tuple(float(np.mean(data > limit)) for limit in limits)
+
     def percentiles(self, *q: float) -> tuple[float, ...]:
         """Return the percentiles ``q`` (0..100) of the newest values (s); NaN before any."""
         with self._lock:

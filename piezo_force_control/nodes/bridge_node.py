@@ -3,8 +3,10 @@ ROS 2 node ``stage_bridge``: a real (or emulated) stage in real time.
 
 Each period of a wall-clock loop at ``control_rate`` (its own thread) it reads one sample
 through the driver named by ``driver`` and publishes ``force`` and ``joint_states``, both
-stamped with the sample time; it applies the newest ``command`` (vector.x, V) through the
-command gate: out-of-order and non-finite commands are ignored, and without a fresh one within
+stamped with the sample time; it applies ``command`` (vector.x, V) through the command gate:
+the newest one (``transport_delay`` 0) or the one answering the sample read ``transport_delay``
+periods before, the last one held when it has not come (counted: ``commands_missed``);
+out-of-order, late and non-finite commands are ignored, and without a fresh one within
 ``command_timeout`` the safe voltage applies. The safe voltage is also commanded on start, on
 a device error and on SIGINT/SIGTERM. ``/diagnostics`` reports the achieved rate, missed
 deadlines, latency (receipt time minus command stamp, p50/p99), device errors and counters.
@@ -94,7 +96,7 @@ class StageBridgeNode(Node):
     def _on_command(self, msg: Vector3Stamped) -> None:
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         received = time.time()
-        if self.bridge.gate.offer(stamp, msg.vector.x, time.monotonic()):
+        if self.bridge.gate.offer(stamp, msg.vector.x, time.monotonic(), msg.vector.y):
             self.latency.add(received - stamp)
 
     def _publish(self, sample: Sample) -> None:
@@ -104,6 +106,8 @@ class StageBridgeNode(Node):
         self._joints.header.stamp = stamp
         self._joints.position = [sample.position]
         self._joints.velocity = [sample.velocity] if math.isfinite(sample.velocity) else []
+        effort = self.bridge.last_decision.effort  # applied from this sample on (gate's)
+        self._joints.effort = [effort] if math.isfinite(effort) else []
         self._pub_force.publish(self._force)
         self._pub_joints.publish(self._joints)
 

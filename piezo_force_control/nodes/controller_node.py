@@ -83,7 +83,8 @@ class ForceControllerNode(Node):
 
     def _on_state(self, data: bytes) -> None:
         position, velocity = cdr.joint_state_values(data)
-        self._send(self.loop.on_state(cdr.stamp(data), position, velocity, self._now()))
+        self._send(self.loop.on_state(cdr.stamp(data), position, velocity, self._now(),
+                                      cdr.joint_state_effort(data)))
 
     def _on_terms(self, data: bytes) -> None:
         offset, gain, _ = cdr.vector3_values(data)

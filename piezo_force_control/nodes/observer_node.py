@@ -54,7 +54,8 @@ class DisturbanceObserverNode(Node):
         self._send(self.loop.on_force(cdr.stamp(data), cdr.wrench_force(data, self.axis)))
 
     def _on_state(self, data: bytes) -> None:
-        self._send(self.loop.on_state(cdr.stamp(data), *cdr.joint_state_values(data)))
+        self._send(self.loop.on_state(cdr.stamp(data), *cdr.joint_state_values(data),
+                                      cdr.joint_state_effort(data)))
 
     def _on_command(self, data: bytes) -> None:
         self._send(self.loop.on_command(cdr.stamp(data), cdr.vector3_values(data)[1]))
