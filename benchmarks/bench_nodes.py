@@ -2,6 +2,7 @@
 Print the node figures in one run (not a test).
 
     python benchmarks/bench_nodes.py [--steps 5000]
+    python benchmarks/bench_nodes.py --realtime-hold 60 [--mode pi] [--params FILE]
 
 1. raw round trip of a Float64 between two Python processes (the nodes' executor and QoS):
    median and p99;
@@ -12,6 +13,13 @@ Print the node figures in one run (not a test).
    step is one round trip: sample out, command back);
 3. real-time mode at 1 kHz: achieved rate and period jitter (p50 / p99), from the plant.
 Every figure comes from this one run. Target: >= 2,000 lockstep steps/s on this 2-core machine.
+
+``--realtime-hold SECONDS`` instead runs ``bringup --realtime`` (``config/realtime.yaml``, the
+mode it sets unless ``--mode``) for that long in wall time, with a monitor in this process
+subscribed to ``sim/contact_force`` only (the recorder's nine topics would load the loop), and
+prints the largest |F - F_d| / F_d and the RMS after the transient (``--settle`` s after the
+first contact), the plant's timing and command-gate line, and the faults latched. Target
+(issue 14): the proposed controller within 2 % of F_d for 60 s, no fault latched.
 """
 
 import argparse
@@ -21,6 +29,7 @@ import re
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 import numpy as np
@@ -94,11 +103,100 @@ def lockstep_rate(log: Path) -> float:
     return int(end.group(2)) / (float(end.group(1)) - float(start.group(1)))
 
 
+class ContactMonitor:
+    """``sim/contact_force`` (stamp ns, N) of a running system, gathered in a thread."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from piezo_force_control import cdr, topics
+        from piezo_force_control.nodes.common import qos
+        from rclpy.context import Context
+        from rclpy.experimental import EventsExecutor
+        from geometry_msgs.msg import WrenchStamped
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('bench_contact_monitor', context=self.context)
+        self.samples: list[tuple[int, float]] = []
+        axis = cdr.AXES['z']
+        self.node.create_subscription(
+            WrenchStamped, topics.SIM_CONTACT_FORCE.name,
+            lambda data: self.samples.append((cdr.stamp(data), cdr.wrench_force(data, axis))),
+            qos(topics.SIM_CONTACT_FORCE), raw=True)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set() and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> np.ndarray:
+        """Stop; return the samples as an (n, 2) array of (time s, contact force N)."""
+        self._stop.set()
+        self._thread.join()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+        data = np.array(self.samples, dtype=float).reshape(-1, 2)
+        data[:, 0] *= 1e-9
+        return data
+
+
+def realtime_hold(duration: float, mode: str | None, files: list[str], settle: float,
+                  save: str | None = None) -> None:
+    """Run real time for ``duration`` s of wall time; print how well F_d was held."""
+    from piezo_force_control import params
+    from piezo_force_control.resources import config_path
+    from piezo_sim.runner import params_files
+    setpoint = params.load_params(params.NODE_CONTROLLER, params_files(
+        'nominal', [str(config_path('realtime.yaml')), *files]))['force_setpoint']
+    with tempfile.TemporaryDirectory() as logs:
+        monitor = ContactMonitor()
+        try:
+            run = bringup.run('nominal', mode, duration, files, log_dir=logs, realtime=True,
+                              run_timeout=duration + 120.0)
+        finally:
+            data = monitor.close()
+            if save:
+                np.save(save, data)
+        line = re.search(r'real-time: .*', Path(logs, 'plant_sim.log').read_text())
+        print(line.group(0) if line else 'real-time: no timing report in the plant log')
+    label = mode or 'realtime.yaml'
+    print(f'{label}: run ok={run.ok}; faults latched: {run.faults or "none"}'
+          + (f'; error: {run.error}' if run.error else ''))
+    touching = np.flatnonzero(data[:, 1] > 0.0)
+    if not touching.size:
+        print(f'{label}: never touched the object ({len(data)} samples)')
+        return
+    start = data[touching[0], 0] + settle
+    window = data[data[:, 0] >= start]
+    error = window[:, 1] - setpoint
+    span = window[-1, 0] - window[0, 0] if len(window) else 0.0
+    print(f'{label}: {len(data)} samples; after the transient ({settle:g} s after contact, '
+          f'{span:.1f} s, {len(window)} samples): max |F - F_d| / F_d '
+          f'{np.max(np.abs(error)) / setpoint:.3%}, RMS {np.sqrt(np.mean(error ** 2)) * 1e6:.1f} '
+          f'uN; target within 2 % for 60 s, no fault')
+
+
 def main() -> None:
-    """Run the three measurements and print them."""
+    """Run the three measurements and print them (or ``--realtime-hold``)."""
     parser = argparse.ArgumentParser()
     parser.add_argument('--steps', type=int, default=5000, help='lockstep steps to time')
+    parser.add_argument('--realtime-hold', type=float, metavar='SECONDS',
+                        help='only: real time for this wall time, F_d held how well')
+    parser.add_argument('--mode', default=None, help='with --realtime-hold: control law '
+                        "(default: realtime.yaml's)")
+    parser.add_argument('--params', action='append', default=[], metavar='FILE',
+                        help='with --realtime-hold: extra params file (repeatable)')
+    parser.add_argument('--settle', type=float, default=1.0,
+                        help='with --realtime-hold: transient after first contact (s)')
+    parser.add_argument('--save', metavar='NPY', help='with --realtime-hold: write the '
+                        '(time s, contact force N) samples')
     args = parser.parse_args()
+    if args.realtime_hold:
+        realtime_hold(args.realtime_hold, args.mode, args.params, args.settle, args.save)
+        return
     rtt = round_trip()
     print(f'round trip: median {np.median(rtt) * 1e6:.0f} us, p99 '
           f'{np.percentile(rtt, 99) * 1e6:.0f} us')

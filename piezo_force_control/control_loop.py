@@ -116,6 +116,8 @@ class ControlLoop:
         self.last: Answer | None = None
         self._terms: dict[int, EstimateTerms] = {}
         self._newest_terms: EstimateTerms | None = None
+        self._newest_stamp = -1  # ns: the step the newest terms integrated
+        self._after: dict[int, float] = {}  # real time: answered stamp -> v_hat of the next
         self._notify = notify or (lambda level, text: None)
 
     # -- parameters and setpoint ---------------------------------------------------------
@@ -202,7 +204,9 @@ class ControlLoop:
         if answered is None or stamp >= answered:
             self._terms[stamp] = terms
             if self._newest_terms is None or finite:
-                self._newest_terms = terms
+                self._newest_terms, self._newest_stamp = terms, stamp
+                for old in [s for s in self._after if s < stamp]:
+                    del self._after[old]
             for old in [s for s in self._terms if answered is not None and s < answered]:
                 del self._terms[old]
         return answers + self._try(now)
@@ -237,7 +241,9 @@ class ControlLoop:
             if terms is None and previous is not None and needs_estimate:
                 return []  # this step's estimate is still on its way
         else:
-            terms = self._newest_terms
+            terms = None if previous is None else self._terms.get(previous)
+            if terms is None:
+                terms = self._held_terms()
         inputs = self.book.take(stamp)
         for old in [s for s in self._terms if s < stamp]:
             del self._terms[old]
@@ -252,11 +258,28 @@ class ControlLoop:
             state = self.estimator.step(state[0], self._last_force, self._last_effort, dt,
                                         state[1], applied)
             self._last_force = inputs['force']
+            if not self.lockstep and previous is not None:
+                self._after[previous] = state[1]
         else:
             applied = math.nan
         answers = self._step(stamp, inputs['force'], state, terms, dt, now, applied)
         self._last_effort = answers[0].command.effort
         return answers
+
+    def _held_terms(self) -> EstimateTerms | None:
+        """
+        Real time, the terms of the step before not in yet: the newest estimate, held.
+
+        Terms stamped t_j give ``d_hat[j+1] = offset + gain v_hat[j+1]``, affine in the
+        velocity of the sample after j only; evaluated at a later sample's velocity they
+        would add ``gain (v_hat[k] - v_hat[j+1])`` (``gain ~ L m``-sized: large). So the
+        estimate at j + 1 is held (its velocity is the one this loop estimated then).
+        """
+        newest = self._newest_terms
+        velocity = self._after.get(self._newest_stamp)
+        if newest is None or velocity is None:
+            return newest
+        return EstimateTerms(newest.at(velocity), 0.0)
 
     def _step(self, stamp: int, force: float, state: tuple[float, float] | None,
               terms: EstimateTerms | None, dt: float, now: float,
