@@ -1,15 +1,22 @@
 # Real-time mode (no lockstep): the plant integrates on a 1 kHz wall-clock timer and the nodes
-# act on what arrives, so a command computed from sample k is applied from k+1 on: one period
-# of transport delay. Used by `bringup --realtime` and benchmarks/bench_nodes.py.
+# act on what arrives. Used by `bringup --realtime` and benchmarks/bench_nodes.py.
 #
-# The paper's continuous form is unstable here (its sampled k x cancellation diverges for
-# omega_n dt = 2.2 at 1 kHz, and the delay adds to it). The discrete, delay-aware form (mode
-# proposed_discrete with observer_form zoh, DEVELOPERS.md, gains of
-# piezo_sim.runner.discrete_overrides(1000)) is stable offline with one period of delay, but
-# through the nodes a quarter of the answers come later than one period and it trips the force
-# limit within a second (README, "Known limits"). So this file runs the PI baseline, with the
-# gains `tune(rate=1000, delay=1)` (piezo_sim/tuning.py) finds; the discrete form is one
-# parameter away (`mode: proposed_discrete`) and its observer and gains are set below.
+# transport_delay 1: the plant (and stage_bridge, which has the same parameter) applies over
+# each period the command answering the sample read one period before, found by its stamp
+# (piezo_force_control/delayed_command.py); an answer that is not in by then is a miss: the
+# last command is held, counted, and the plant reports in joint_states' effort what it applies,
+# so the estimator, the observer and the law know a held command. The delay the offline runner
+# models (`transport_delay`) is then what the nodes do, except for the misses.
+#
+# Why 1 kHz and one period: the node loop sustains about 900-960 Hz of 1 kHz on this 2-core
+# machine; at 2 kHz half the answers are later than one period, at 500 Hz the discrete form is
+# unstable offline with one period of delay. Two periods halve the misses but the discrete
+# form's 20 Hz error offline is then no better than PI's (README, "Real sensors, real rates").
+#
+# mode proposed_discrete: the discrete, delay-aware form (DEVELOPERS.md) with the ZOH observer
+# and the gains of piezo_sim.runner.discrete_overrides(1000). The PI baseline is one parameter
+# away (`mode: pi`, or `bringup --realtime --mode pi`): its gains below are what
+# `tune(rate=1000, delay=1)` (piezo_sim/tuning.py) finds.
 /**:
   ros__parameters:
     control_rate: 1000.0
@@ -21,7 +28,7 @@ disturbance_observer:
     observer_gain: 10000.0
 force_controller:
   ros__parameters:
-    mode: pi
+    mode: proposed_discrete
     desired_damping: 100.0
     sliding_gain: 900.0
     switching_gain: 0.0

@@ -291,7 +291,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--scenario', default='nominal', choices=SCENARIOS)
     parser.add_argument('--mode', default=None, choices=MODES,
-                        help='control law (default: proposed; pi with --realtime)')
+                        help='control law (default: proposed; with --realtime the params '
+                        'files\' (realtime.yaml: proposed_discrete))')
     parser.add_argument('--duration', type=float, default=2.0, help='sim time to run (s)')
     parser.add_argument('--params', action='append', default=[], metavar='FILE',
                         help='extra ROS params file, loaded last (repeatable)')

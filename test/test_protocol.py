@@ -661,3 +661,29 @@ def test_real_time_loop_trips_watchdog_periods_after_its_stamps_stop(frozen):
     # Age at step k: (k - stop) periods + LATENCY; stale when above watchdog_periods periods.
     assert latched_at[0] == stop + periods and latched_at[-1] == 799
     assert 'stale' in ctl.safety.reason
+
+
+def test_real_time_late_terms_give_the_estimate_at_their_own_next_sample():
+    # Terms stamped t_j are d_hat[j+1] = offset + gain v[j+1]: affine in the velocity of the
+    # sample after j only. When the terms of the step before are late, the controller holds
+    # that value (ideal sensors: v_hat is the measured velocity), never offset + gain v[k].
+    _, values = realtime_system()
+    loop = ControlLoop(values)
+    period_ns = int(round(1e9 / values['control_rate']))
+    stamps = [EPOCH_NS + k * period_ns for k in range(4)]
+    velocities = [0.0, 1e-4, 3e-4, 6e-4]  # m/s: distinct, so a wrong pick shows
+    terms = [EstimateTerms(1e-3 * (k + 1), 2.0 + k) for k in range(4)]  # N, N s/m
+
+    def sample(k, deliver_terms):
+        now = stamps[k] * 1e-9 + LATENCY
+        answers = loop.on_force(stamps[k], 0.0, now)
+        answers += loop.on_state(stamps[k], 2e-5, velocities[k], now)
+        if deliver_terms:
+            loop.on_terms(stamps[k], terms[k], now)
+        return answers[-1].estimate
+
+    sample(0, True)
+    assert sample(1, False) == terms[0].at(velocities[1])  # on time: the exact estimate
+    held = sample(2, True)  # the terms stamped t_1 never came
+    assert held == terms[0].at(velocities[1]) != terms[0].at(velocities[2])
+    assert sample(3, True) == terms[2].at(velocities[3])  # on time again
