@@ -151,7 +151,9 @@ def realtime_hold(duration: float, mode: str | None, files: list[str], settle: f
     from piezo_sim.runner import params_files
     setpoint = params.load_params(params.NODE_CONTROLLER, params_files(
         'nominal', [str(config_path('realtime.yaml')), *files]))['force_setpoint']
-    with tempfile.TemporaryDirectory() as logs:
+    with tempfile.TemporaryDirectory() as temporary:
+        logs = f'{save}.logs' if save else temporary  # with --save, the logs are kept
+        os.makedirs(logs, exist_ok=True)
         monitor = ContactMonitor()
         try:
             run = bringup.run('nominal', mode, duration, files, log_dir=logs, realtime=True,

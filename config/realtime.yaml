@@ -29,6 +29,10 @@ disturbance_observer:
 force_controller:
   ros__parameters:
     mode: proposed_discrete
+    # 0.3 s: on this shared machine the observer's terms stalled 101-175 ms now and then
+    # (PI and proposed alike, mostly while the processes start), which the default 100
+    # periods latched as a stale-input fault; force_limit still latches on its own.
+    watchdog_periods: 300
     desired_damping: 100.0
     sliding_gain: 900.0
     switching_gain: 0.0

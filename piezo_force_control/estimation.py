@@ -155,8 +155,17 @@ class StateEstimator:
         design = self._designs.get(dt)
         if design is None:
             zoh = zoh_model(self.model, dt)
-            a, gain = kalman_design(zoh, self.position_noise, self.force_noise,
-                                    self.disturbance_rate)
+            if self._designs:
+                # A gap of several periods (a missed or stalled sample): the exact ZOH model
+                # of the gap with the design period's steady-state gain. A Riccati solve per
+                # new gap took ~50 ms, a stall that made the next gap longer still (real
+                # time started with a cascade of them, 0.1-0.6 s without a sample answered).
+                a = np.array([[zoh.a11, zoh.a12, zoh.b1], [zoh.a21, zoh.a22, zoh.b2],
+                              [0.0, 0.0, 1.0]])
+                gain = self._designs[self.period][2]
+            else:
+                a, gain = kalman_design(zoh, self.position_noise, self.force_noise,
+                                        self.disturbance_rate)
             design = self._designs[dt] = (zoh, a, gain)
         return design
 

@@ -144,7 +144,9 @@ SHARED: tuple[ParamSpec, ...] = (
     _p('transport_delay', 0, 'periods', 'Control periods between the sample a command is '
        'computed from and the period it is applied over (0: lockstep, 1: real time); the '
        'estimator, observer_form zoh and mode proposed_discrete account for it, the offline '
-       'runner applies it', low=0, high=10, read_only=True),
+       'runner applies it, and so does the real-time plant_sim (>= 1: the answer to the '
+       'sample this many periods old, the last one held when it is late; 0: the newest)',
+       low=0, high=10, read_only=True),
     _p('estimator.kind', 'kalman', '', 'Position/velocity estimate fed to the observer and the '
        'laws: kalman (steady-state Kalman filter on the ZOH m-c-k model with a disturbance '
        'state), difference (backward difference + first-order low-pass), measured (the '

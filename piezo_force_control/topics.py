@@ -32,11 +32,13 @@ FORCE = Topic('force', 'geometry_msgs/msg/WrenchStamped', 'N', 'plant_sim',
               ('disturbance_observer', 'force_controller', 'excite'),
               'Measured contact force on the axis named by parameter `axis`; header stamp = '
               'sample time of the step, frame_id from parameter `frame_id`', stamped=True)
-JOINT_STATES = Topic('joint_states', 'sensor_msgs/msg/JointState', 'm, m/s', 'plant_sim',
+JOINT_STATES = Topic('joint_states', 'sensor_msgs/msg/JointState', 'm, m/s, N', 'plant_sim',
                      ('disturbance_observer', 'force_controller', 'excite'),
                      "Stage position x (and velocity x' only where measured) of joint "
                      '`joint_name`; header stamp = the sample time of the step, the same as '
-                     'the force of that step', stamped=True)
+                     'the force of that step; in real time with transport_delay >= 1 also '
+                     'the effort T (N) of the command applied from this sample on',
+                     stamped=True)
 COMMAND = Topic('command', 'geometry_msgs/msg/Vector3Stamped', 'V, N, N',
                 'force_controller (or excite: vector.y = vector.z = 0)',
                 ('plant_sim', 'disturbance_observer'),
