@@ -15,11 +15,12 @@ Print the node figures in one run (not a test).
 Every figure comes from this one run. Target: >= 2,000 lockstep steps/s on this 2-core machine.
 
 ``--realtime-hold SECONDS`` instead runs ``bringup --realtime`` (``config/realtime.yaml``, the
-mode it sets unless ``--mode``) for that long in wall time, with a monitor in this process
-subscribed to ``sim/contact_force`` only (the recorder's nine topics would load the loop), and
-prints the largest |F - F_d| / F_d and the RMS after the transient (``--settle`` s after the
-first contact), the plant's timing and command-gate line, and the faults latched. Target
-(issue 14): the proposed controller within 2 % of F_d for 60 s, no fault latched.
+mode it sets unless ``--mode``; ``--scenario``, default nominal) for that long in wall time,
+with a monitor in this process subscribed to ``sim/contact_force`` only (the recorder's nine
+topics would load the loop), and prints the largest |F - F_d| / F_d and the RMS after the
+transient (``--settle`` s after the first contact), the plant's timing and command-gate line,
+and the faults latched. Target (issue 14): the proposed controller within 2 % of F_d for 60 s,
+no fault latched.
 """
 
 import argparse
@@ -144,19 +145,19 @@ class ContactMonitor:
 
 
 def realtime_hold(duration: float, mode: str | None, files: list[str], settle: float,
-                  save: str | None = None) -> None:
+                  save: str | None = None, scenario: str = 'nominal') -> None:
     """Run real time for ``duration`` s of wall time; print how well F_d was held."""
     from piezo_force_control import params
     from piezo_force_control.resources import config_path
     from piezo_sim.runner import params_files
     setpoint = params.load_params(params.NODE_CONTROLLER, params_files(
-        'nominal', [str(config_path('realtime.yaml')), *files]))['force_setpoint']
+        scenario, [str(config_path('realtime.yaml')), *files]))['force_setpoint']
     with tempfile.TemporaryDirectory() as temporary:
         logs = f'{save}.logs' if save else temporary  # with --save, the logs are kept
         os.makedirs(logs, exist_ok=True)
         monitor = ContactMonitor()
         try:
-            run = bringup.run('nominal', mode, duration, files, log_dir=logs, realtime=True,
+            run = bringup.run(scenario, mode, duration, files, log_dir=logs, realtime=True,
                               run_timeout=duration + 120.0)
         finally:
             data = monitor.close()
@@ -164,7 +165,7 @@ def realtime_hold(duration: float, mode: str | None, files: list[str], settle: f
                 np.save(save, data)
         line = re.search(r'real-time: .*', Path(logs, 'plant_sim.log').read_text())
         print(line.group(0) if line else 'real-time: no timing report in the plant log')
-    label = mode or 'realtime.yaml'
+    label = f'{scenario} / {mode or "realtime.yaml"}'
     print(f'{label}: run ok={run.ok}; faults latched: {run.faults or "none"}'
           + (f'; error: {run.error}' if run.error else ''))
     touching = np.flatnonzero(data[:, 1] > 0.0)
@@ -193,11 +194,14 @@ def main() -> None:
                         help='with --realtime-hold: extra params file (repeatable)')
     parser.add_argument('--settle', type=float, default=1.0,
                         help='with --realtime-hold: transient after first contact (s)')
+    parser.add_argument('--scenario', default='nominal', help='with --realtime-hold: the '
+                        'paper scenario')
     parser.add_argument('--save', metavar='NPY', help='with --realtime-hold: write the '
                         '(time s, contact force N) samples')
     args = parser.parse_args()
     if args.realtime_hold:
-        realtime_hold(args.realtime_hold, args.mode, args.params, args.settle, args.save)
+        realtime_hold(args.realtime_hold, args.mode, args.params, args.settle, args.save,
+                      args.scenario)
         return
     rtt = round_trip()
     print(f'round trip: median {np.median(rtt) * 1e6:.0f} us, p99 '

@@ -32,8 +32,9 @@ over the period that starts at tick n is the command answering the sample of tic
 (:class:`piezo_force_control.delayed_command.DelayedCommand`; the last one is held when it has
 not come, a miss), exactly the offline runner's delay line, and each sample's
 ``joint_states`` carries in ``effort`` the effort T of the command it applies over the period
-that starts with it (none before the first), so that the loops know a held command. The achieved rate, period jitter, latency and the gate's
-counts (applied, missed, late) are logged at ``end_time``.
+that starts with it (none before the first), so that the loops know a held command. The
+achieved rate, period jitter, latency and the gate's counts (applied, missed, late) are
+logged at ``end_time``.
 """
 
 from __future__ import annotations
@@ -45,9 +46,9 @@ from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 import numpy as np
 from piezo_force_control import cdr, params, topics
+from piezo_force_control.delayed_command import command_gate
 from piezo_force_control.hardware.loop import LatencyStats
 from piezo_force_control.nodes.common import ParameterBinding, qos, spin_node
-from piezo_force_control.delayed_command import command_gate
 from piezo_force_control.protocol import CommandGate, Decision
 from piezo_sim.plant import config_from_params, PiezoPlant, PlantSample
 from rclpy.clock import Clock, ClockType

@@ -21,7 +21,7 @@ EPOCH = 1_765_881_234_000_000_000  # ns: stamps are system times, far from zero
 
 
 def stamp(n: int) -> float:
-    """Return the stamp (s) of the sample of tick n as a node reads it back from a header."""
+    """Return tick n's sample time (s) as a node reads it back from a header."""
     ns = EPOCH + n * 1_000_000
     return ns // 1_000_000_000 + (ns % 1_000_000_000) * 1e-9
 

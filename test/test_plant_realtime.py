@@ -85,4 +85,3 @@ def test_the_real_time_plant_applies_each_command_exactly_transport_delay_late(t
             f'sample {j}: the command applied answers {effort} ms, due {due} ms '
             f'or held {before} ms')
     assert exact >= 1 and applied >= SAMPLES // 2, (exact, applied)
-

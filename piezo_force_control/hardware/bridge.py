@@ -19,10 +19,10 @@ from collections.abc import Callable, Mapping
 import time
 from typing import Any
 
+from piezo_force_control.delayed_command import command_gate
 from piezo_force_control.hardware.driver import (ConnectError, ConnectionLost, DeviceError,
                                                  DriverError, Sample, StageDriver)
 from piezo_force_control.hardware.netft import StaleForce
-from piezo_force_control.delayed_command import command_gate
 from piezo_force_control.protocol import Decision
 
 
