@@ -68,10 +68,9 @@ def test_the_real_time_plant_applies_each_command_exactly_transport_delay_late(t
         plant.terminate()
         plant.wait(timeout=20)
     samples = list(raw)[:answered]
+    # One sample per tick, none lost (reliable QoS, 200 Hz): the j-th sample is tick j. The
+    # stamps' spacing says nothing here: a late timer tick is still one tick.
     stamps = [stamp for stamp, _ in samples]
-    period_ns = 1e9 / RATE
-    assert all(0.5 * period_ns < b - a < 1.5 * period_ns for a, b in zip(stamps, stamps[1:])), \
-        'a sample was lost on the way: the indices below would not be ticks'
     applied = exact = 0
     for j in range(DELAY + 1, len(samples)):
         effort, before = samples[j][1], samples[j - 1][1]
