@@ -41,6 +41,8 @@ from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT,
 
 SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
+HELD_VELOCITIES = 1000
+"""Real time: how many recent samples' velocity estimates are kept for late terms."""
 _SAMPLE = frozenset(SAMPLE)
 _FORCE = frozenset(('force',))
 ESTIMATE = 'disturbance'
@@ -260,6 +262,8 @@ class ControlLoop:
             self._last_force = inputs['force']
             if not self.lockstep and previous is not None:
                 self._after[previous] = state[1]
+                if len(self._after) > HELD_VELOCITIES:  # no terms for that long: bounded
+                    del self._after[next(iter(self._after))]
         else:
             applied = math.nan
         answers = self._step(stamp, inputs['force'], state, terms, dt, now, applied)
