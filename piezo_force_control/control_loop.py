@@ -44,6 +44,8 @@ from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT,
 
 SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
+HELD_VELOCITIES = 1000
+"""Real time: how many recent samples' velocity estimates are kept for late terms."""
 _SAMPLE = frozenset(SAMPLE)
 _FORCE = frozenset(('force',))
 ESTIMATE = 'disturbance'
@@ -123,6 +125,8 @@ class ControlLoop:
         self.last: Answer | None = None
         self._terms: dict[int, EstimateTerms] = {}
         self._newest_terms: EstimateTerms | None = None
+        self._newest_stamp = -1  # ns: the step the newest terms integrated
+        self._after: dict[int, float] = {}  # real time: answered stamp -> v_hat of the next
         self._notify = notify or (lambda level, text: None)
 
     # -- parameters and setpoint ---------------------------------------------------------
@@ -210,13 +214,18 @@ class ControlLoop:
         return answers + self._try(now)
 
     def on_state(self, stamp: int, position: float, velocity: float,
-                 now: float) -> list[Answer]:
-        """Take position (m) and velocity (m/s) of the sample stamped ``stamp`` (ns)."""
+                 now: float, applied: float = math.nan) -> list[Answer]:
+        """
+        Take position (m) and velocity (m/s) of the sample stamped ``stamp`` (ns).
+
+        ``applied`` (N): the effort the stage reports it applies from this sample on (NaN:
+        none; :meth:`piezo_force_control.zoh.EffortDelay.applies_next`).
+        """
         sampled = self._sampled(stamp, now)
         answers = self._observe('position', position, sampled)
         if self.velocity_measured:
             answers += self._observe('velocity', velocity, sampled)
-        self.book.put('state', stamp, (position, velocity))
+        self.book.put('state', stamp, (position, velocity, applied))
         return answers + self._try(now)
 
     def on_terms(self, stamp: int, terms: EstimateTerms, now: float) -> list[Answer]:
@@ -228,7 +237,9 @@ class ControlLoop:
         if answered is None or stamp >= answered:
             self._terms[stamp] = terms
             if self._newest_terms is None or finite:
-                self._newest_terms = terms
+                self._newest_terms, self._newest_stamp = terms, stamp
+                for old in [s for s in self._after if s < stamp]:
+                    del self._after[old]
             for old in [s for s in self._terms if answered is not None and s < answered]:
                 del self._terms[old]
         return answers + self._try(now)
@@ -263,7 +274,9 @@ class ControlLoop:
             if terms is None and previous is not None and needs_estimate:
                 return []  # this step's estimate is still on its way
         else:
-            terms = self._newest_terms
+            terms = None if previous is None else self._terms.get(previous)
+            if terms is None:
+                terms = self._held_terms()
         inputs = self.book.take(stamp)
         for old in [s for s in self._terms if s < stamp]:
             del self._terms[old]
@@ -274,15 +287,38 @@ class ControlLoop:
                 dt = self.period
         state = inputs.get('state')
         if state is not None:  # every step the observer's loop takes too: same estimates
+            applied = state[2]
             state = self.estimator.step(state[0], self._last_force, self._last_effort, dt,
-                                        state[1])
+                                        state[1], applied)
             self._last_force = inputs['force']
-        answers = self._step(stamp, inputs['force'], state, terms, dt, now)
+            if not self.lockstep and previous is not None:
+                self._after[previous] = state[1]
+                if len(self._after) > HELD_VELOCITIES:  # no terms for that long: bounded
+                    del self._after[next(iter(self._after))]
+        else:
+            applied = math.nan
+        answers = self._step(stamp, inputs['force'], state, terms, dt, now, applied)
         self._last_effort = answers[0].command.effort
         return answers
 
+    def _held_terms(self) -> EstimateTerms | None:
+        """
+        Real time, the terms of the step before not in yet: the newest estimate, held.
+
+        Terms stamped t_j give ``d_hat[j+1] = offset + gain v_hat[j+1]``, affine in the
+        velocity of the sample after j only; evaluated at a later sample's velocity they
+        would add ``gain (v_hat[k] - v_hat[j+1])`` (``gain ~ L m``-sized: large). So the
+        estimate at j + 1 is held (its velocity is the one this loop estimated then).
+        """
+        newest = self._newest_terms
+        velocity = self._after.get(self._newest_stamp)
+        if newest is None or velocity is None:
+            return newest
+        return EstimateTerms(newest.at(velocity), 0.0)
+
     def _step(self, stamp: int, force: float, state: tuple[float, float] | None,
-              terms: EstimateTerms | None, dt: float, now: float) -> list[Answer]:
+              terms: EstimateTerms | None, dt: float, now: float,
+              applied: float = math.nan) -> list[Answer]:
         safety = self.safety
         if not safety.latched and not self.lockstep and (terms is None or not safety.armed):
             # Real-time start-up: no control before every input has arrived once.
@@ -294,7 +330,7 @@ class ControlLoop:
         position, velocity = state
         estimate = 0.0 if terms is None else terms.at(velocity)
         self.setpoint = self.profile_setpoint(stamp)
-        command = self._control(Measurement(position, velocity, force), estimate, dt)
+        command = self._control(Measurement(position, velocity, force, applied), estimate, dt)
         return [self._send(stamp, command, estimate if command is not None else 0.0)]
 
     def retract(self) -> str:

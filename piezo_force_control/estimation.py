@@ -155,8 +155,17 @@ class StateEstimator:
         design = self._designs.get(dt)
         if design is None:
             zoh = zoh_model(self.model, dt)
-            a, gain = kalman_design(zoh, self.position_noise, self.force_noise,
-                                    self.disturbance_rate)
+            if self._designs:
+                # A gap of several periods (a missed or stalled sample): the exact ZOH model
+                # of the gap with the design period's steady-state gain. A Riccati solve per
+                # new gap took ~50 ms, a stall that made the next gap longer still (real
+                # time started with a cascade of them, 0.1-0.6 s without a sample answered).
+                a = np.array([[zoh.a11, zoh.a12, zoh.b1], [zoh.a21, zoh.a22, zoh.b2],
+                              [0.0, 0.0, 1.0]])
+                gain = self._designs[self.period][2]
+            else:
+                a, gain = kalman_design(zoh, self.position_noise, self.force_noise,
+                                        self.disturbance_rate)
             design = self._designs[dt] = (zoh, a, gain)
         return design
 
@@ -174,7 +183,7 @@ class StateEstimator:
         self.disturbance = 0.0
 
     def step(self, position: float, force: float, effort: float, dt: float,
-             velocity: float = math.nan) -> tuple[float, float]:
+             velocity: float = math.nan, applied: float = math.nan) -> tuple[float, float]:
         """
         Advance to sample k and return ``(x_hat, v_hat)`` (m, m/s).
 
@@ -190,6 +199,9 @@ class StateEstimator:
             Time since the previous sample (s), > 0.
         velocity : float
             Measured velocity (m/s), used by ``measured`` only (NaN: not measured).
+        applied : float
+            Effort (N) the stage reports it applies over the period starting at sample k
+            (:meth:`piezo_force_control.zoh.EffortDelay.applies_next`; NaN: no report).
 
         """
         if self.kind == 'measured':
@@ -208,6 +220,7 @@ class StateEstimator:
             zoh, _, gain = self._design_for(dt)
             x, v, d = self._state
             u = self.delay.push(effort) - force + d
+            self.delay.applies_next(applied)  # the stage's report of the next period
             x_pred, v_pred = zoh.predict(x, v, u)
             innovation = position - x_pred
             self._state = [x_pred + gain[0] * innovation, v_pred + gain[1] * innovation,

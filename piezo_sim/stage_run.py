@@ -113,7 +113,8 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
     }
     if bag is not None:
         per_node[params.NODE_RECORDER] = [
-            f'bag_path:={bag}', f'scenario:={scenario}', f'controller:={mode or "pi"}',
+            f'bag_path:={bag}', f'scenario:={scenario}',
+            *([] if mode is None else [f'controller:={mode}']),  # else noted from the controller
             'wait_for_controller:=true', f'topics:={_yaml_list(bag_topics())}']
     for node, assignments in (overrides or {}).items():
         per_node.setdefault(node, []).extend(assignments)
@@ -166,7 +167,8 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
         ended = time.time()
         result.sim_time = float(duration)
         if progress:
-            print(f'  {stage} {scenario} / {mode or "pi"}: {duration:g} s closed loop in '
+            label = mode or 'the params files\' mode'
+            print(f'  {stage} {scenario} / {label}: {duration:g} s closed loop in '
                   f'{time.monotonic() - start:.1f} s', file=sys.stderr)
     except _Failed as failed:
         result.error = str(failed)
