@@ -19,6 +19,13 @@ critical path (the controller completes ``d_hat[k+1] = z1 + L m x'[k+1]``).
   waiting for its command, with the terms of the step before (the controller may have missed
   them: a restarted controller whose subscription matched late would wait for ever).
 * A non-finite estimate of its own restarts the observer from ``d_hat = 0``.
+* Real time with a transport delay (``transport_delay`` D >= 1) on a stage that reports the
+  effort it applies (``joint_states`` effort, the command gate's choice): the effort over
+  [k, k+1] is known with sample k, since it answers an older sample. The observer then
+  integrates step k as soon as the sample is in, without waiting for the command that
+  answers it (which acts only D periods later, and which the stage's next reports will name):
+  the terms leave one hop after the sample instead of after a round trip through the
+  controller, so they are in before the next sample.
 
 Position and velocity come from the state estimator (:mod:`piezo_force_control.estimation`),
 the same one the controller's loop runs on the same inputs, so both see the same x_hat, v_hat.
@@ -45,6 +52,9 @@ MAX_BRIDGED_PERIODS = 1000
 STEP = ('force', 'state', 'command')
 """The messages of one observer step: the sample and the command that answers it."""
 
+SAMPLE = frozenset(('force', 'state'))
+"""The messages of a step whose applied effort the stage reports (real time, D >= 1)."""
+
 
 @dataclass
 class Health:
@@ -69,6 +79,10 @@ class ObserverLoop:
     def __init__(self, values: Mapping[str, Any]) -> None:
         self.period: float = 1.0 / float(values['control_rate'])  # s
         self.lockstep: bool = bool(values['lockstep'])
+        # Integrate on the sample alone once the stage reports the effort it applies.
+        self.early_possible = not self.lockstep and int(values['transport_delay']) >= 1
+        self.reporting = False  # a finite effort report has been seen
+        self._last_applied = math.nan  # the last reported effort (N)
         self.observer = observer_from_params(values)  # eq. 33, or its ZOH form
         # The same estimator as the controller's loop, on the same inputs (shared parameters).
         self.estimator = StateEstimator.from_params(values)
@@ -106,19 +120,28 @@ class ObserverLoop:
         ``applied`` (N): the effort the stage reports it applies from this sample on (NaN:
         none; :meth:`piezo_force_control.zoh.EffortDelay.applies_next`).
         """
+        if math.isfinite(applied) and self.early_possible:
+            self.reporting = True
         self.book.put('state', stamp, (position, velocity, applied))
         return self._try()
 
     def on_command(self, stamp: int, effort: float) -> list[tuple[int, EstimateTerms]]:
         """Take the applied effort T (N) of the command answering the step ``stamp`` (ns)."""
+        if self.reporting:
+            return []  # the stage's reports name the efforts (module docstring)
         self.book.put('command', stamp, effort)
         return self._try()
 
     def _try(self) -> list[tuple[int, EstimateTerms]]:
-        stamp = self.book.complete()
+        stamp = self.book.complete(SAMPLE if self.reporting else None)
         if stamp is None:
             return []
         inputs = self.book.take(stamp)
+        if self.reporting:  # the effort over [k, k+1]: the report (or the last one, if none)
+            applied = inputs['state'][2]
+            if math.isfinite(applied):
+                self._last_applied = applied
+            inputs['command'] = self._last_applied
         dt = self.period
         if not self.lockstep and self._last_stamp is not None:
             dt = (stamp - self._last_stamp) * 1e-9

@@ -526,6 +526,35 @@ def feed(loop, samples, efforts, period_ns):
     return np.asarray(out)
 
 
+def test_with_a_delay_and_effort_reports_the_observer_answers_the_sample_alone(observer_inputs):
+    """
+    Real time, D = 1: the stage's report names the effort over [k, k+1] (T_{k-1}).
+
+    So the observer answers sample k without the command T_k, and its terms are those of a
+    twin that waits for each command and delays it itself (no reports): the same efforts act
+    over the same periods.
+    """
+    values, trace = observer_inputs
+    values = dict(values, lockstep=False, transport_delay=1, observer_form='zoh')
+    period_ns = int(round(1e9 / values['control_rate']))
+    early, twin_loop = ObserverLoop(values), ObserverLoop(values)
+    efforts = list(trace.effort)
+    got, expected = [], []
+    for k, (x, v, f) in enumerate(zip(trace.position, trace.velocity, trace.force)):
+        stamp = k * period_ns
+        applied = efforts[max(k - 1, 0)]  # the gate applies the answer to sample k - 1
+        assert early.on_force(stamp, f) == []
+        [(answered, terms)] = early.on_state(stamp, x, v, applied)
+        assert answered == stamp
+        assert early.on_command(stamp, efforts[k]) == []  # not needed, not answered again
+        got.append((terms.offset, terms.velocity_gain))
+        twin_loop.on_force(stamp, f)
+        twin_loop.on_state(stamp, x, v)
+        [(_, terms)] = twin_loop.on_command(stamp, efforts[k])
+        expected.append((terms.offset, terms.velocity_gain))
+    np.testing.assert_array_equal(got, expected)
+
+
 @pytest.mark.parametrize('name', ['force', 'position', 'velocity', 'effort'])
 @pytest.mark.parametrize('gap', [1, 7, MAX_BRIDGED_PERIODS + 1])
 def test_the_observer_holds_on_a_non_finite_input_and_bridges_the_gap(
