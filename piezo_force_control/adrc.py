@@ -37,8 +37,9 @@ constant (no setpoint profile or derivative feed-forward).
 from __future__ import annotations
 
 import math
+from typing import Any
 
-from piezo_force_control.model import Measurement
+from piezo_force_control.model import ActuatorModel, Measurement
 
 
 def _positive(name: str, value: float) -> float:
@@ -90,20 +91,44 @@ class ActiveDisturbanceRejectionController:
 
     """
 
-    GAINS = ('controller_bandwidth', 'observer_bandwidth', 'input_gain')
-    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
-
     def __init__(self, controller_bandwidth: float, observer_bandwidth: float,
                  input_gain: float) -> None:
-        self.controller_bandwidth = _positive('adrc.controller_bandwidth', controller_bandwidth)
-        self.observer_bandwidth = _positive('adrc.observer_bandwidth', observer_bandwidth)
-        self.input_gain = _positive('adrc.input_gain', input_gain)
-        if not self.controller_bandwidth < self.observer_bandwidth:
-            raise ValueError(f'adrc.controller_bandwidth = {controller_bandwidth!r} rad/s must '
-                             f'stay below adrc.observer_bandwidth = {observer_bandwidth!r} rad/s')
+        self.controller_bandwidth = self.observer_bandwidth = self.input_gain = math.nan
+        self.retune(controller_bandwidth=controller_bandwidth,
+                    observer_bandwidth=observer_bandwidth, input_gain=input_gain)
         self._gains_key: tuple[float, float] | None = None
         self._gains = (0.0, 0.0, 0.0)
         self.reset()
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return omega_c, omega_o (rad/s) and b0 (1/s^2) by their :meth:`retune` names."""
+        return {'controller_bandwidth': self.controller_bandwidth,
+                'observer_bandwidth': self.observer_bandwidth, 'input_gain': self.input_gain}
+
+    def retune(self, *, controller_bandwidth: float | None = None,
+               observer_bandwidth: float | None = None,
+               input_gain: float | None = None) -> None:
+        """
+        Set omega_c (rad/s), omega_o (rad/s), b0 (1/s^2), all > 0, ``omega_c < omega_o``.
+
+        None keeps a value; the set is validated as a whole before any value is applied. The
+        ESO state is kept (the gains act from the next step).
+        """
+        wc = _positive('adrc.controller_bandwidth',
+                       self.controller_bandwidth if controller_bandwidth is None
+                       else controller_bandwidth)
+        wo = _positive('adrc.observer_bandwidth',
+                       self.observer_bandwidth if observer_bandwidth is None
+                       else observer_bandwidth)
+        b0 = _positive('adrc.input_gain', self.input_gain if input_gain is None else input_gain)
+        if not wc < wo:
+            raise ValueError(f'adrc.controller_bandwidth = {wc!r} rad/s must '
+                             f'stay below adrc.observer_bandwidth = {wo!r} rad/s')
+        self.controller_bandwidth, self.observer_bandwidth, self.input_gain = wc, wo, b0
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Model-free (only b0): nothing to change."""
 
     def reset(self) -> None:
         """Forget all state; the next step starts the ESO at the measured force, f = 0."""

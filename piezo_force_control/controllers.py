@@ -21,11 +21,7 @@ from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.modes import MODES  # noqa: F401 (re-exported: the one list of modes)
 from piezo_force_control.safety import SlewLimiter
-
-
-def sat(value: float) -> float:
-    """Return the unit saturation ``min(1, max(-1, value))`` (paper Remark 2)."""
-    return 1.0 if value > 1.0 else (-1.0 if value < -1.0 else value)
+from piezo_force_control.sliding import robust_term, sat, surface_for  # noqa: F401 (sat)
 
 
 def _positive(name: str, value: float, allow_zero: bool = False) -> float:
@@ -34,8 +30,28 @@ def _positive(name: str, value: float, allow_zero: bool = False) -> float:
     return float(value)
 
 
+def _keep(value: float | None, current: float) -> float:
+    return current if value is None else value
+
+
 class ForceLaw(Protocol):
-    """What :class:`ForceController` needs of a control law."""
+    """
+    What :class:`ForceController` needs of a control law.
+
+    Run-time changes go through explicit setters: :meth:`retune` takes the law's own gain
+    names as keywords (validated, all or nothing), :attr:`gains` returns them in the same
+    form, and :meth:`set_model` gives a new identified model.
+    """
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return the run-time gains by their keyword names in :meth:`retune`."""
+
+    def retune(self, **gains: Any) -> None:
+        """Validate the given gains and apply them all, or raise and change nothing."""
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new identified model from the next step on."""
 
     def reset(self) -> None:
         """Forget all state."""
@@ -64,7 +80,8 @@ class ImpedanceLaw:
     any environment ``Z_e = m_e s + c_e + k_e / s`` (eq. 23).
 
     Alone (``mode = impedance``) this is the paper's "simple external force control": it has no
-    observer and no robust term, so any disturbance or model error shows in F_e.
+    observer and no robust term, so any disturbance or model error shows in F_e. It is
+    static: a switch to it is not bumpless (its first effort is T' of that sample).
 
     Parameters
     ----------
@@ -77,13 +94,27 @@ class ImpedanceLaw:
 
     """
 
-    GAINS = ('desired_mass', 'desired_damping')
-    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
-
     def __init__(self, model: ActuatorModel, desired_mass: float, desired_damping: float) -> None:
         self.model = model
-        self.desired_mass = _positive('desired_mass', desired_mass)
-        self.desired_damping = _positive('desired_damping', desired_damping)
+        self.desired_mass = math.nan
+        self.desired_damping = math.nan
+        self.retune(desired_mass=desired_mass, desired_damping=desired_damping)
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return ``desired_mass`` (kg) and ``desired_damping`` (N s/m)."""
+        return {'desired_mass': self.desired_mass, 'desired_damping': self.desired_damping}
+
+    def retune(self, *, desired_mass: float | None = None,
+               desired_damping: float | None = None) -> None:
+        """Set M_c (kg) and C_c (N s/m), both > 0; None keeps a value."""
+        mass = _positive('desired_mass', _keep(desired_mass, self.desired_mass))
+        damping = _positive('desired_damping', _keep(desired_damping, self.desired_damping))
+        self.desired_mass, self.desired_damping = mass, damping
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new identified model (m, c, k) from the next step on."""
+        self.model = model
 
     def desired_effort(self, measurement: Measurement, setpoint: float) -> float:
         """Return T' (N), paper eq. 34."""
@@ -102,7 +133,21 @@ class ImpedanceLaw:
         return self.desired_effort(measurement, setpoint)
 
     def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
-        """Stateless: nothing to initialise."""
+        """Stateless: nothing to initialise (the switch is not bumpless)."""
+
+
+class _DesiredEffort(Protocol):
+    """The desired-dynamics part T' that the robust term wraps (eq. 17 or its 2-DOF form)."""
+
+    @property
+    def model(self) -> ActuatorModel:
+        """Return the identified model."""
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new identified model."""
+
+    def desired_effort(self, measurement: Measurement, setpoint: float) -> float:
+        """Return T' (N)."""
 
 
 class RobustImpedanceController:
@@ -125,6 +170,13 @@ class RobustImpedanceController:
     The term ``T - T_applied`` stops S from winding up while the amplifier saturates: S then
     measures the violation of the desired dynamics that the controller could have avoided.
 
+    A new model mass m keeps S continuous: z2 is shifted by ``(m_old - m_new) x'`` of the
+    last sample, so S of that sample is unchanged, as the observer keeps ``d_hat = z1 + L m x'``
+    continuous. A hand-over (:meth:`start_from`) presets S so that the first effort equals
+    the given one (:func:`~piezo_force_control.sliding.surface_for`); S then decays at the
+    sliding rate. Without a robust term (``eta1 = eta2 = 0``) S cannot absorb the difference
+    and the first effort is ``T' - d_hat``.
+
     Parameters
     ----------
     impedance : ImpedanceLaw
@@ -138,44 +190,71 @@ class RobustImpedanceController:
 
     """
 
-    GAINS = ('sliding_gain', 'switching_gain', 'boundary_layer')
-    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
-
-    def __init__(self, impedance: ImpedanceLaw, sliding_gain: float, switching_gain: float,
+    def __init__(self, impedance: _DesiredEffort, sliding_gain: float, switching_gain: float,
                  boundary_layer: float) -> None:
         self.impedance = impedance
-        self.sliding_gain = _positive('sliding_gain', sliding_gain, allow_zero=True)
-        self.switching_gain = _positive('switching_gain', switching_gain, allow_zero=True)
-        self.boundary_layer = _positive('boundary_layer', boundary_layer)
+        self.sliding_gain = self.switching_gain = self.boundary_layer = math.nan
+        self.retune(sliding_gain=sliding_gain, switching_gain=switching_gain,
+                    boundary_layer=boundary_layer)
         self.reset()
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return ``sliding_gain`` (1/s), ``switching_gain`` (N), ``boundary_layer`` (N s)."""
+        return {'sliding_gain': self.sliding_gain, 'switching_gain': self.switching_gain,
+                'boundary_layer': self.boundary_layer}
+
+    def retune(self, *, sliding_gain: float | None = None, switching_gain: float | None = None,
+               boundary_layer: float | None = None) -> None:
+        """Set eta1 (1/s) >= 0, eta2 (N) >= 0, eps (N s) > 0; None keeps a value."""
+        eta1 = _positive('sliding_gain', _keep(sliding_gain, self.sliding_gain), True)
+        eta2 = _positive('switching_gain', _keep(switching_gain, self.switching_gain), True)
+        eps = _positive('boundary_layer', _keep(boundary_layer, self.boundary_layer))
+        self.sliding_gain, self.switching_gain, self.boundary_layer = eta1, eta2, eps
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new model for T' and S; S stays continuous (the class docstring)."""
+        self.impedance.set_model(model)
 
     def reset(self) -> None:
         """Forget all state; the next step starts with S = 0."""
         self._z2 = 0.0
+        self._mass = math.nan  # the m of the last S = z2 + m x'
         self._last: tuple[Measurement, float, float] | None = None  # (sample, T', T)
+        self._take_over: float | None = None  # effort to continue from (start_from)
         self.sliding_surface = 0.0
 
     def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
-        """Restart with S = 0 (the law is static apart from S)."""
+        """Restart with S chosen so that the next effort equals ``effort`` (N)."""
         self.reset()
+        self._take_over = effort
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
              previous_effort: float, dt: float) -> float:
         """Return the robust control effort T (N) for this sample."""
         model = self.impedance.model
+        mass = model.mass
         last = self._last
-        if last is None:
-            self._z2 = -model.mass * measurement.velocity  # S = 0 at the start
-        else:
-            sample, desired, commanded = last
-            # eq. 35: z2' = c x' + k x - T' + F_e, plus the anti-windup term T - T_applied.
-            self._z2 += dt * (model.residual_force(sample, desired)
-                              + commanded - previous_effort)
-        surface = self._z2 + model.mass * measurement.velocity  # eq. 35: S = z2 + m x'
         desired = self.impedance.desired_effort(measurement, setpoint)
-        effort = (desired - disturbance_estimate - self.sliding_gain * surface
-                  - self.switching_gain * sat(surface / self.boundary_layer))  # eq. 34
+        gains = (self.sliding_gain, self.switching_gain, self.boundary_layer)
+        if last is None:
+            surface = 0.0
+            if self._take_over is not None:  # bumpless: eq. 34 gives the effort handed over
+                surface = surface_for(desired - disturbance_estimate - self._take_over, *gains)
+            self._z2 = surface - mass * measurement.velocity
+        else:
+            sample, last_desired, commanded = last
+            if mass != self._mass:
+                # A new m: keep S of the last sample, z2 + m x', as it was.
+                self._z2 += (self._mass - mass) * sample.velocity
+            # eq. 35: z2' = c x' + k x - T' + F_e, plus the anti-windup term T - T_applied.
+            self._z2 += dt * (model.residual_force(sample, last_desired)
+                              + commanded - previous_effort)
+        surface = self._z2 + mass * measurement.velocity  # eq. 35: S = z2 + m x'
+        effort = desired - disturbance_estimate - robust_term(surface, *gains)  # eq. 34
         self._last = (measurement, desired, effort)
+        self._mass = mass
+        self._take_over = None
         self.sliding_surface = surface
         return effort
 
@@ -192,35 +271,47 @@ class PIForceController:
     ::
 
         e = F_d - F_e
-        T_cmd = Kp e + I,       T = clip(T_cmd, T_min, T_max)
+        T_cmd = Kp e + I
         I'    = Ki e + Kb (T_applied - T_cmd)
 
     Kp is dimensionless (N of effort per N of force error), Ki and Kb are in 1/s. The
-    integrator is advanced by forward Euler with the previous sample's values.
+    integrator is advanced by forward Euler with the previous sample's values. The law has
+    no clamp of its own: the limit is the amplifier's, which :class:`ForceController`
+    applies, and ``T_applied`` is the effort it really applied (``previous_effort``), so the
+    back-calculation sees the amplifier's clamp and the slew limit alike.
 
     Parameters
     ----------
     proportional_gain, integral_gain, antiwindup_gain : float
         Kp (-), Ki (1/s), Kb (1/s); all >= 0.
-    output_min, output_max : float
-        Output clamp on T (N).
 
     """
 
-    GAINS = ('proportional_gain', 'integral_gain', 'antiwindup_gain', 'output_min', 'output_max')
-    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
-
     def __init__(self, proportional_gain: float, integral_gain: float,
-                 antiwindup_gain: float, output_min: float = -math.inf,
-                 output_max: float = math.inf) -> None:
-        self.proportional_gain = _positive('pi.proportional_gain', proportional_gain, True)
-        self.integral_gain = _positive('pi.integral_gain', integral_gain, True)
-        self.antiwindup_gain = _positive('pi.antiwindup_gain', antiwindup_gain, True)
-        if not output_min < output_max:
-            raise ValueError(f'PI output clamp [{output_min}, {output_max}] N is empty')
-        self.output_min = output_min
-        self.output_max = output_max
+                 antiwindup_gain: float) -> None:
+        self.proportional_gain = self.integral_gain = self.antiwindup_gain = math.nan
+        self.retune(proportional_gain=proportional_gain, integral_gain=integral_gain,
+                    antiwindup_gain=antiwindup_gain)
         self.reset()
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return ``proportional_gain`` (-), ``integral_gain`` and ``antiwindup_gain`` (1/s)."""
+        return {'proportional_gain': self.proportional_gain,
+                'integral_gain': self.integral_gain, 'antiwindup_gain': self.antiwindup_gain}
+
+    def retune(self, *, proportional_gain: float | None = None,
+               integral_gain: float | None = None,
+               antiwindup_gain: float | None = None) -> None:
+        """Set Kp (-), Ki (1/s), Kb (1/s), all >= 0; None keeps a value."""
+        kp = _positive('pi.proportional_gain', _keep(proportional_gain, self.proportional_gain),
+                       True)
+        ki = _positive('pi.integral_gain', _keep(integral_gain, self.integral_gain), True)
+        kb = _positive('pi.antiwindup_gain', _keep(antiwindup_gain, self.antiwindup_gain), True)
+        self.proportional_gain, self.integral_gain, self.antiwindup_gain = kp, ki, kb
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Model-free: nothing to change."""
 
     def reset(self) -> None:
         """Forget all state; the integrator starts at 0 N."""
@@ -234,7 +325,7 @@ class PIForceController:
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
              previous_effort: float, dt: float) -> float:
-        """Return the clamped PI effort T (N); the disturbance estimate is not used."""
+        """Return the PI effort T (N); the disturbance estimate is not used."""
         error = setpoint - measurement.force
         if self._last is not None:
             last_error, last_command = self._last
@@ -242,7 +333,7 @@ class PIForceController:
                                    + self.antiwindup_gain * (previous_effort - last_command))
         command = self.proportional_gain * error + self.integral
         self._last = (error, command)
-        return min(self.output_max, max(self.output_min, command))
+        return command
 
 
 @dataclass(frozen=True)
@@ -341,12 +432,6 @@ class ForceController:
         it. All or nothing: everything is built (and so validated) first, and the
         changes that follow cannot fail, so an exception leaves the controller as it was.
         """
-        impedance = self.laws['impedance']
-        robust = self.laws['proposed']
-        pi = self.laws['pi']
-        assert isinstance(impedance, ImpedanceLaw)
-        assert isinstance(robust, RobustImpedanceController)
-        assert isinstance(pi, PIForceController)
         fresh = ForceController.from_params(values)  # validates everything before any change
         old = self.compensator
         new_compensator = fresh.compensator
@@ -360,22 +445,11 @@ class ForceController:
                 new_compensator.set_state(old.state)
             else:
                 new_compensator.reset(old.voltage)  # clamps the voltage into the new range
-        # From here on nothing can raise: plain assignments of values built above.
-        self.model = impedance.model = fresh.model
-        for law, new in ((impedance, fresh.laws['impedance']), (robust, fresh.laws['proposed']),
-                         (pi, fresh.laws['pi']),
-                         (self.laws['proposed_discrete'], fresh.laws['proposed_discrete'])):
-            law.__dict__.update({key: value for key, value in vars(new).items()
-                                 if key in law.GAINS})
-        adrc = self.laws['adrc']
-        adrc.__dict__.update({key: value for key, value in vars(fresh.laws['adrc']).items()
-                              if key in ActiveDisturbanceRejectionController.GAINS})
-        robust.impedance = impedance
-        two_dof, fresh_two_dof = self.laws['proposed_2dof'], fresh.laws['proposed_2dof']
-        for (part, names), (new_part, _) in zip(two_dof.gain_parts(),  # type: ignore[attr-defined]
-                                                fresh_two_dof.gain_parts()):  # type: ignore
-            part.__dict__.update({key: vars(new_part)[key] for key in names})
-        two_dof.reference.model = fresh.model  # type: ignore[attr-defined]
+        # From here on nothing can raise: each setter validates the values validated above.
+        self.model = fresh.model
+        for name, law in self.laws.items():
+            law.set_model(fresh.model)
+            law.retune(**fresh.laws[name].gains)
         if replace:
             self.compensator = new_compensator
         self.slew = fresh.slew
@@ -391,7 +465,7 @@ class ForceController:
 
     @property
     def mode(self) -> str:
-        """Name of the active law; setting it hands over bumplessly at the next step."""
+        """Name of the active law; setting it hands over at the next step (:meth:`hand_over`)."""
         return self._mode
 
     @mode.setter
@@ -415,7 +489,14 @@ class ForceController:
         self._handover = False
 
     def hand_over(self) -> None:
-        """Let the active law take over bumplessly from the last effort at the next step."""
+        """
+        Let the active law take over from the last applied effort at the next step.
+
+        Bumpless (the first effort equals the last applied one) for ``pi`` (integrator
+        preset), ``adrc`` (f preset), and the robust laws ``proposed``, ``proposed_discrete``,
+        ``proposed_2dof`` (S preset, :func:`~piezo_force_control.sliding.surface_for`) while
+        they have a robust term; ``impedance`` is static and starts at its own T'.
+        """
         self._handover = True
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,

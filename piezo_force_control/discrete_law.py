@@ -33,6 +33,7 @@ import math
 from typing import Any
 
 from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.sliding import robust_term, surface_for
 from piezo_force_control.zoh import EffortDelay, ZohDesign
 
 
@@ -44,10 +45,6 @@ def discrete_sliding_limit(period: float, delay: int) -> float:
     (2 D + 1))`` in general (D = 1: g < 1), the Jury bound of ``z^(D+1) - z^D + g``.
     """
     return 2.0 * math.cos(math.pi * delay / (2 * delay + 1)) / period
-
-
-def _sat(value: float) -> float:
-    return 1.0 if value > 1.0 else (-1.0 if value < -1.0 else value)
 
 
 class DiscreteRobustController:
@@ -69,30 +66,54 @@ class DiscreteRobustController:
 
     """
 
-    GAINS = ('model', 'design', 'desired_mass', 'desired_damping', 'sliding_gain',
-             'switching_gain', 'boundary_layer')
-    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
-
     def __init__(self, model: ActuatorModel, period: float, desired_mass: float,
                  desired_damping: float, sliding_gain: float, switching_gain: float,
                  boundary_layer: float, transport_delay: int = 0) -> None:
+        self.model = model
+        self.design = ZohDesign(model, period)
+        self.desired_mass = self.desired_damping = math.nan
+        self.sliding_gain = self.switching_gain = self.boundary_layer = math.nan
+        self.retune(desired_mass=desired_mass, desired_damping=desired_damping,
+                    sliding_gain=sliding_gain, switching_gain=switching_gain,
+                    boundary_layer=boundary_layer)
+        self.delay = EffortDelay(transport_delay)
+        self.reset()
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return M_c (kg), C_c (N s/m), eta1 (1/s), eta2 (N), eps (N s) by keyword."""
+        return {'desired_mass': self.desired_mass, 'desired_damping': self.desired_damping,
+                'sliding_gain': self.sliding_gain, 'switching_gain': self.switching_gain,
+                'boundary_layer': self.boundary_layer}
+
+    def retune(self, *, desired_mass: float | None = None,
+               desired_damping: float | None = None, sliding_gain: float | None = None,
+               switching_gain: float | None = None, boundary_layer: float | None = None) -> None:
+        """Set the gains (None keeps one); all are validated before any is applied."""
+        checked = {}
         for name, value, zero in (('desired_mass', desired_mass, False),
                                   ('desired_damping', desired_damping, False),
                                   ('sliding_gain', sliding_gain, True),
                                   ('switching_gain', switching_gain, True),
                                   ('boundary_layer', boundary_layer, False)):
+            value = getattr(self, name) if value is None else value
             if not math.isfinite(value) or value < 0.0 or (value == 0.0 and not zero):
                 raise ValueError(f'{name} = {value!r} must be finite and '
                                  f'{">=" if zero else ">"} 0')
-        self.model = model
-        self.design = ZohDesign(model, period)
-        self.desired_mass = float(desired_mass)
-        self.desired_damping = float(desired_damping)
-        self.sliding_gain = float(sliding_gain)
-        self.switching_gain = float(switching_gain)
-        self.boundary_layer = float(boundary_layer)
-        self.delay = EffortDelay(transport_delay)
-        self.reset()
+            checked[name] = float(value)
+        for name, value in checked.items():
+            setattr(self, name, value)
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """
+        Use a new identified model (its ZOH design at the same period) from the next step.
+
+        S is a sum of ``m (x' - v_t)``: a new m scales the coming increments, S itself does
+        not jump.
+        """
+        if model != self.model:
+            self.design = ZohDesign(model, self.design.period)
+            self.model = model
 
     @classmethod
     def from_params(cls, values: Mapping[str, Any]) -> DiscreteRobustController:
@@ -109,10 +130,17 @@ class DiscreteRobustController:
         self._commanded: float | None = None
         self._started = False
         self.sliding_surface = 0.0
+        self._take_over: float | None = None  # effort to continue from (start_from)
 
     def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
-        """Restart with S = 0 (the law is static apart from S and its targets)."""
+        """
+        Restart with S chosen so that the next effort equals ``effort`` (N).
+
+        The targets restart too; S is :func:`~piezo_force_control.sliding.surface_for` of
+        ``T'_k - d_hat_k - effort`` (bumpless while the law has a robust term).
+        """
         self.reset()
+        self._take_over = effort
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
              previous_effort: float, dt: float) -> float:
@@ -138,9 +166,12 @@ class DiscreteRobustController:
         a_c = math.exp(-self.desired_damping * zoh.period / self.desired_mass)
         target = a_c * v_p + (1.0 - a_c) * (setpoint - force) / self.desired_damping
         desired = (target - zoh.a21 * x_p - zoh.a22 * v_p) / zoh.b2 + force
+        gains = (self.sliding_gain, self.switching_gain, self.boundary_layer)
+        if self._take_over is not None:  # bumpless: eq. 34 gives the effort handed over
+            self.sliding_surface = surface_for(desired - d_hat - self._take_over, *gains)
+            self._take_over = None
         surface = self.sliding_surface
-        effort = (desired - d_hat - self.sliding_gain * surface
-                  - self.switching_gain * _sat(surface / self.boundary_layer))
+        effort = desired - d_hat - robust_term(surface, *gains)  # eq. 34
         self._targets.append(target)
         self._commanded = effort
         return effort

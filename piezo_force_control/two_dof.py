@@ -44,6 +44,10 @@ def _positive(name: str, value: float) -> float:
     return float(value)
 
 
+def _keep(value: float | None, current: float) -> float:
+    return current if value is None else value
+
+
 def impedance_for(stiffness: float, natural_frequency: float,
                   damping_ratio: float) -> tuple[float, float]:
     """
@@ -174,23 +178,62 @@ class ReferenceImpedanceLaw:
 
     """
 
-    GAINS = ('environment_stiffness', 'estimator', 'bandwidth', 'damping_ratio',
-             'prefilter_bandwidth')
-    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
-
     def __init__(self, model: ActuatorModel, environment_stiffness: float, bandwidth: float,
                  damping_ratio: float, prefilter_bandwidth: float,
                  estimator_time: float = 0.0) -> None:
         self.model = model
-        self.environment_stiffness = _positive('proposed_2dof.environment_stiffness',
-                                               environment_stiffness)
-        self.estimator = (StiffnessEstimator(environment_stiffness, estimator_time)
-                          if estimator_time > 0.0 else None)
-        self.bandwidth = _positive('proposed_2dof.bandwidth', bandwidth)
-        self.damping_ratio = _positive('proposed_2dof.damping_ratio', damping_ratio)
-        self.prefilter_bandwidth = _positive('proposed_2dof.prefilter_bandwidth',
-                                             prefilter_bandwidth)
+        self.environment_stiffness = self.bandwidth = math.nan
+        self.damping_ratio = self.prefilter_bandwidth = math.nan
+        self.estimator: StiffnessEstimator | None = None
+        self.retune(environment_stiffness=environment_stiffness, bandwidth=bandwidth,
+                    damping_ratio=damping_ratio, prefilter_bandwidth=prefilter_bandwidth,
+                    estimator_time=estimator_time)
         self.reset()
+
+    @property
+    def estimator_time(self) -> float:
+        """Return the k_e estimate's forgetting time (s); 0 without an estimate."""
+        return 0.0 if self.estimator is None else self.estimator.time_constant
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return the ``proposed_2dof.*`` gains by their :meth:`retune` names."""
+        return {'environment_stiffness': self.environment_stiffness,
+                'bandwidth': self.bandwidth, 'damping_ratio': self.damping_ratio,
+                'prefilter_bandwidth': self.prefilter_bandwidth,
+                'estimator_time': self.estimator_time}
+
+    def retune(self, *, environment_stiffness: float | None = None,
+               bandwidth: float | None = None, damping_ratio: float | None = None,
+               prefilter_bandwidth: float | None = None,
+               estimator_time: float | None = None) -> None:
+        """
+        Set k_e_hat (N/m), w_n / 2 pi and w_f / 2 pi (Hz), zeta, the estimator time (s).
+
+        None keeps a value; all are validated before any is applied. The k_e estimate and
+        the prefilter state are kept unless the prior or the estimator time changes, which
+        restarts the estimate at the prior.
+        """
+        prior = _positive('proposed_2dof.environment_stiffness',
+                          _keep(environment_stiffness, self.environment_stiffness))
+        checked = (_positive('proposed_2dof.bandwidth', _keep(bandwidth, self.bandwidth)),
+                   _positive('proposed_2dof.damping_ratio',
+                             _keep(damping_ratio, self.damping_ratio)),
+                   _positive('proposed_2dof.prefilter_bandwidth',
+                             _keep(prefilter_bandwidth, self.prefilter_bandwidth)))
+        time = _keep(estimator_time, self.estimator_time)
+        if not (math.isfinite(time) and time >= 0.0):
+            raise ValueError(f'proposed_2dof.estimator_time = {time!r} must be finite and >= 0')
+        estimator = self.estimator
+        if prior != self.environment_stiffness or time != self.estimator_time:
+            estimator = StiffnessEstimator(prior, time) if time > 0.0 else None
+        self.environment_stiffness = prior
+        self.bandwidth, self.damping_ratio, self.prefilter_bandwidth = checked
+        self.estimator = estimator
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new identified model (m, c, k) from the next step on."""
+        self.model = model
 
     def reset(self) -> None:
         """Forget the prefilter; the next :meth:`advance` starts it at the measured force."""
@@ -250,14 +293,11 @@ class TwoDofController:
 
     """
 
-    GAINS = ()
-    """The gains live in the two parts (see :meth:`gain_parts`)."""
-
     def __init__(self, reference: ReferenceImpedanceLaw, sliding_gain: float,
                  switching_gain: float, boundary_layer: float) -> None:
         self.reference = reference
         self.robust = RobustImpedanceController(reference, sliding_gain, switching_gain,
-                                                boundary_layer)  # type: ignore[arg-type]
+                                                boundary_layer)
 
     @classmethod
     def from_params(cls, model: ActuatorModel, values: Mapping[str, Any]) -> TwoDofController:
@@ -269,10 +309,28 @@ class TwoDofController:
         return cls(reference, values['sliding_gain'], values['switching_gain'],
                    values['boundary_layer'])
 
-    def gain_parts(self) -> tuple[tuple[Any, tuple[str, ...]], ...]:
-        """Return (object, names of its run-time gains) of both parts."""
-        return ((self.reference, ReferenceImpedanceLaw.GAINS),
-                (self.robust, RobustImpedanceController.GAINS))
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return the gains of both parts (:meth:`ReferenceImpedanceLaw.retune`, eq. 34)."""
+        return {**self.reference.gains, **self.robust.gains}
+
+    def retune(self, *, sliding_gain: float | None = None, switching_gain: float | None = None,
+               boundary_layer: float | None = None, **reference: float | None) -> None:
+        """
+        Set eta1, eta2, eps of eq. 34 and the :meth:`ReferenceImpedanceLaw.retune` gains.
+
+        Both parts are checked before either changes: the robust gains on a copy.
+        """
+        RobustImpedanceController(self.reference, _keep(sliding_gain, self.robust.sliding_gain),
+                                  _keep(switching_gain, self.robust.switching_gain),
+                                  _keep(boundary_layer, self.robust.boundary_layer))
+        self.reference.retune(**reference)
+        self.robust.retune(sliding_gain=sliding_gain, switching_gain=switching_gain,
+                           boundary_layer=boundary_layer)
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new identified model; S stays continuous (RobustImpedanceController)."""
+        self.robust.set_model(model)
 
     def reset(self) -> None:
         """Forget all state (prefilter and sliding surface)."""
@@ -280,9 +338,9 @@ class TwoDofController:
         self.robust.reset()
 
     def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
-        """Hand over: the prefilter starts at the measured force, S at 0."""
+        """Hand over: the prefilter starts at the measured force, S so that T = ``effort``."""
         self.reference.start_from(measurement.force)
-        self.robust.reset()
+        self.robust.start_from(effort, measurement, setpoint)
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
              previous_effort: float, dt: float) -> float:

@@ -97,17 +97,22 @@ def test_sat_is_the_unit_saturation():
 MODEL = ActuatorModel(0.02, 4.47, 1e5)
 
 
+def _clamp(effort):
+    """The amplifier's limit on the effort, [0, 1] N (the clamp is the amplifier's)."""
+    return min(1.0, max(0.0, effort))
+
+
 def test_pi_back_calculation_bounds_the_integrator_while_clamped():
-    pi = PIForceController(1.0, 1000.0, 500.0, output_min=0.0, output_max=1.0)
+    pi = PIForceController(1.0, 1000.0, 500.0)
     sample = Measurement(0.0, 0.0, 0.0)
-    effort = 0.0
+    applied = 0.0
     for _ in range(20000):
-        effort = pi.step(sample, 10.0, 0.0, effort, 1e-4)
-    assert effort == 1.0
-    # Equilibrium of I' = Ki e + Kb (T_sat - T_cmd): T_cmd - T_sat = Ki e / Kb.
+        applied = _clamp(pi.step(sample, 10.0, 0.0, applied, 1e-4))
+    assert applied == 1.0
+    # Equilibrium of I' = Ki e + Kb (T_applied - T_cmd): T_cmd - T_applied = Ki e / Kb.
     excess = pi.proportional_gain * 10.0 + pi.integral - 1.0
     assert excess == pytest.approx(1000.0 * 10 / 500, rel=1e-3)
-    pi_no_aw = PIForceController(1.0, 1000.0, 0.0, output_min=0.0, output_max=1.0)
+    pi_no_aw = PIForceController(1.0, 1000.0, 0.0)
     for _ in range(20000):
         pi_no_aw.step(sample, 10.0, 0.0, 1.0, 1e-4)
     assert pi_no_aw.integral > 100 * pi.integral

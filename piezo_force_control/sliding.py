@@ -1,0 +1,66 @@
+"""
+The sliding-surface arithmetic shared by the robust laws (paper eq. 34, Remark 2).
+
+Both robust laws, the paper's continuous form (``controllers.RobustImpedanceController``)
+and the discrete one (``discrete_law.DiscreteRobustController``), end in::
+
+    T = T' - d_hat - eta1 S - eta2 sat(S / eps)                 (eq. 34, sat for sgn)
+
+This module holds the saturation and its inverse, the surface S (N s) that makes this effort
+equal a given one: what a bumpless hand-over presets.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def sat(value: float) -> float:
+    """Return the unit saturation ``min(1, max(-1, value))`` (paper Remark 2)."""
+    return 1.0 if value > 1.0 else (-1.0 if value < -1.0 else value)
+
+
+def robust_term(surface: float, sliding_gain: float, switching_gain: float,
+                boundary_layer: float) -> float:
+    """
+    Return ``eta1 S + eta2 sat(S / eps)`` (N), the part of eq. 34 that S contributes.
+
+    Parameters
+    ----------
+    surface : float
+        S (N s).
+    sliding_gain, switching_gain, boundary_layer : float
+        eta1 (1/s), eta2 (N), eps (N s).
+
+    """
+    return sliding_gain * surface + switching_gain * sat(surface / boundary_layer)
+
+
+def surface_for(residual: float, sliding_gain: float, switching_gain: float,
+                boundary_layer: float) -> float:
+    """
+    Return the S (N s) with ``eta1 S + eta2 sat(S / eps) = residual`` (N), or the nearest.
+
+    The inverse of :func:`robust_term`, which rises with slope ``eta1 + eta2 / eps`` inside
+    the boundary layer ``|S| <= eps`` and ``eta1`` outside it. A hand-over sets S to
+    ``surface_for(T' - d_hat - T_last)`` so that eq. 34 gives ``T = T_last``. Without a linear
+    term (``eta1 = 0``) a residual beyond ``eta2`` cannot be reached and S is ``+-eps``; with
+    no robust term at all (``eta1 = eta2 = 0``) S is 0.
+
+    Parameters
+    ----------
+    residual : float
+        The part of the effort S must produce (N).
+    sliding_gain, switching_gain, boundary_layer : float
+        eta1 (1/s) >= 0, eta2 (N) >= 0, eps (N s) > 0.
+
+    """
+    inside = sliding_gain * boundary_layer + switching_gain  # robust_term at S = eps
+    if inside == 0.0:
+        return 0.0
+    if abs(residual) <= inside:
+        return residual * boundary_layer / inside  # linear zone: rate eta1 + eta2 / eps
+    sign = math.copysign(1.0, residual)
+    if sliding_gain == 0.0:
+        return sign * boundary_layer
+    return (residual - sign * switching_gain) / sliding_gain
