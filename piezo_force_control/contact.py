@@ -9,8 +9,8 @@ law, stepped by :class:`~piezo_force_control.control_loop.ControlLoop` with ever
 * ``approach``: a position servo (:class:`ApproachServo`) moves the tip toward the object at
   ``contact.approach_speed``;
 * ``contact``: entered when the measured force reaches ``contact.detect_force``; the force law
-  takes over bumplessly (``ForceController.hand_over``: PI presets its integrator, the
-  robust laws restart S = 0 from the applied effort);
+  takes over from the servo's applied effort (``ForceController.hand_over``: PI presets its
+  integrator, the robust laws preset S so that their first effort is that effort);
 * contact loss: a force below ``contact.release_force`` (below ``detect_force``: hysteresis)
   for ``contact.release_time`` goes back to ``approach`` from where the tip is, at the limited
   speed (no full-speed impact on re-contact);

@@ -98,7 +98,7 @@ MODEL = ActuatorModel(0.02, 4.47, 1e5)
 
 
 def _clamp(effort):
-    """The amplifier's limit on the effort, [0, 1] N (the clamp is the amplifier's)."""
+    """Clamp the effort to [0, 1] N, as the amplifier does (the PI law has no clamp)."""
     return min(1.0, max(0.0, effort))
 
 
