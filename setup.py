@@ -34,6 +34,9 @@ setup(
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
+        # The simulator's parameters and topics, added to the control side's tables.
+        'piezo_force_control.extensions': ['piezo_sim = piezo_sim.extension:register'],
+        'piezo_force_control.drivers': ['sim = piezo_sim.emulator.sim_driver:SimDriver'],
         'console_scripts': [
             'plant_sim = piezo_sim.plant_node:main',
             'disturbance_observer = piezo_force_control.nodes.observer_node:main',

@@ -43,10 +43,11 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from piezo_force_control import topics  # noqa: E402
+from piezo_sim import sim_topics  # noqa: E402
 
 RECORDED_TIME = 'recorder/recorded_time'
-SOURCE_TOPICS = (topics.CLOCK, topics.SIM_DISTURBANCE, topics.SIM_CONTACT_FORCE,
-                 topics.SIM_JOINT_STATES, topics.JOINT_STATES, topics.FORCE, topics.COMMAND,
+SOURCE_TOPICS = (topics.CLOCK, sim_topics.SIM_DISTURBANCE, sim_topics.SIM_CONTACT_FORCE,
+                 sim_topics.SIM_JOINT_STATES, topics.JOINT_STATES, topics.FORCE, topics.COMMAND,
                  topics.ESTIMATE_TERMS)
 """The eight per-step topics, in the order the lockstep loop (plant_sim, then the controller,
 then the observer) publishes them."""

@@ -29,8 +29,9 @@ which places the three estimation-error poles at ``beta``, the image of the cont
 triple pole ``-omega_o``, so the ESO is stable for every omega_o > 0. The ESO is fed the effort
 really applied (after the amplifier clamp): that is ADRC's anti-windup, f then absorbs nothing
 that the amplifier refused. The double integrator closed by the PD law on the current estimate
-with ZOH is stable for ``omega_c h < 1`` (:func:`controller_stability_limit`); the
-bandwidths must be separated, ``omega_c < omega_o``. The setpoint is treated as piecewise
+with ZOH is stable for ``omega_c h < 1``
+(:func:`~piezo_force_control.stability.adrc_controller_limit`); the bandwidths must be
+separated, ``omega_c < omega_o``. The setpoint is treated as piecewise
 constant (no setpoint profile or derivative feed-forward).
 """
 
@@ -46,16 +47,6 @@ def _positive(name: str, value: float) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
         raise ValueError(f'{name} = {value!r} must be finite and > 0')
     return float(value)
-
-
-def controller_stability_limit(period: float) -> float:
-    """
-    Return the largest controller bandwidth omega_c (rad/s) for a control period (s).
-
-    The discrete loop of ``y'' = u0`` (ZOH over ``h``) with ``u0 = -omega_c^2 y - 2 omega_c y'``
-    has its largest eigenvalue modulus equal to 1 at ``omega_c h = 1``, and below 1 under it.
-    """
-    return 1.0 / period
 
 
 def observer_gains(observer_bandwidth: float, period: float) -> tuple[float, float, float]:

@@ -165,7 +165,7 @@ class RobustImpedanceController:
     is rejected by the sliding term, and the plant follows ``M_c x'' + C_c x' = F_d - F_e``
     (eq. 20). Inside the boundary layer the sliding loop is linear with rate
     ``eta1 + eta2 / eps`` (1/s); forward Euler keeps it stable while that rate times the control
-    period stays below 2 (:func:`sliding_stability_limit`).
+    period stays below 2 (:func:`~piezo_force_control.stability.sliding_stability_limit`).
 
     The term ``T - T_applied`` stops S from winding up while the amplifier saturates: S then
     measures the violation of the desired dynamics that the controller could have avoided.
@@ -257,11 +257,6 @@ class RobustImpedanceController:
         self._take_over = None
         self.sliding_surface = surface
         return effort
-
-
-def sliding_stability_limit(period: float) -> float:
-    """Return the largest linear sliding rate ``eta1 + eta2 / eps`` (1/s) for a period (s)."""
-    return 2.0 / period
 
 
 class PIForceController:

@@ -21,8 +21,8 @@ v_t[k] is the target set for sample k (D + 1 periods earlier), corrected by
 ``b2 (T_applied - T_commanded)`` when the amplifier clamped (anti-windup). Inside the boundary
 layer the surface obeys ``S[k+1] = S[k] - (eta1 + eta2 / eps) dt S[k-D] + m b2 (d - d_hat)``:
 stable for ``g = (eta1 + eta2 / eps) dt < 2`` without delay and ``g < 1`` with D = 1
-(:func:`discrete_sliding_limit`). Without a sliding term the loop is deadbeat on the
-predicted velocity error and leaves the stage's own resonance alone.
+(:func:`~piezo_force_control.stability.discrete_sliding_limit`). Without a sliding term the
+loop is deadbeat on the predicted velocity error and leaves the stage's own resonance alone.
 """
 
 from __future__ import annotations
@@ -35,16 +35,6 @@ from typing import Any
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.sliding import robust_term, surface_for
 from piezo_force_control.zoh import EffortDelay, ZohDesign
-
-
-def discrete_sliding_limit(period: float, delay: int) -> float:
-    """
-    Return the largest linear sliding rate ``eta1 + eta2 / eps`` (1/s) of the discrete form.
-
-    ``S[k+1] = S[k] - g S[k-D]`` is stable for ``g < 2`` (D = 0) and ``g < 2 cos(pi D /
-    (2 D + 1))`` in general (D = 1: g < 1), the Jury bound of ``z^(D+1) - z^D + g``.
-    """
-    return 2.0 * math.cos(math.pi * delay / (2 * delay + 1)) / period
 
 
 class DiscreteRobustController:

@@ -10,16 +10,6 @@ from typing import Any
 from piezo_force_control.model import ActuatorModel, Measurement
 
 
-def observer_stability_limit(period: float) -> float:
-    """
-    Return the largest observer gain L (1/s) the discrete observer tolerates.
-
-    The forward-Euler observer below gives ``d_hat[k+1] = (1 - L dt) d_hat[k] + L dt d[k]``,
-    stable for ``0 < L dt < 2`` and free of sign-alternating ringing for ``L dt <= 1``.
-    """
-    return 2.0 / period
-
-
 class DisturbanceObserver:
     """
     Estimate the lumped disturbance d of ``m x'' + c x' + k x = T - F_e + d``.
@@ -34,7 +24,7 @@ class DisturbanceObserver:
 
     Discretisation: forward Euler over the control period, which keeps the identity exact for
     the discrete filter ``d_hat[k+1] = (1 - L dt) d_hat[k] + L dt d``; stable for
-    ``L dt < 2`` (see :func:`observer_stability_limit`).
+    ``L dt < 2`` (see :func:`~piezo_force_control.stability.observer_stability_limit`).
 
     Parameters
     ----------

@@ -56,15 +56,6 @@ FORCE_SETPOINT = Topic('force_setpoint', 'std_msgs/msg/Float64', 'N', '(user)',
                        'parameter `force_setpoint` holds. Any publisher QoS matches; the last '
                        'value of a transient-local publisher reaches a late controller',
                        latched=True)
-SIM_DISTURBANCE = Topic('sim/disturbance', 'geometry_msgs/msg/WrenchStamped', 'N', 'plant_sim',
-                        (), 'Ground truth: lumped disturbance d the observer should see (on '
-                        '`axis`; stamp of the step)', stamped=True)
-SIM_CONTACT_FORCE = Topic('sim/contact_force', 'geometry_msgs/msg/WrenchStamped', 'N',
-                          'plant_sim', (), 'Ground truth: noise-free contact force F_e (on '
-                          '`axis`; stamp of the step)', stamped=True)
-SIM_JOINT_STATES = Topic('sim/joint_states', 'sensor_msgs/msg/JointState', 'm, m/s',
-                         'plant_sim', (), 'Ground truth: true position and velocity of the '
-                         'stage (stamp of the step)', stamped=True)
 RECORDED_TIME = Topic('recorder/recorded_time', 'std_msgs/msg/Float64', 's', 'bag_recorder',
                       ('plant_sim',), 'Flow control: every message of every step up to this '
                       'sim time is in the bag (transient local, depth 1)', latched=True)
@@ -72,19 +63,60 @@ CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', 's', 'plant_sim',
               ('disturbance_observer', 'force_controller', 'bag_recorder'),
               'Simulation time (lockstep mode only)')
 
-ALL = (FORCE, JOINT_STATES, COMMAND, ESTIMATE_TERMS, FORCE_SETPOINT, SIM_DISTURBANCE,
-       SIM_CONTACT_FORCE, SIM_JOINT_STATES, CLOCK)
-"""Every topic the system records by default, in the README's order."""
+GROUND_TRUTH_PREFIX = 'sim/'
+"""
+Naming convention of optional ground-truth topics: ``sim/<quantity>``, stamped per step.
 
-DOCUMENTED = ALL + (VOLTAGE_COMMAND, RECORDED_TIME)
-"""Every topic of the system, for the README's table."""
+A simulator may publish what a real stage cannot measure, each as ``sim/<quantity>`` with the
+message type of its measured counterpart: ``sim/contact_force`` and ``sim/disturbance``
+(WrenchStamped on ``axis``, like ``force``), ``sim/joint_states`` (JointState, like
+``joint_states``). The evaluation reads them by this convention where present
+(:mod:`piezo_force_control.evaluation.bag`); the simulator defines and registers them
+(:func:`register`).
+"""
+
+
+def ground_truth_name(quantity: str) -> str:
+    """Return the topic name of a ground-truth quantity (:data:`GROUND_TRUTH_PREFIX`)."""
+    return GROUND_TRUTH_PREFIX + quantity
+
+
+_OWN_RECORDED = (FORCE, JOINT_STATES, COMMAND, ESTIMATE_TERMS, FORCE_SETPOINT)
+_REGISTERED: list[Topic] = []
+
+
+def register(*added: Topic) -> None:
+    """Add topics of an extension (the simulator's ``sim/*``); a known name is replaced."""
+    for topic in added:
+        _REGISTERED[:] = [t for t in _REGISTERED if t.name != topic.name]
+        _REGISTERED.append(topic)
+
+
+def recorded() -> tuple[Topic, ...]:
+    """Return every topic the system records by default, in the README's order."""
+    from piezo_force_control import extensions
+    extensions.load()
+    return _OWN_RECORDED + tuple(_REGISTERED) + (CLOCK,)
+
+
+def documented() -> tuple[Topic, ...]:
+    """Return every topic of the system, for the README's table."""
+    return recorded() + (VOLTAGE_COMMAND, RECORDED_TIME)
+
+
+def by_name(name: str) -> Topic | None:
+    """Return the system topic called ``name`` (leading ``/`` ignored), or None."""
+    for topic in documented():
+        if topic.name.lstrip('/') == name.lstrip('/'):
+            return topic
+    return None
 
 
 def markdown_table() -> str:
     """Return the README's topic table."""
     lines = ['| topic | type | unit | publisher | subscribers | QoS | meaning |',
              '| --- | --- | --- | --- | --- | --- | --- |']
-    for topic in DOCUMENTED:
+    for topic in documented():
         qos = ('reliable, transient local, depth 1' if topic.latched
                else f'reliable, volatile, depth {CONTROL_DEPTH}')
         if topic is FORCE_SETPOINT:

@@ -1,1 +1,10 @@
-"""Stand-in for the hardware: the piezo stage, its environment and disturbance sources."""
+"""
+Stand-in for the hardware: the piezo stage, its environment and disturbance sources.
+
+Importing the package registers the plant's parameter table and the ``sim/*`` topics with the
+control side (:mod:`piezo_sim.extension`), as the entry point does in an installed tree.
+"""
+
+from piezo_sim.extension import register as _register
+
+_register()

@@ -42,6 +42,7 @@ from piezo_force_control import cdr, params, topics
 from piezo_force_control.hardware.loop import LatencyStats
 from piezo_force_control.nodes.common import ParameterBinding, qos, spin_node
 from piezo_force_control.protocol import CommandGate, NewestCommand
+from piezo_sim import sim_topics
 from piezo_sim.plant import config_from_params, PiezoPlant, PlantSample
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -72,8 +73,8 @@ class PlantNode(Node):
         self._pubs = {topic.name: self.create_publisher(
             JointState if topic.type.startswith('sensor_msgs') else WrenchStamped,
             topic.name, qos(topic))
-            for topic in (topics.SIM_DISTURBANCE, topics.SIM_CONTACT_FORCE,
-                          topics.SIM_JOINT_STATES, topics.JOINT_STATES, topics.FORCE)}
+            for topic in (sim_topics.SIM_DISTURBANCE, sim_topics.SIM_CONTACT_FORCE,
+                          sim_topics.SIM_JOINT_STATES, topics.JOINT_STATES, topics.FORCE)}
         self._frame = self.frame_id.encode()
         self._joint = values['joint_name'].encode()
         self._axis = cdr.AXES[self.axis]
@@ -238,12 +239,12 @@ class PlantNode(Node):
             self._clock_pub.publish(ClockMsg(clock=_stamp(stamp)))
         pubs = self._pubs
         frame, axis = self._frame, self._axis
-        for topic, value in ((topics.SIM_DISTURBANCE, sample.disturbance),
-                             (topics.SIM_CONTACT_FORCE, sample.contact_force)):
+        for topic, value in ((sim_topics.SIM_DISTURBANCE, sample.disturbance),
+                             (sim_topics.SIM_CONTACT_FORCE, sample.contact_force)):
             publisher = pubs[topic.name]
             if publisher.get_subscription_count():  # ground truth costs nothing unrecorded
                 publisher.publish(cdr.wrench(stamp, frame, axis, value))
-        truth = pubs[topics.SIM_JOINT_STATES.name]
+        truth = pubs[sim_topics.SIM_JOINT_STATES.name]
         if truth.get_subscription_count():
             truth.publish(cdr.joint_state(stamp, frame, self._joint, sample.position,
                                           sample.velocity))

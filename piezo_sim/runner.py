@@ -179,7 +179,7 @@ def discrete_overrides(rate: float) -> dict[str, dict[str, Any]]:
 
     The ZOH observer's pole ``exp(-L dt)`` is stable for any L; ``L dt = 10`` makes it nearly
     deadbeat. The sliding rate ``eta1 dt = 0.9`` stays below the one-period-delay limit
-    ``eta1 dt < 1`` (:func:`~piezo_force_control.discrete_law.discrete_sliding_limit`), the
+    ``eta1 dt < 1`` (:func:`~piezo_force_control.stability.discrete_sliding_limit`), the
     switching term is off, and the desired damping C_c = 100 N s/m (M_c = 0.01 kg unchanged)
     makes the impedance resist a residual disturbance ``Z_e / (Z_r + Z_e)`` about ten times
     more than C_c = 8 at 20 Hz, at the price of a slower approach (C_c / k_e = 50 ms).

@@ -3,10 +3,10 @@
 import math
 
 import numpy as np
-from piezo_force_control.discrete_law import discrete_sliding_limit
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.observer_zoh import ZohDisturbanceObserver
+from piezo_force_control.stability import discrete_sliding_limit
 from piezo_sim.runner import (delay_overrides, discrete_overrides, ideal_sensors,
                               merge_overrides, rate_overrides, run_scenario, SCENARIOS)
 import pytest

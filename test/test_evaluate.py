@@ -12,6 +12,7 @@ from piezo_force_control.evaluation import cli
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.evaluation.table import record
 from piezo_force_control.evaluation.trace import Trace
+from piezo_sim import sim_topics
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
@@ -85,8 +86,8 @@ def write_bag(path: Path, signals: dict, ground_truth: bool = True, setpoint_at=
     messages = {topics.FORCE: lambda k: wrench(k, 'force'), topics.JOINT_STATES: joint_state,
                 topics.COMMAND: command}
     if ground_truth:
-        messages.update({topics.SIM_DISTURBANCE: lambda k: wrench(k, 'disturbance'),
-                         topics.SIM_CONTACT_FORCE: lambda k: wrench(k, 'contact_force')})
+        messages.update({sim_topics.SIM_DISTURBANCE: lambda k: wrench(k, 'disturbance'),
+                         sim_topics.SIM_CONTACT_FORCE: lambda k: wrench(k, 'contact_force')})
     skip_every = skip_every or {}
     logged_late = logged_late or {}
     writer = Writer(path, version=9, storage_plugin=storage)

@@ -5,7 +5,8 @@ import math
 import numpy as np
 from piezo_force_control.hysteresis import HysteresisCompensator, representative_model
 from piezo_force_control.model import ActuatorModel, Measurement
-from piezo_force_control.observer import DisturbanceObserver, observer_stability_limit
+from piezo_force_control.observer import DisturbanceObserver
+from piezo_force_control.stability import observer_stability_limit
 from piezo_sim.plant import Environment, HarmonicDisturbance, PiezoPlant, PlantConfig
 import pytest
 

@@ -33,7 +33,7 @@ def _stamp_before_oracle(sources, stamps, source):
 # -- stamping ------------------------------------------------------------------------------
 
 def test_rules_follow_the_topic_table():
-    for topic in topics.DOCUMENTED:
+    for topic in topics.documented():
         expected = stamping.OWN if topic.stamped or topic is topics.CLOCK else stamping.BEFORE
         assert stamping.rule(topic) == expected, topic.name
     assert stamping.rule(None) == stamping.BEFORE
@@ -157,7 +157,7 @@ def test_qos_time_converts_ns_and_infinity():
 
 def test_for_topic_is_what_the_nodes_offer():
     from piezo_force_control.nodes.common import qos as node_qos
-    for topic in topics.DOCUMENTED:
+    for topic in topics.documented():
         ours, theirs = qos.for_topic(topic), qos.from_profile(node_qos(topic))
         # Not liveliness and durations: the nodes ask for the system default, which the
         # publishers then offer as automatic and infinite (rosbag2 stores what is offered).

@@ -9,7 +9,7 @@ from piezo_force_control.evaluation.bag import typestore
 import pytest
 
 VIEWERS = Path(__file__).resolve().parents[1] / 'config' / 'viewers'
-TYPES = {'/' + t.name.lstrip('/'): t.type for t in topics.DOCUMENTED}
+TYPES = {'/' + t.name.lstrip('/'): t.type for t in topics.documented()}
 
 
 def _field_type(msgtype, path):

@@ -34,16 +34,35 @@ from piezo_force_control.evaluation.trace import Trace
 
 AXES = ('x', 'y', 'z')
 
+
+def _truth(quantity: str, like: topics.Topic) -> topics.Topic:
+    """Return the optional ground-truth topic of ``quantity`` (``topics.GROUND_TRUTH_PREFIX``)."""
+    return topics.Topic(topics.ground_truth_name(quantity), like.type, like.unit, '(simulator)',
+                        (), f'Ground truth: {quantity}', stamped=True)
+
+
+TRUE_CONTACT_FORCE = _truth('contact_force', topics.FORCE)
+TRUE_DISTURBANCE = _truth('disturbance', topics.FORCE)
+TRUE_JOINT_STATES = _truth('joint_states', topics.JOINT_STATES)
+"""The ground truth a simulator may publish, by the naming convention (read where present)."""
+
 _SIGNALS = (
     ('position', topics.JOINT_STATES, 0),
     ('velocity', topics.JOINT_STATES, 1),
     ('voltage', topics.COMMAND, 0),
     ('effort', topics.COMMAND, 1),
     ('disturbance_estimate', topics.COMMAND, 2),
-    ('contact_force', topics.SIM_CONTACT_FORCE, 0),
-    ('disturbance', topics.SIM_DISTURBANCE, 0),
+    ('contact_force', TRUE_CONTACT_FORCE, 0),
+    ('disturbance', TRUE_DISTURBANCE, 0),
 )
 """Trace signal, the stamped topic and the index of its value (besides force, setpoint)."""
+
+
+def _stamped_topics() -> dict[str, topics.Topic]:
+    """Return every stamped topic a run's bag may hold, by name: the system's and the truth."""
+    found = {t.name: t for t in (TRUE_CONTACT_FORCE, TRUE_DISTURBANCE, TRUE_JOINT_STATES)}
+    found.update({t.name: t for t in topics.recorded() if t.stamped})
+    return found
 
 
 def _values(topic: topics.Topic, data: bytes, axis: int) -> tuple[float, ...]:
@@ -156,7 +175,7 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
         raise ValueError(f'axis = {axis!r} must be one of {", ".join(AXES)}')
     index = AXES.index(axis)
     path = Path(bag_path)
-    stamped = {topic_name(t, namespace): t for t in topics.ALL if t.stamped}
+    stamped = {topic_name(t, namespace): t for t in _stamped_topics().values()}
     by_stamp: dict[str, dict[int, tuple[float, ...]]] = {name: {} for name in stamped}
     force_name = topic_name(topics.FORCE, namespace)
     setpoint_name = topic_name(topics.FORCE_SETPOINT, namespace)
@@ -187,10 +206,10 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     stamps = np.asarray(sorted(forces), dtype=np.int64)
     force = np.asarray([forces[stamp][0] for stamp in stamps.tolist()])
     aligned: dict[str, np.ndarray] = {}
-    truth = by_stamp[topic_name(topics.SIM_JOINT_STATES, namespace)]
+    truth = by_stamp[topic_name(TRUE_JOINT_STATES, namespace)]
     for signal, topic, position in _SIGNALS:
         if topic is topics.JOINT_STATES and truth:
-            topic = topics.SIM_JOINT_STATES  # the true state where the simulator gives it
+            topic = TRUE_JOINT_STATES  # the true state where the simulator gives it
         rows = by_stamp[topic_name(topic, namespace)]
         aligned[signal] = np.asarray([rows[stamp][position] if stamp in rows else math.nan
                                       for stamp in stamps.tolist()])
@@ -245,7 +264,7 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
     namespace, axis, frame_id : str
         As the system would publish them.
     topics_to_write : iterable of Topic, optional
-        Only these topics (default: every one of ``topics.ALL``).
+        Only these topics (default: every one of ``topics.recorded()``).
 
     Returns
     -------
@@ -262,9 +281,10 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
     if axis not in AXES:
         raise ValueError(f'axis = {axis!r} must be one of {", ".join(AXES)}')
     store = typestore()
-    chosen = list(topics.ALL if topics_to_write is None else topics_to_write)
+    chosen = list(topics.recorded() if topics_to_write is None else topics_to_write)
     stamps = np.rint(np.asarray(trace.time) * 1e9).astype(np.int64)
-    signals = {topic: [name for name, t, _ in _SIGNALS if t is topic] for topic in chosen}
+    signals = {topic: [name for name, t, _ in _SIGNALS if t.name == topic.name]
+               for topic in chosen}
     frame = frame_id.encode()
     index = AXES.index(axis)
     out = Path(path)
@@ -277,7 +297,7 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
         connections = {}
         for topic in chosen:
             names = signals[topic]
-            if topic is topics.SIM_JOINT_STATES:
+            if topic.name == TRUE_JOINT_STATES.name:
                 continue  # the true state is no signal of a Trace
             if names and not any(np.isfinite(getattr(trace, name)).any() for name in names):
                 continue
@@ -305,7 +325,7 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
                 elif topic is topics.COMMAND:
                     data = cdr.vector3(stamp, frame, columns['voltage'][i], columns['effort'][i],
                                        columns['disturbance_estimate'][i])
-                elif topic in (topics.SIM_CONTACT_FORCE, topics.SIM_DISTURBANCE):
+                elif topic.name in (TRUE_CONTACT_FORCE.name, TRUE_DISTURBANCE.name):
                     data = cdr.wrench(stamp, frame, index, columns[signals[topic][0]][i])
                 else:
                     continue  # no signal of the trace for it (sim/joint_states)

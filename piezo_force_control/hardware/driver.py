@@ -3,8 +3,9 @@ The one interface of a stage driver, its errors, and the registry that picks one
 
 A driver opens a connection (reading the device's own limits), reads one sample (position,
 force, sample time), writes one voltage (clamped to the device's limits), commands the safe
-voltage and closes. The control side never imports the simulator: the ``sim`` driver is named
-by import path (``piezo_sim.emulator.sim_driver:SimDriver``) and loaded only when chosen.
+voltage and closes. The control side never imports the simulator: a driver another package
+brings (the simulator's ``sim``) is an entry point of group :data:`DRIVER_GROUP`, loaded by
+its import path only when chosen.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
 import importlib
+from importlib import metadata
 import math
 from typing import Any, NamedTuple
 
@@ -153,9 +155,20 @@ class StageDriver(ABC):
 
 DRIVERS: dict[str, str] = {
     'pi_gcs': 'piezo_force_control.hardware.pi_gcs:PiGcsDriver',
-    'sim': 'piezo_sim.emulator.sim_driver:SimDriver',
 }
-"""Stage drivers by the name of parameter ``driver`` (``<name>+netft``: force from RDT)."""
+"""This package's stage drivers by the name of parameter ``driver`` (import paths)."""
+
+DRIVER_GROUP = 'piezo_force_control.drivers'
+"""Entry-point group of the drivers other packages bring (``sim``: the simulated stage)."""
+
+
+def drivers() -> dict[str, str]:
+    """Return every known driver's import path by name: :data:`DRIVERS` and the entry points."""
+    found = dict(DRIVERS)
+    for entry in metadata.entry_points(group=DRIVER_GROUP):
+        found.setdefault(entry.name, entry.value)
+    return found
+
 
 NETFT_SUFFIX = '+netft'
 
@@ -174,10 +187,11 @@ def make_driver(values: Mapping[str, Any]) -> StageDriver:
     """
     name = values['driver']
     base = name[:-len(NETFT_SUFFIX)] if name.endswith(NETFT_SUFFIX) else name
-    if base not in DRIVERS:
+    known = drivers()
+    if base not in known:
         raise ValueError(f'driver = {name!r}: unknown; known: '
-                         + ', '.join(list(DRIVERS) + [d + NETFT_SUFFIX for d in DRIVERS]))
-    stage = _load(DRIVERS[base])(values)
+                         + ', '.join(list(known) + [d + NETFT_SUFFIX for d in known]))
+    stage = _load(known[base])(values)
     if base == name:
         return stage
     from piezo_force_control.hardware.netft import NetFTForce, WithNetFTForce

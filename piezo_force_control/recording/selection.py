@@ -45,15 +45,15 @@ def topic_spec(entry: str) -> tuple[str, str, topics.Topic | None]:
     """
     Return ``(name, type, system topic or None)`` of an entry of parameter ``topics``.
 
-    An entry is a topic of :data:`piezo_force_control.topics.ALL` by name (``force``,
+    An entry is a topic of :func:`piezo_force_control.topics.recorded` by name (``force``,
     ``/clock``), or ``name:package/msg/Type`` for any other topic (reliable, volatile).
     """
     name, _, msgtype = entry.partition(':')
     if not msgtype:
-        for topic in topics.ALL:
+        for topic in topics.recorded():
             if topic.name.lstrip('/') == name.lstrip('/'):
                 return name if name.startswith('/') else topic.name, topic.type, topic
-        known = ', '.join(topic.name for topic in topics.ALL)
+        known = ', '.join(topic.name for topic in topics.recorded())
         raise ValueError(f"topics entry {entry!r} is not a system topic ({known}); write "
                          "'name:package/msg/Type' for another one")
     return name, msgtype, None

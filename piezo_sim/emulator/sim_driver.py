@@ -2,7 +2,8 @@
 Driver ``sim`` of the bridge: the simulated plant, in process, advancing in real time.
 
 It lives on the simulator side so that the control side never imports ``piezo_sim``; the
-bridge loads it by import path (:data:`piezo_force_control.hardware.driver.DRIVERS`).
+bridge loads it by the entry point ``sim`` of group
+``piezo_force_control.drivers`` (:func:`piezo_force_control.hardware.driver.drivers`).
 """
 
 from __future__ import annotations

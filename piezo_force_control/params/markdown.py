@@ -1,0 +1,25 @@
+"""The README's parameter table, generated from the registered tables."""
+
+from __future__ import annotations
+
+from piezo_force_control.params.registry import nodes
+
+
+def markdown_table() -> str:
+    """Return the README's parameter table (every node) as Markdown."""
+    lines = ['| node | parameter | default | unit | range | description |',
+             '| --- | --- | --- | --- | --- | --- |']
+    for node, table in nodes().items():
+        for spec in table:
+            default = spec.default
+            if isinstance(default, list):
+                default = f'[{len(default)} values]'
+            low = '' if spec.low is None else (('(' if spec.low_open else '[') + f'{spec.low:g}')
+            high = '' if spec.high is None else f'{spec.high:g}]'
+            bounds = f'{low or "(-inf"}, {high or "inf)"}' if (low or high) else ''
+            if spec.choices:
+                bounds = ' \\| '.join(spec.choices)
+            flag = ' (read-only)' if spec.read_only else ''
+            lines.append(f'| {node} | `{spec.name}` | {default!r} | {spec.unit} | {bounds} '
+                         f'| {spec.description}{flag} |')
+    return '\n'.join(lines)

@@ -1,0 +1,87 @@
+"""
+Which node has which parameter table: the control side's nodes, and those extensions register.
+
+:data:`NODES` is filled on first use (:func:`nodes`): first the tables that extensions
+registered (:mod:`piezo_force_control.extensions`; the simulator's ``plant_sim``), then the
+control side's own, in the README's order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from piezo_force_control import extensions
+from piezo_force_control.params import device_tables, tables
+from piezo_force_control.params.spec import (NODE_BRIDGE, NODE_CONTROLLER, NODE_EXCITE,
+                                             NODE_OBSERVER, NODE_RECORDER, ParamSpec,
+                                             ParamValue)
+
+Check = Callable[[Mapping[str, Any]], None]
+"""A node's own cross-check of a complete value set; raises ``ParameterError``."""
+
+NODES: dict[str, tuple[ParamSpec, ...]] = {}
+"""Every node's parameter table by node name (filled on first use, see :func:`nodes`)."""
+
+_REGISTERED: dict[str, tuple[Callable[[], tuple[ParamSpec, ...]], Check | None]] = {}
+
+
+def register_node(node: str, build: Callable[[], tuple[ParamSpec, ...]],
+                  check: Check | None = None) -> None:
+    """
+    Add (or replace) the parameter table of a node that the control side does not know.
+
+    Parameters
+    ----------
+    node : str
+        Node name, e.g. ``plant_sim``.
+    build : callable
+        Returns the node's table; called when the tables are (re)built.
+    check : callable, optional
+        Cross-check of a complete value set of the node, run after the generic ones
+        (:func:`~piezo_force_control.params.checks.cross_check`).
+
+    """
+    _REGISTERED[node] = (build, check)
+    NODES.clear()  # rebuilt with the new table on the next use
+
+
+def _build_nodes() -> None:
+    extensions.load()
+    built = {node: build() for node, (build, _) in _REGISTERED.items()}
+    built[NODE_OBSERVER] = tables.SHARED + tables.OBSERVER
+    built[NODE_RECORDER] = device_tables.recorder_specs()
+    built[NODE_CONTROLLER] = (tables.SHARED + tables.AMPLIFIER + tables.CONTROLLER
+                              + tables.hysteresis_specs('Identified (compensation)'))
+    built[NODE_BRIDGE] = device_tables.BRIDGE
+    built[NODE_EXCITE] = (tuple(s for s in tables.SHARED if not s.name.startswith('model.'))
+                          + tables.AMPLIFIER + device_tables.EXCITE)
+    NODES.update(built)
+
+
+def nodes() -> dict[str, tuple[ParamSpec, ...]]:
+    """Return :data:`NODES`, built first if needed."""
+    if not NODES:
+        _build_nodes()
+    return NODES
+
+
+def node_check(node: str) -> Check | None:
+    """Return the own cross-check a registered node brought, if any."""
+    nodes()
+    entry = _REGISTERED.get(node)
+    return None if entry is None else entry[1]
+
+
+def specs(node: str) -> dict[str, ParamSpec]:
+    """Return the parameter table of ``node`` by name."""
+    table = nodes()
+    try:
+        return {spec.name: spec for spec in table[node]}
+    except KeyError:
+        raise KeyError(f'no parameter table for node {node!r}; known: {", ".join(table)}')
+
+
+def defaults(node: str) -> dict[str, ParamValue]:
+    """Return ``{name: default}`` for ``node``."""
+    return {name: spec.default for name, spec in specs(node).items()}

@@ -1,0 +1,162 @@
+"""
+The parameter tables of the control side: shared, amplifier, hysteresis, observer, controller.
+
+Rows are :func:`~.spec.p` calls (name, default, unit, description, range); a node's table is
+a concatenation of these tuples (:mod:`.registry`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from piezo_force_control.modes import MODES
+from piezo_force_control.params.spec import p as _p, ParamSpec
+
+
+# Representative P-615 NanoCube-class stage: k = 1e5 N/m, 356 Hz unloaded, damping ratio 0.05.
+# These are representative values, not identified ones: identify your own stage.
+_MASS = 0.02
+_STIFFNESS = 1.0e5
+_DAMPING = 2.0 * 0.05 * math.sqrt(_MASS * _STIFFNESS)
+
+SHARED: tuple[ParamSpec, ...] = (
+    _p('control_rate', 10000.0, 'Hz', 'Control (and lockstep simulation) rate', low=1.0,
+       high=100000.0, read_only=True),
+    _p('lockstep', True, '', 'Lockstep simulation: the plant advances one period only when the '
+       'command for it has arrived and publishes /clock; false: real time, nodes act on what '
+       'arrives', read_only=True),
+    _p('axis', 'z', '', 'Axis of the `force` WrenchStamped that carries the contact force',
+       choices=('x', 'y', 'z'), read_only=True),
+    _p('model.mass', _MASS, 'kg', 'Identified effective moving mass m', low=0.0, low_open=True),
+    _p('model.damping', _DAMPING, 'N s/m', 'Identified viscous damping c', low=0.0),
+    _p('model.stiffness', _STIFFNESS, 'N/m', 'Identified stiffness k (also T/k -> H^-1)',
+       low=0.0, low_open=True),
+    # Transport delay and state estimation (piezo_force_control/estimation.py): shared, so that
+    # the observer and the controller run the same estimator on the same inputs.
+    _p('transport_delay', 0, 'periods', 'Control periods between the sample a command is '
+       'computed from and the period it is applied over (0: lockstep, 1: real time); the '
+       'estimator, observer_form zoh and mode proposed_discrete account for it, the offline '
+       'runner applies it', low=0, high=10, read_only=True),
+    _p('estimator.kind', 'kalman', '', 'Position/velocity estimate fed to the observer and the '
+       'laws: kalman (steady-state Kalman filter on the ZOH m-c-k model with a disturbance '
+       'state), difference (backward difference + first-order low-pass), measured (the '
+       'sensor\'s own velocity; needs sensor.velocity_measured)',
+       choices=('kalman', 'difference', 'measured'), read_only=True),
+    _p('estimator.position_noise', 0.5e-9, 'm', 'Kalman: position-sensor noise assumed '
+       '(standard deviation, incl. quantisation)', low=1e-15, high=1e-3, read_only=True),
+    _p('estimator.force_noise', 1e-5, 'N', 'Kalman: force-sensor noise assumed (standard '
+       'deviation), enters as input noise', low=0.0, high=10.0, read_only=True),
+    _p('estimator.disturbance_rate', 1.0, 'N/s^0.5', 'Kalman: random-walk intensity of the '
+       'lumped disturbance state (larger: faster disturbance tracking, noisier velocity)',
+       low=1e-6, high=1e6, read_only=True),
+    _p('estimator.bandwidth', 2000.0, 'Hz', 'Difference: cut-off of the first-order low-pass '
+       'on the backward-difference velocity', low=1.0, high=1e6, read_only=True),
+)
+
+
+def hysteresis_specs(role: str, prefix: str = 'hysteresis',
+                     empty: bool = False) -> tuple[ParamSpec, ...]:
+    """Return the five parameters of a generalized PI model (representative defaults)."""
+    from piezo_force_control.hysteresis import representative_model, to_params
+    defaults = to_params(representative_model(), prefix)
+    if empty:
+        defaults.update({f'{prefix}.thresholds': [], f'{prefix}.weights': []})
+    return (
+        _p(f'{prefix}.thresholds', defaults[f'{prefix}.thresholds'], 'V',
+           f'{role} play-operator thresholds r_i (r_0 = 0, increasing)', low=0.0),
+        _p(f'{prefix}.weights', defaults[f'{prefix}.weights'], 'm/V',
+           f'{role} play-operator weights p_i (p_0 > 0, p_i >= 0)', low=0.0),
+        _p(f'{prefix}.offset', defaults[f'{prefix}.offset'], 'm', f'{role} output offset q'),
+        _p(f'{prefix}.envelope_rate', defaults[f'{prefix}.envelope_rate'], '1/V',
+           f'{role} envelope gamma(v) = c + tanh(a (v - c)) / a: rate a (0 = classical PI)'),
+        _p(f'{prefix}.envelope_center', defaults[f'{prefix}.envelope_center'], 'V',
+           f'{role} envelope centre c'),
+    )
+
+
+AMPLIFIER: tuple[ParamSpec, ...] = (
+    _p('voltage_min', -20.0, 'V', 'Lowest amplifier output'),
+    _p('voltage_max', 120.0, 'V', 'Highest amplifier output'),
+)
+
+OBSERVER: tuple[ParamSpec, ...] = (
+    _p('observer_gain', 8000.0, '1/s', 'Disturbance-observer bandwidth L (eq. 33)',
+       low=0.0, low_open=True),
+    _p('observer_form', 'continuous', '', 'continuous: the paper\'s eq. 33 (forward Euler); '
+       'zoh: its discrete form on the zero-order-hold model, aware of transport_delay',
+       choices=('continuous', 'zoh')),
+)
+
+CONTROLLER: tuple[ParamSpec, ...] = (
+    _p('mode', 'proposed', '', 'Control law',
+       choices=MODES),
+    _p('force_setpoint', 0.05, 'N', 'Desired force F_d until a force_setpoint message arrives'),
+    _p('desired_mass', 0.01, 'kg', 'Desired impedance mass M_c (eq. 19)', low=0.0,
+       low_open=True),
+    _p('desired_damping', 8.0, 'N s/m', 'Desired impedance damping C_c (eq. 19)', low=0.0,
+       low_open=True),
+    _p('sliding_gain', 6000.0, '1/s', 'Sliding-surface gain eta1 (eq. 34)', low=0.0),
+    _p('switching_gain', 0.02, 'N', 'Switching gain eta2 (eq. 34)', low=0.0),
+    _p('boundary_layer', 1e-5, 'N s', 'Boundary layer eps of sat(S/eps) (Remark 2)',
+       low=0.0, low_open=True),
+    _p('proposed_2dof.environment_stiffness', 2000.0, 'N/m', 'proposed_2dof: expected object '
+       'stiffness k_e_hat that sizes M_c, C_c and the reference motion', low=0.0, low_open=True),
+    _p('proposed_2dof.bandwidth', 150.0, 'Hz', 'proposed_2dof: closed-loop natural frequency '
+       'w_n / 2 pi on the object (M_c = k_e_hat / w_n^2)', low=0.0, low_open=True),
+    _p('proposed_2dof.damping_ratio', 1.0, '', 'proposed_2dof: closed-loop damping ratio zeta '
+       '(C_c = 2 zeta sqrt(M_c k_e_hat))', low=0.0, low_open=True),
+    _p('proposed_2dof.prefilter_bandwidth', 300.0, 'Hz', 'proposed_2dof: bandwidth of the '
+       'critically damped setpoint prefilter', low=0.0, low_open=True),
+    _p('proposed_2dof.estimator_time', 0.005, 's', 'proposed_2dof: forgetting time constant '
+       'of the online k_e estimate (0: k_e_hat stays proposed_2dof.environment_stiffness)',
+       low=0.0),
+    _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
+    _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
+    _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),
+    # LADRC baseline (piezo_force_control/adrc.py); tuned values in config/adrc_tuned.yaml.
+    _p('adrc.controller_bandwidth', 2000.0, 'rad/s', 'ADRC baseline: force-loop bandwidth '
+       'omega_c; below adrc.observer_bandwidth and 1 / control period', low=0.0, low_open=True),
+    _p('adrc.observer_bandwidth', 10000.0, 'rad/s', 'ADRC baseline: extended-state-observer '
+       'bandwidth omega_o (discrete poles exp(-omega_o / control_rate))', low=0.0,
+       low_open=True, high=1.0e6),
+    _p('adrc.input_gain', 1.0e5, '1/s^2', 'ADRC baseline: input gain b0 of F_e\'\' = b0 T + f, '
+       'about k_e / (m + m_e)', low=0.0, low_open=True),
+    # Safety layer (piezo_force_control/safety.py).
+    _p('force_limit', 0.5, 'N', 'Measured force above which the controller latches a fault and '
+       'commands safe_voltage until reset_fault; must exceed force_setpoint', low=0.0,
+       low_open=True),
+    _p('safe_voltage', -20.0, 'V', 'Voltage commanded while a fault is latched (default: full '
+       'retract = voltage_min); inside [voltage_min, voltage_max]'),
+    _p('watchdog_periods', 100, '', 'Real time: a force, position, velocity or estimate '
+       'older than this many control periods (by its stamp) latches the fault',
+       low=1, high=1000000),
+    _p('watchdog_lockstep_timeout', 2.0, 's', 'Lockstep: wall time without a fresh input after '
+       'which the fault latches (sim time stops with the loop); keep it above the plant\'s '
+       'resend_timeout', low=0.0, low_open=True, high=3600.0),
+    _p('slew_rate', 0.0, 'V/s', 'Largest slope of the voltage command (0: no limit)', low=0.0),
+    # Approach and contact supervision (piezo_force_control/contact.py).
+    _p('contact.enabled', False, '', 'Approach at a limited speed, detect contact, hand over to '
+       'the force law, re-approach after a contact loss, retract on command (false: the force '
+       'law from the first step)'),
+    _p('contact.approach_speed', 2e-3, 'm/s', 'Approach, re-approach and retract speed',
+       low=0.0, low_open=True),
+    _p('contact.detect_force', 5e-3, 'N', 'Measured force that declares contact (must lie '
+       'below force_setpoint)', low=0.0, low_open=True),
+    _p('contact.release_force', 1e-3, 'N', 'Force below which, for contact.release_time, '
+       'contact counts as lost (below contact.detect_force: hysteresis)', low=0.0),
+    _p('contact.release_time', 5e-4, 's', 'Time below contact.release_force that declares a '
+       'contact loss', low=0.0),
+    _p('contact.servo_bandwidth', 300.0, 'Hz', 'Bandwidth of the approach/retract position '
+       'servo', low=0.0, low_open=True),
+    # Setpoint profile (piezo_force_control/profiles.py).
+    _p('profile.times', [], 's', 'Setpoint profile breakpoint times from the first controlled '
+       'step (non-decreasing; equal neighbours make a step; empty: constant force_setpoint)',
+       low=0.0),
+    _p('profile.forces', [], 'N', 'Setpoint profile forces at profile.times (linear between, '
+       'end values held)', low=0.0),
+    _p('profile.sine_amplitude', 0.0, 'N', 'Sine added to the profile (alone: around '
+       'force_setpoint)', low=0.0),
+    _p('profile.sine_frequency', 0.0, 'Hz', 'Frequency of the profile sine', low=0.0),
+    _p('profile.max_rate', 5.0, 'N/s', 'Fastest force ramp the stage follows: a profile '
+       'ramping faster is rejected', low=0.0, low_open=True),
+)
