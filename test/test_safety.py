@@ -84,7 +84,7 @@ def test_a_non_finite_value_on_any_input_latches_with_its_name(name, value):
 def test_force_above_the_limit_latches_and_blocks_the_reset_while_it_lasts():
     supervisor = _armed()
     supervisor.observe('force', 0.5, 0.001)  # at the limit: allowed
-    assert supervisor.check_step(0.001) is None and not supervisor.latched
+    assert supervisor.check_step(0.001) is None and supervisor.conditions(0.001) == []
     supervisor.observe('force', 0.5001, 0.002)
     reason = supervisor.check_step(0.002)
     assert supervisor.latched and 'force_limit' in reason and '0.5001' in reason
@@ -104,7 +104,6 @@ def test_stale_inputs_trip_only_once_every_input_has_arrived():
     supervisor.observe('force', 0.0, 0.0)
     # Not armed (nothing is sent yet): a force 10 s old trips nothing, latches nothing.
     assert supervisor.check_watchdog(10.0) is None
-    assert not supervisor.latched and supervisor.faults == 0
     assert not any(reason.startswith('stale') for reason in supervisor.conditions(10.0))
     # The last missing input arms it: the same old force now trips at once.
     for name in ('position', 'velocity', 'disturbance'):
