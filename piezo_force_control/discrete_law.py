@@ -1,7 +1,7 @@
 """
 Discrete-time, delay-aware robust impedance law (mode ``proposed_discrete``).
 
-The paper's law (eqs. 17-20, 34-35, ``controllers.RobustImpedanceController``) cancels
+The paper's law (eqs. 17-20, 34-35, ``laws.RobustImpedanceController``) cancels
 ``c x' + k x`` with the sample x_k held over the period;
 with the 356 Hz resonance (omega_n dt = 2.2 at 1 kHz) that sampled cancellation is itself
 unstable, and a one-period transport delay makes it worse. This form designs the same

@@ -1,7 +1,7 @@
 """
 The sliding-surface arithmetic shared by the robust laws (paper eq. 34, Remark 2).
 
-Both robust laws, the paper's continuous form (``controllers.RobustImpedanceController``)
+Both robust laws, the paper's continuous form (``laws.RobustImpedanceController``)
 and the discrete one (``discrete_law.DiscreteRobustController``), end in::
 
     T = T' - d_hat - eta1 S - eta2 sat(S / eps)                 (eq. 34, sat for sgn)

@@ -4,7 +4,7 @@ Two-degree-of-freedom robust impedance force control (mode ``proposed_2dof``).
 The paper's law (eqs. 17-20, 34-35) makes the stage follow ``M_c x'' + C_c x' = F_d - F_e``.
 Its transient after a setpoint change or a re-contact is that impedance acting on the unknown
 object, and the paper's (M_c, C_c) make it slow. This law keeps the paper's robust structure
-(the same observer and sliding term, :class:`~piezo_force_control.controllers.
+(the same observer and sliding term, :class:`~piezo_force_control.laws.
 RobustImpedanceController`) and changes only the desired dynamics T':
 
 1. a setpoint prefilter, a critically damped second-order filter of bandwidth w_f, turns F_d
@@ -34,7 +34,7 @@ from collections.abc import Mapping
 import math
 from typing import Any
 
-from piezo_force_control.controllers import RobustImpedanceController
+from piezo_force_control.laws import RobustImpedanceController
 from piezo_force_control.model import ActuatorModel, Measurement
 
 
