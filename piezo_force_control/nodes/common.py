@@ -8,6 +8,7 @@ import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params, topics
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -16,7 +17,9 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.CONTROL_DEPTH,
@@ -43,6 +46,24 @@ HARDWARE_ID = 'piezo_force_control'
 def qos(topic: topics.Topic) -> QoSProfile:
     """Return the QoS profile of a topic of :mod:`piezo_force_control.topics`."""
     return LATCHED_QOS if topic.latched else CONTROL_QOS
+
+
+def subscribe_samples(node: Node, on_force: Callable[[bytes], None],
+                      on_state: Callable[[bytes], None]) -> None:
+    """
+    Subscribe ``node`` to the stage's per-step samples, ``force`` and ``joint_states``.
+
+    Both arrive as serialized CDR (``raw``): the callbacks parse them with :mod:`.cdr`.
+    """
+    node.create_subscription(WrenchStamped, topics.FORCE.name, on_force, qos(topics.FORCE),
+                             raw=True)
+    node.create_subscription(JointState, topics.JOINT_STATES.name, on_state,
+                             qos(topics.JOINT_STATES), raw=True)
+
+
+def diagnostics_publisher(node: Node) -> Publisher:
+    """Return a publisher of ``/diagnostics`` (:data:`DIAGNOSTICS_QOS`) for ``node``."""
+    return node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
 
 
 _TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,

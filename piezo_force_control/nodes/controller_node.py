@@ -15,17 +15,16 @@ from __future__ import annotations
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import Vector3Stamped
 from piezo_force_control import cdr, params, topics
 from piezo_force_control.control_loop import Answer, ControlLoop
 from piezo_force_control.nodes.common import (
-    diagnostic_array, DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, ParameterBinding,
-    qos, SetpointSubscriptions, spin_node)
+    diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
+    SetpointSubscriptions, spin_node, subscribe_samples)
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.safety import Level, summarize
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
@@ -52,12 +51,8 @@ class ForceControllerNode(Node):
                                               qos(topics.COMMAND))
         self._voltage = self.create_publisher(Float64, topics.VOLTAGE_COMMAND.name,
                                               qos(topics.VOLTAGE_COMMAND))
-        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                  DIAGNOSTICS_QOS)
-        self.create_subscription(WrenchStamped, topics.FORCE.name, self._on_force,
-                                 qos(topics.FORCE), raw=True)
-        self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state,
-                                 qos(topics.JOINT_STATES), raw=True)
+        self._diagnostics = diagnostics_publisher(self)
+        subscribe_samples(self, self._on_force, self._on_state)
         self.create_subscription(Vector3Stamped, topics.ESTIMATE_TERMS.name, self._on_terms,
                                  qos(topics.ESTIMATE_TERMS), raw=True)
         SetpointSubscriptions(self, self._on_setpoint)

@@ -12,18 +12,16 @@ its own estimate was not finite (it then restarts from 0 N). Nothing non-finite 
 
 from __future__ import annotations
 
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import Vector3Stamped
 from piezo_force_control import cdr, params, topics
 from piezo_force_control.nodes.common import (
-    diagnostic_array, DIAGNOSTICS_PERIOD, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, ParameterBinding,
-    qos, spin_node)
+    diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
+    spin_node, subscribe_samples)
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.observer_loop import Health, ObserverLoop
 from piezo_force_control.safety import Level
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 
 
 class DisturbanceObserverNode(Node):
@@ -39,12 +37,8 @@ class DisturbanceObserverNode(Node):
         self._reported: Level | None = None
         self._terms = self.create_publisher(Vector3Stamped, topics.ESTIMATE_TERMS.name,
                                             qos(topics.ESTIMATE_TERMS))
-        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                  DIAGNOSTICS_QOS)
-        self.create_subscription(WrenchStamped, topics.FORCE.name, self._on_force,
-                                 qos(topics.FORCE), raw=True)
-        self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state,
-                                 qos(topics.JOINT_STATES), raw=True)
+        self._diagnostics = diagnostics_publisher(self)
+        subscribe_samples(self, self._on_force, self._on_state)
         self.create_subscription(Vector3Stamped, topics.COMMAND.name, self._on_command,
                                  qos(topics.COMMAND), raw=True)
         self.create_timer(DIAGNOSTICS_PERIOD, lambda: self._report(periodic=True),
