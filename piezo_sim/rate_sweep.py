@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import json
 import math
 from typing import Any
 
@@ -24,6 +23,7 @@ from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_sim.runner import (delay_overrides, discrete_overrides, merge_overrides,
                               rate_overrides, run_scenario)
+from piezo_sim.study_output import add_output_options, new_figure, save_figure, write_outputs
 from piezo_sim.tuning import antiwindup_gain, tune
 from piezo_sim.tuning_adrc import gains_overrides, tune as tune_adrc
 
@@ -95,10 +95,7 @@ def sweep(rates: Sequence[float] = RATES, duration: float = 2.0,
 
 def plot(records: Sequence[dict[str, Any]], path: str, setpoint: float = 0.05) -> None:
     """Write the sweep as a log-log PNG figure: RMS force error (mN) against rate (kHz)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = new_figure(figsize=(6.4, 4.2))
     labels = {'proposed': 'proposed (paper form)', 'proposed_discrete': 'proposed (discrete)',
               'pi': 'PI (re-tuned)', 'adrc': 'ADRC (re-tuned)'}
     for mode, style in zip(labels, ('o-', 'd-', 's--', '^-.')):
@@ -114,9 +111,7 @@ def plot(records: Sequence[dict[str, Any]], path: str, setpoint: float = 0.05) -
     ax.set_title(f'Control-rate sweep (offline, {delay} period(s) delay)')
     ax.grid(True, which='both', lw=0.3)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, 120)
 
 
 def _cell(record: dict[str, Any] | None) -> str:
@@ -154,19 +149,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--duration', type=float, default=2.0, help='simulated time (s)')
     parser.add_argument('--params', action='append', default=[], metavar='FILE',
                         help='extra ROS params file (repeatable), loaded last')
-    parser.add_argument('--json', metavar='PATH', help='write the records as JSON')
-    parser.add_argument('--figure', metavar='PNG', help='write the figure')
+    add_output_options(parser)
     args = parser.parse_args(argv)
     if args.delay < 0:
         parser.error(f'--delay {args.delay} must be >= 0 periods')
     records = sweep(tuple(args.rate or RATES), args.duration, progress=True, delay=args.delay,
                     files=tuple(args.params))
     print(markdown(records))
-    if args.json:
-        with open(args.json, 'w', encoding='utf-8') as stream:
-            json.dump(records, stream, indent=2)
-    if args.figure:
-        plot(records, args.figure)
+    write_outputs(args, records, plot)
     return 0
 
 

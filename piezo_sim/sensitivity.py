@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import json
 import math
 from typing import Any
 
@@ -22,6 +21,7 @@ from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_sim.rate_sweep import mode_overrides, pi_overrides, RATES, STABLE_ERROR
 from piezo_sim.runner import merge_overrides, run_scenario
+from piezo_sim.study_output import add_output_options, new_figure, save_figure, write_outputs
 
 ESTIMATORS: dict[str, dict[str, Any]] = {
     'kalman q=1': {'estimator.kind': 'kalman', 'estimator.disturbance_rate': 1.0},
@@ -140,12 +140,9 @@ def breakdown(records: Sequence[dict[str, Any]]) -> list[str]:
 
 def plot(records: Sequence[dict[str, Any]], path: str) -> None:
     """Write the study as a PNG: RMS error against position noise, one panel per rate."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
     rates = sorted({r['rate_Hz'] for r in records})
-    fig, axes = plt.subplots(1, len(rates), figsize=(3.2 * len(rates), 3.6), sharey=True,
-                             squeeze=False)
+    fig, axes = new_figure(1, len(rates), figsize=(3.2 * len(rates), 3.6), sharey=True,
+                           squeeze=False)
     series = sorted({(r['controller'], r['estimator']) for r in records},
                     key=lambda k: (k[0], k[1] or ''))
     for ax, rate in zip(axes[0], rates):
@@ -164,9 +161,7 @@ def plot(records: Sequence[dict[str, Any]], path: str) -> None:
         ax.grid(True, which='both', lw=0.3)
     axes[0][0].set_ylabel('RMS force error, 20 Hz (mN)')
     axes[0][-1].legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, 110)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -175,8 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--full', action='store_true', help='the whole grid (default reduced)')
     parser.add_argument('--delay', type=int, default=1, help='transport delay (periods)')
     parser.add_argument('--duration', type=float, default=2.0, help='simulated time (s)')
-    parser.add_argument('--json', metavar='PATH', help='write the records as JSON')
-    parser.add_argument('--figure', metavar='PNG', help='write the figure')
+    add_output_options(parser)
     args = parser.parse_args(argv)
     if args.delay < 0:
         parser.error(f'--delay {args.delay} must be >= 0 periods')
@@ -185,11 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     print(markdown(records))
     print()
     print('\n'.join(breakdown(records)))
-    if args.json:
-        with open(args.json, 'w', encoding='utf-8') as stream:
-            json.dump(records, stream, indent=2)
-    if args.figure:
-        plot(records, args.figure)
+    write_outputs(args, records, plot)
     return 0
 
 

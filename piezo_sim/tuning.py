@@ -21,7 +21,7 @@ capped at half the control rate. The result is written as a ROS params file,
 from __future__ import annotations
 
 import argparse
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 import math
 from typing import Any
@@ -168,23 +168,49 @@ def params_yaml(best: Candidate) -> str:
         f'      antiwindup_gain: {kb!r}\n')
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Tune the PI baseline and write ``config/pi_tuned.yaml`` (or ``--out``)."""
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+def run_tuner(argv: list[str] | None, description: str, file_name: str,
+              tune_gains: Callable[..., Any], to_yaml: Callable[[Any], str],
+              gains: Callable[[Any], str]) -> int:
+    """
+    Run a tuner's command line: search, write the params file, print the result.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (``--out``, ``--horizon`` in s, ``--verbose``).
+    description : str
+        Help text.
+    file_name : str
+        Default params file under ``config/`` of the source checkout.
+    tune_gains : callable
+        ``tune_gains(horizon, verbose=...)`` returning the best candidate.
+    to_yaml : callable
+        The params file text of a candidate.
+    gains : callable
+        The printed gains of a candidate (the margins, IAE and overshoot follow).
+
+    """
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument('--out', default=None, help='params file to write '
-                        '(default: config/pi_tuned.yaml of the source checkout)')
+                        f'(default: config/{file_name} of the source checkout)')
     parser.add_argument('--horizon', type=float, default=0.3, help='simulated time per '
                         'candidate (s)')
     parser.add_argument('--verbose', action='store_true', help='print every candidate')
     args = parser.parse_args(argv)
-    best = tune(args.horizon, verbose=args.verbose)
-    out = args.out or str(config_path('pi_tuned.yaml'))
+    best = tune_gains(args.horizon, verbose=args.verbose)
+    out = args.out or str(config_path(file_name))
     with open(out, 'w', encoding='utf-8') as stream:
-        stream.write(params_yaml(best))
-    print(f'Kp = {best.proportional_gain:.6g}, Ki = {best.integral_gain:.6g} 1/s, '
-          f'GM = {best.gain_margin:.2f}, PM = {best.phase_margin_deg:.1f} deg, '
+        stream.write(to_yaml(best))
+    print(f'{gains(best)}, GM = {best.gain_margin:.2f}, PM = {best.phase_margin_deg:.1f} deg, '
           f'IAE = {best.iae:.4g} N s, overshoot = {best.overshoot_pct:.2f} % -> {out}')
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Tune the PI baseline and write ``config/pi_tuned.yaml`` (or ``--out``)."""
+    return run_tuner(argv, __doc__.split('\n\n')[0], 'pi_tuned.yaml', tune, params_yaml,
+                     lambda best: f'Kp = {best.proportional_gain:.6g}, '
+                                  f'Ki = {best.integral_gain:.6g} 1/s')
 
 
 if __name__ == '__main__':

@@ -20,7 +20,6 @@ The result is written as a ROS params file, ``config/adrc_tuned.yaml``, that eve
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Mapping
 from dataclasses import dataclass
 import math
@@ -30,11 +29,11 @@ import numpy as np
 from piezo_force_control import params
 from piezo_force_control.adrc import observer_gains
 from piezo_force_control.evaluation.metrics import compute_metrics
-from piezo_force_control.resources import config_path
 from piezo_sim.runner import (ideal_sensors, load_system_params, merge_overrides, rate_overrides,
                               simulate, System)
 from piezo_sim.tuning import (contact_plant_response, margin_frequencies, MAX_OVERSHOOT_PCT,
-                              MIN_GAIN_MARGIN, MIN_PHASE_MARGIN_DEG, stability_margins)
+                              MIN_GAIN_MARGIN, MIN_PHASE_MARGIN_DEG, run_tuner,
+                              stability_margins)
 
 RATIOS = (3.0, 5.0, 10.0)
 """Bandwidth ratios omega_o / omega_c searched (the observer several times faster)."""
@@ -179,22 +178,10 @@ def params_yaml(best: AdrcCandidate) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Tune the ADRC baseline and write ``config/adrc_tuned.yaml`` (or ``--out``)."""
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--out', default=None, help='params file to write '
-                        '(default: config/adrc_tuned.yaml of the source checkout)')
-    parser.add_argument('--horizon', type=float, default=0.3, help='simulated time per '
-                        'candidate (s)')
-    parser.add_argument('--verbose', action='store_true', help='print every candidate')
-    args = parser.parse_args(argv)
-    best = tune(args.horizon, verbose=args.verbose)
-    out = args.out or str(config_path('adrc_tuned.yaml'))
-    with open(out, 'w', encoding='utf-8') as stream:
-        stream.write(params_yaml(best))
-    print(f'omega_c = {best.controller_bandwidth:.6g} rad/s, omega_o = '
-          f'{best.observer_bandwidth:.6g} rad/s, b0 = {best.input_gain:.6g} 1/s^2, '
-          f'GM = {best.gain_margin:.2f}, PM = {best.phase_margin_deg:.1f} deg, '
-          f'IAE = {best.iae:.4g} N s, overshoot = {best.overshoot_pct:.2f} % -> {out}')
-    return 0
+    return run_tuner(argv, __doc__.split('\n\n')[0], 'adrc_tuned.yaml', tune, params_yaml,
+                     lambda best: f'omega_c = {best.controller_bandwidth:.6g} rad/s, omega_o = '
+                                  f'{best.observer_bandwidth:.6g} rad/s, '
+                                  f'b0 = {best.input_gain:.6g} 1/s^2')
 
 
 if __name__ == '__main__':
