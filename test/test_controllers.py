@@ -171,3 +171,21 @@ def test_mode_switch_mid_run_settles_on_the_setpoint(first, second):
     # beyond what the first law left.
     prior = abs(before.contact_force[-1] - F_D)
     assert np.max(np.abs(after.contact_force - F_D)) < prior + 0.2 * F_D
+
+
+@pytest.mark.parametrize('mode, good, bad', [
+    ('proposed', {'sliding_gain': 1.0}, {'boundary_layer': 0.0}),
+    ('impedance', {'desired_mass': 0.02}, {'desired_damping': -1.0}),
+    ('pi', {'proportional_gain': 2.0}, {'integral_gain': math.nan}),
+    ('adrc', {'input_gain': 2.0}, {'controller_bandwidth': 5e4}),  # above omega_o
+    ('proposed_discrete', {'sliding_gain': 1.0}, {'desired_mass': 0.0}),
+    ('proposed_2dof', {'damping_ratio': 2.0}, {'boundary_layer': 0.0}),  # across both parts
+])
+def test_retune_validates_the_whole_set_before_changing_anything(mode, good, bad):
+    law = _controller(mode).laws[mode]
+    before = law.gains
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        law.retune(**good, **bad)
+    assert law.gains == before  # the valid entry was not applied either
+    law.retune(**good)
+    assert law.gains == dict(before, **good)

@@ -1,6 +1,7 @@
 """The parameter table: validation, cross-checks and params-file loading."""
 
 import math
+from pathlib import Path
 
 from piezo_force_control import params
 from piezo_force_control.params import ParameterError
@@ -93,3 +94,49 @@ def test_markdown_table_lists_every_parameter():
     for node in params.NODES:
         for spec in params.specs(node).values():
             assert f'| {node} | `{spec.name}` |' in text
+
+
+def test_the_control_side_never_names_the_simulator():
+    """Deliverable 3: ``piezo_force_control`` is hardware-agnostic (the simulator extends it)."""
+    root = Path(params.__file__).resolve().parent.parent
+    offenders = [str(path.relative_to(root)) for path in sorted(root.rglob('*.py'))
+                 if 'piezo_sim' in path.read_text(encoding='utf-8')]
+    assert offenders == []
+
+
+def test_an_extension_node_is_loaded_validated_and_documented():
+    spec = params.ParamSpec('extra.gain', 2.0, '1/s', 'A gain of an extension', low=0.0)
+
+    def check(values):
+        if values['extra.gain'] == 3.0:
+            raise params.ParameterError('extra.gain', 3.0, 'three is refused by the extension')
+
+    params.register_node('extra_node', lambda: (spec,), check)
+    try:
+        assert params.load_params('extra_node') == {'extra.gain': 2.0}
+        with pytest.raises(params.ParameterError, match='must be >= 0.0 1/s'):
+            params.validate('extra_node', {'extra.gain': -1.0})
+        with pytest.raises(params.ParameterError, match='refused by the extension'):
+            params.validate('extra_node', {'extra.gain': 3.0})
+        assert '| extra_node | `extra.gain` | 2.0 | 1/s |' in params.markdown_table()
+    finally:
+        params.unregister_node('extra_node')
+    with pytest.raises(KeyError, match='extra_node'):
+        params.specs('extra_node')
+
+
+def test_the_simulator_registers_its_table_and_ground_truth_topics():
+    from piezo_force_control import topics
+    from piezo_sim import plant_params, sim_topics
+    assert set(params.specs(params.NODE_PLANT)) >= {spec.name for spec in plant_params.PLANT}
+    assert all(topic in topics.recorded() for topic in sim_topics.ALL)
+    recorded = params.defaults(params.NODE_RECORDER)['topics']
+    assert all(topic.name in recorded for topic in sim_topics.ALL)
+    assert all(topic.name == topics.ground_truth_name(topic.name.split('/', 1)[1])
+               for topic in sim_topics.ALL)
+    # The plant's own cross-check: a ground-truth hysteresis that is given must be valid.
+    values = dict(params.defaults(params.NODE_PLANT), **{
+        'reference_hysteresis.weights': [0.0, 1.0],  # p_0 = 0: no model
+        'reference_hysteresis.thresholds': [0.0, 1.0]})
+    with pytest.raises(params.ParameterError, match='reference_hysteresis.weights'):
+        params.validate(params.NODE_PLANT, values)

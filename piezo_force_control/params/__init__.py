@@ -20,7 +20,8 @@ from piezo_force_control.params.checks import check_hysteresis, cross_check
 from piezo_force_control.params.device_tables import BRIDGE, EXCITE
 from piezo_force_control.params.loading import load_params, read_params_file, validate
 from piezo_force_control.params.markdown import markdown_table
-from piezo_force_control.params.registry import defaults, NODES, nodes, register_node, specs
+from piezo_force_control.params.registry import (defaults, NODES, nodes, register_node, specs,
+                                                 unregister_node)
 from piezo_force_control.params.spec import (NODE_BRIDGE, NODE_CONTROLLER, NODE_EXCITE,
                                              NODE_OBSERVER, NODE_PLANT, NODE_RECORDER,
                                              ParameterError, ParamSpec, ParamValue)
@@ -32,5 +33,5 @@ __all__ = [
     'NODE_EXCITE', 'NODE_OBSERVER', 'NODE_PLANT', 'NODE_RECORDER', 'OBSERVER', 'SHARED',
     'ParamSpec', 'ParamValue', 'ParameterError', 'check_hysteresis', 'cross_check',
     'defaults', 'hysteresis_specs', 'load_params', 'markdown_table', 'nodes',
-    'read_params_file', 'register_node', 'specs', 'validate',
+    'read_params_file', 'register_node', 'specs', 'unregister_node', 'validate',
 ]

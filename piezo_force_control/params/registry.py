@@ -46,6 +46,12 @@ def register_node(node: str, build: Callable[[], tuple[ParamSpec, ...]],
     NODES.clear()  # rebuilt with the new table on the next use
 
 
+def unregister_node(node: str) -> None:
+    """Remove a table that :func:`register_node` added (unknown names are ignored)."""
+    if _REGISTERED.pop(node, None) is not None:
+        NODES.clear()
+
+
 def _build_nodes() -> None:
     extensions.load()
     built = {node: build() for node, (build, _) in _REGISTERED.items()}
