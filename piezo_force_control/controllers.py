@@ -23,7 +23,7 @@ from piezo_force_control.laws import (ForceLaw, ImpedanceLaw, PIForceController,
                                       RobustImpedanceController)
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.modes import MODES  # noqa: F401 (re-exported: the one list of modes)
-from piezo_force_control.safety import SlewLimiter
+from piezo_force_control.slew import SlewLimiter
 from piezo_force_control.sliding import sat  # noqa: F401 (re-exported for callers)
 from piezo_force_control.two_dof import TwoDofController
 

@@ -11,7 +11,8 @@ decision logic; the node only feeds it values and times:
   ``voltage_min``) with every integrator reset. Only :meth:`SafetySupervisor.reset` clears the
   latch, and it refuses while a condition persists.
 * :class:`Watchdog` keeps the time of the last finite value of each watched input.
-* :class:`SlewLimiter` bounds the voltage change per period (``slew_rate``, V/s; 0 = off).
+* :class:`~piezo_force_control.slew.SlewLimiter` (re-exported here) bounds the voltage change
+  per period (``slew_rate``, V/s; 0 = off).
 * :func:`summarize` turns the state into the OK / WARN / ERROR line of ``/diagnostics``.
 
 Times are seconds on any monotonic base the caller chooses (the node uses wall time, since
@@ -25,6 +26,8 @@ from dataclasses import dataclass
 import enum
 import math
 from typing import Any
+
+from piezo_force_control.slew import SlewLimiter  # noqa: F401 (re-exported: the safety layer's)
 
 
 class Level(enum.IntEnum):
@@ -100,57 +103,6 @@ class SafetyConfig:
             timeout = values['watchdog_periods'] / float(values['control_rate'])
         return cls(float(values['force_limit']), float(values['safe_voltage']),
                    float(values['voltage_min']), float(values['voltage_max']), timeout)
-
-
-class SlewLimiter:
-    """
-    Bound the change of a command per step: ``|v_k - v_{k-1}| <= rate * dt``.
-
-    Parameters
-    ----------
-    rate : float
-        Largest slope (V/s), >= 0; 0 switches the limiter off.
-
-    """
-
-    def __init__(self, rate: float = 0.0) -> None:
-        rate = float(rate)
-        if not math.isfinite(rate) or rate < 0.0:
-            raise ValueError(f'slew_rate = {rate!r} must be finite and >= 0 (V/s)')
-        self.rate = rate
-
-    @property
-    def enabled(self) -> bool:
-        """Return True when the limiter acts (``rate > 0``)."""
-        return self.rate > 0.0
-
-    def limit(self, previous: float, target: float, dt: float) -> tuple[float, bool]:
-        """
-        Return the command that moves from ``previous`` towards ``target`` within the slope.
-
-        Parameters
-        ----------
-        previous : float
-            Command of the last step (V).
-        target : float
-            Command wanted now (V).
-        dt : float
-            Time since the last step (s), > 0.
-
-        Returns
-        -------
-        tuple of (float, bool)
-            The limited command (V) and whether the limit acted.
-
-        """
-        if not self.enabled:
-            return target, False
-        step = self.rate * dt
-        if target > previous + step:
-            return previous + step, True
-        if target < previous - step:
-            return previous - step, True
-        return target, False
 
 
 class Watchdog:
