@@ -33,7 +33,7 @@ SEGMENTS = ('sine', 'steps', 'chirp', 'rest')
 @dataclass(frozen=True)
 class Excitation:
     """
-    The excitation signal v(t) (V); parameters as in the ``excite`` table of ``params.py``.
+    The excitation signal v(t) (V); parameters as in the ``excite`` table of :mod:`.params`.
 
     Parameters
     ----------
