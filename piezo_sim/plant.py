@@ -437,7 +437,7 @@ the ground-truth disturbance."""
 
 
 def config_from_params(values: Mapping[str, Any]) -> PlantConfig:
-    """Build a :class:`PlantConfig` from the ``plant_sim`` parameter set (see :mod:`piezo_sim.plant_params`)."""
+    """Build a :class:`PlantConfig` from the ``plant_sim`` parameters (:mod:`.plant_params`)."""
     model = ActuatorModel.from_params(values)
     environment = Environment(values['environment.stiffness'], values['environment.damping'],
                               values['environment.mass'], values['environment.contact_position'])

@@ -40,7 +40,7 @@ def test_integer_for_a_double_is_taken_as_that_double():
 
 def test_observer_gain_beyond_the_discrete_stability_limit_is_rejected():
     values = dict(params.defaults(params.NODE_OBSERVER), observer_gain=25000.0)
-    with pytest.raises(ParameterError, match='L >= 20000 1/s at control_rate = 10000 Hz'):
+    with pytest.raises(ParameterError, match='L >= 2 \\* control_rate = 20000 1/s at 10000 Hz'):
         params.validate(params.NODE_OBSERVER, values)
     values['control_rate'] = 20000.0
     params.validate(params.NODE_OBSERVER, values)

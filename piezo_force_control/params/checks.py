@@ -28,8 +28,8 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
         limit = observer_stability_limit(1.0 / rate)
         if not values['observer_gain'] < limit:
             raise ParameterError('observer_gain', values['observer_gain'],
-                                 f'the discrete observer diverges for L dt >= 2, L >= {limit:g} '
-                                 f'1/s at control_rate = {rate:g} Hz')
+                                 f'the discrete observer diverges for L dt >= 2, L >= 2 * '
+                                 f'control_rate = {limit:g} 1/s at {rate:g} Hz')
     if node == NODE_EXCITE:
         from piezo_force_control.excitation import Excitation
         nyquist = 0.5 * rate
@@ -72,9 +72,8 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
         if not linear_rate < limit:
             raise ParameterError('sliding_gain', values['sliding_gain'],
                                  f'sliding_gain + switching_gain / boundary_layer = '
-                                 f'{linear_rate:g} 1/s must stay below {limit:g} 1/s (rate dt '
-                                 f'< 2 at control_rate = {rate:g} Hz) or the sliding loop '
-                                 'diverges')
+                                 f'{linear_rate:g} 1/s must stay below 2 * control_rate = '
+                                 f'{limit:g} 1/s (rate dt < 2) or the sliding loop diverges')
         _check_adrc(values, rate)
     if node == NODE_BRIDGE:
         low, high = values['voltage_min'], values['voltage_max']
