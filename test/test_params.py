@@ -140,3 +140,16 @@ def test_the_simulator_registers_its_table_and_ground_truth_topics():
         'reference_hysteresis.thresholds': [0.0, 1.0]})
     with pytest.raises(params.ParameterError, match='reference_hysteresis.weights'):
         params.validate(params.NODE_PLANT, values)
+
+
+def test_the_paper_forms_sliding_rate_is_bounded_by_forward_euler():
+    """Inside the boundary layer S' = -g S; forward Euler at 10 kHz is stable for g < 2e4 1/s."""
+    values = dict(params.defaults(params.NODE_CONTROLLER), switching_gain=0.0)
+    params.validate(params.NODE_CONTROLLER, dict(values, sliding_gain=19999.0))
+    with pytest.raises(ParameterError, match=r'sliding_gain = 20000.0 .* 2 \* control_rate '
+                                             r'= 20000 1/s'):
+        params.validate(params.NODE_CONTROLLER, dict(values, sliding_gain=20000.0))
+    # eta2 / eps counts as well: 0.02 N / 1e-5 N s = 2000 1/s on top of eta1.
+    with pytest.raises(ParameterError, match='sliding_gain'):
+        params.validate(params.NODE_CONTROLLER, dict(values, sliding_gain=18500.0,
+                                                     switching_gain=0.02, boundary_layer=1e-5))

@@ -59,21 +59,18 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
         if reason is not None:
             raise ParameterError('contact.detect_force', values['contact.detect_force'], reason)
         linear_rate = values['sliding_gain'] + values['switching_gain'] / values['boundary_layer']
-        limit = sliding_stability_limit(1.0 / rate)
-        if values['mode'] == 'proposed_discrete':
+        if values['mode'] == 'proposed_discrete':  # its bound lies below the paper form's
             delay = values.get('transport_delay', 0)
             limit = discrete_sliding_limit(1.0 / rate, delay)
-            if not linear_rate < limit:
-                raise ParameterError('sliding_gain', values['sliding_gain'],
-                                     f'sliding_gain + switching_gain / boundary_layer = '
-                                     f'{linear_rate:g} 1/s must stay below {limit:g} 1/s '
-                                     f'(discrete form, transport_delay {delay}) or the '
-                                     'sliding loop diverges')
+            bound = f'{limit:g} 1/s (discrete form, transport_delay {delay})'
+        else:
+            limit = sliding_stability_limit(1.0 / rate)
+            bound = f'2 * control_rate = {limit:g} 1/s (rate dt < 2)'
         if not linear_rate < limit:
             raise ParameterError('sliding_gain', values['sliding_gain'],
                                  f'sliding_gain + switching_gain / boundary_layer = '
-                                 f'{linear_rate:g} 1/s must stay below 2 * control_rate = '
-                                 f'{limit:g} 1/s (rate dt < 2) or the sliding loop diverges')
+                                 f'{linear_rate:g} 1/s must stay below {bound} or the sliding '
+                                 'loop diverges')
         _check_adrc(values, rate)
     if node == NODE_BRIDGE:
         low, high = values['voltage_min'], values['voltage_max']
