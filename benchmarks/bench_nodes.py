@@ -34,7 +34,7 @@ import threading
 import time
 
 import numpy as np
-from piezo_sim import bringup
+from piezo_sim import bringup, sim_topics
 
 ECHO = '''
 import rclpy
@@ -120,9 +120,9 @@ class ContactMonitor:
         self.samples: list[tuple[int, float]] = []
         axis = cdr.AXES['z']
         self.node.create_subscription(
-            WrenchStamped, topics.SIM_CONTACT_FORCE.name,
+            WrenchStamped, sim_topics.SIM_CONTACT_FORCE.name,
             lambda data: self.samples.append((cdr.stamp(data), cdr.wrench_force(data, axis))),
-            qos(topics.SIM_CONTACT_FORCE), raw=True)
+            qos(sim_topics.SIM_CONTACT_FORCE), raw=True)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()

@@ -1,248 +1,31 @@
 """
-Force control laws: robust impedance (paper eqs. 34-36), impedance only, and a PI baseline.
+The force controller: the selected law, then hysteresis compensation, amplifier and slew limit.
 
-Every law maps one sample to a control effort T (N) of the hysteresis-compensated plant
-``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32). :class:`ForceController` chains the
-selected law with the hysteresis compensator ``v = H^-1(T / k)`` (paper eq. 31) and feeds the
-effort that was really applied (after the amplifier clamp) back for anti-windup.
+Every law (:mod:`.laws`, :mod:`.adrc`, :mod:`.discrete_law`, :mod:`.two_dof`; one per name of
+:data:`~piezo_force_control.modes.MODES`) maps one sample to a control effort T (N) of the
+hysteresis-compensated plant ``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32).
+:class:`ForceController` chains the selected law with the hysteresis compensator
+``v = H^-1(T / k)`` (paper eq. 31) and feeds the effort that was really applied (after the
+amplifier clamp) back for anti-windup. The law classes are re-exported here.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-import math
-from typing import Any, Protocol
+from typing import Any
 
 from piezo_force_control.adrc import ActiveDisturbanceRejectionController
 from piezo_force_control.discrete_law import DiscreteRobustController
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator
+from piezo_force_control.laws import (ForceLaw, ImpedanceLaw, PIForceController,
+                                      RobustImpedanceController)
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.modes import MODES  # noqa: F401 (re-exported: the one list of modes)
-from piezo_force_control.safety import SlewLimiter
-
-
-def sat(value: float) -> float:
-    """Return the unit saturation ``min(1, max(-1, value))`` (paper Remark 2)."""
-    return 1.0 if value > 1.0 else (-1.0 if value < -1.0 else value)
-
-
-def _positive(name: str, value: float, allow_zero: bool = False) -> float:
-    if not math.isfinite(value) or value < 0.0 or (value == 0.0 and not allow_zero):
-        raise ValueError(f'{name} = {value!r} must be finite and {">=" if allow_zero else ">"} 0')
-    return float(value)
-
-
-class ForceLaw(Protocol):
-    """What :class:`ForceController` needs of a control law."""
-
-    def reset(self) -> None:
-        """Forget all state."""
-
-    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
-             previous_effort: float, dt: float) -> float:
-        """
-        Return the commanded effort T (N) for this sample.
-
-        ``previous_effort`` is the effort really applied over the last period (after any
-        clamp) and ``dt`` the time since the last sample (s); both are ignored on the first
-        step after :meth:`reset`.
-        """
-
-    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
-        """Initialise the state so that the law takes over from ``effort`` (N) smoothly."""
-
-
-class ImpedanceLaw:
-    """
-    Desired impedance for an unknown environment (paper eqs. 17-20).
-
-    ``T' = c x' + k x + F_e + m u`` with ``u = (F_d - F_e - C_c x') / M_c`` turns the
-    disturbance-free plant into ``M_c x'' + C_c x' = F_d - F_e``, so that
-    ``F_e / F_d = Z_e / (Z_r + Z_e)`` with ``Z_r = M_c s + C_c``: zero steady-state error in
-    any environment ``Z_e = m_e s + c_e + k_e / s`` (eq. 23).
-
-    Alone (``mode = impedance``) this is the paper's "simple external force control": it has no
-    observer and no robust term, so any disturbance or model error shows in F_e.
-
-    Parameters
-    ----------
-    model : ActuatorModel
-        Identified m (kg), c (N s/m), k (N/m).
-    desired_mass : float
-        M_c (kg), > 0.
-    desired_damping : float
-        C_c (N s/m), > 0.
-
-    """
-
-    GAINS = ('desired_mass', 'desired_damping')
-    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
-
-    def __init__(self, model: ActuatorModel, desired_mass: float, desired_damping: float) -> None:
-        self.model = model
-        self.desired_mass = _positive('desired_mass', desired_mass)
-        self.desired_damping = _positive('desired_damping', desired_damping)
-
-    def desired_effort(self, measurement: Measurement, setpoint: float) -> float:
-        """Return T' (N), paper eq. 34."""
-        model = self.model
-        u = (setpoint - measurement.force
-             - self.desired_damping * measurement.velocity) / self.desired_mass  # eq. 19
-        return (model.damping * measurement.velocity + model.stiffness * measurement.position
-                + measurement.force + model.mass * u)  # eq. 17
-
-    def reset(self) -> None:
-        """Stateless: nothing to forget."""
-
-    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
-             previous_effort: float, dt: float) -> float:
-        """Return ``T = T'``; the disturbance estimate is not used."""
-        return self.desired_effort(measurement, setpoint)
-
-    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
-        """Stateless: nothing to initialise."""
-
-
-class RobustImpedanceController:
-    """
-    Observer-based robust impedance force control (paper eqs. 34-36, sat instead of sgn).
-
-    ::
-
-        T   = T' - d_hat - eta1 S - eta2 sat(S / eps)          (eq. 34, Remark 2)
-        S   = z2 + m x'                                          (eq. 35 with p2 = -m x')
-        z2' = c x' + k x - T' + F_e  (+ T - T_applied, anti-windup)
-
-    With the plant of eq. 32 this gives ``S' = T + d - T'`` and so
-    ``S' + eta1 S + eta2 sat(S/eps) = -(d_hat - d)`` (eq. 14): the observer's estimation error
-    is rejected by the sliding term, and the plant follows ``M_c x'' + C_c x' = F_d - F_e``
-    (eq. 20). Inside the boundary layer the sliding loop is linear with rate
-    ``eta1 + eta2 / eps`` (1/s); forward Euler keeps it stable while that rate times the control
-    period stays below 2 (:func:`sliding_stability_limit`).
-
-    The term ``T - T_applied`` stops S from winding up while the amplifier saturates: S then
-    measures the violation of the desired dynamics that the controller could have avoided.
-
-    Parameters
-    ----------
-    impedance : ImpedanceLaw
-        The desired-impedance law that gives T'.
-    sliding_gain : float
-        eta1 (1/s), >= 0.
-    switching_gain : float
-        eta2 (N), >= 0.
-    boundary_layer : float
-        eps (N s), > 0, the width of the saturation's linear zone.
-
-    """
-
-    GAINS = ('sliding_gain', 'switching_gain', 'boundary_layer')
-    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
-
-    def __init__(self, impedance: ImpedanceLaw, sliding_gain: float, switching_gain: float,
-                 boundary_layer: float) -> None:
-        self.impedance = impedance
-        self.sliding_gain = _positive('sliding_gain', sliding_gain, allow_zero=True)
-        self.switching_gain = _positive('switching_gain', switching_gain, allow_zero=True)
-        self.boundary_layer = _positive('boundary_layer', boundary_layer)
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget all state; the next step starts with S = 0."""
-        self._z2 = 0.0
-        self._last: tuple[Measurement, float, float] | None = None  # (sample, T', T)
-        self.sliding_surface = 0.0
-
-    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
-        """Restart with S = 0 (the law is static apart from S)."""
-        self.reset()
-
-    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
-             previous_effort: float, dt: float) -> float:
-        """Return the robust control effort T (N) for this sample."""
-        model = self.impedance.model
-        last = self._last
-        if last is None:
-            self._z2 = -model.mass * measurement.velocity  # S = 0 at the start
-        else:
-            sample, desired, commanded = last
-            # eq. 35: z2' = c x' + k x - T' + F_e, plus the anti-windup term T - T_applied.
-            self._z2 += dt * (model.residual_force(sample, desired)
-                              + commanded - previous_effort)
-        surface = self._z2 + model.mass * measurement.velocity  # eq. 35: S = z2 + m x'
-        desired = self.impedance.desired_effort(measurement, setpoint)
-        effort = (desired - disturbance_estimate - self.sliding_gain * surface
-                  - self.switching_gain * sat(surface / self.boundary_layer))  # eq. 34
-        self._last = (measurement, desired, effort)
-        self.sliding_surface = surface
-        return effort
-
-
-def sliding_stability_limit(period: float) -> float:
-    """Return the largest linear sliding rate ``eta1 + eta2 / eps`` (1/s) for a period (s)."""
-    return 2.0 / period
-
-
-class PIForceController:
-    """
-    Proportional-integral force control with back-calculation anti-windup (the baseline).
-
-    ::
-
-        e = F_d - F_e
-        T_cmd = Kp e + I,       T = clip(T_cmd, T_min, T_max)
-        I'    = Ki e + Kb (T_applied - T_cmd)
-
-    Kp is dimensionless (N of effort per N of force error), Ki and Kb are in 1/s. The
-    integrator is advanced by forward Euler with the previous sample's values.
-
-    Parameters
-    ----------
-    proportional_gain, integral_gain, antiwindup_gain : float
-        Kp (-), Ki (1/s), Kb (1/s); all >= 0.
-    output_min, output_max : float
-        Output clamp on T (N).
-
-    """
-
-    GAINS = ('proportional_gain', 'integral_gain', 'antiwindup_gain', 'output_min', 'output_max')
-    """Attributes that :meth:`ForceController.apply_params` may change at run time."""
-
-    def __init__(self, proportional_gain: float, integral_gain: float,
-                 antiwindup_gain: float, output_min: float = -math.inf,
-                 output_max: float = math.inf) -> None:
-        self.proportional_gain = _positive('pi.proportional_gain', proportional_gain, True)
-        self.integral_gain = _positive('pi.integral_gain', integral_gain, True)
-        self.antiwindup_gain = _positive('pi.antiwindup_gain', antiwindup_gain, True)
-        if not output_min < output_max:
-            raise ValueError(f'PI output clamp [{output_min}, {output_max}] N is empty')
-        self.output_min = output_min
-        self.output_max = output_max
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget all state; the integrator starts at 0 N."""
-        self.integral = 0.0
-        self._last: tuple[float, float] | None = None  # (error, T_cmd)
-
-    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
-        """Bumpless transfer: preset the integrator so that T equals ``effort`` now."""
-        self.integral = effort - self.proportional_gain * (setpoint - measurement.force)
-        self._last = None
-
-    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
-             previous_effort: float, dt: float) -> float:
-        """Return the clamped PI effort T (N); the disturbance estimate is not used."""
-        error = setpoint - measurement.force
-        if self._last is not None:
-            last_error, last_command = self._last
-            self.integral += dt * (self.integral_gain * last_error
-                                   + self.antiwindup_gain * (previous_effort - last_command))
-        command = self.proportional_gain * error + self.integral
-        self._last = (error, command)
-        return min(self.output_max, max(self.output_min, command))
+from piezo_force_control.slew import SlewLimiter
+from piezo_force_control.sliding import sat  # noqa: F401 (re-exported for callers)
+from piezo_force_control.two_dof import TwoDofController
 
 
 @dataclass(frozen=True)
@@ -327,7 +110,6 @@ class ForceController:
                                                          values['adrc.input_gain']),
             'proposed_discrete': DiscreteRobustController.from_params(values),
         }
-        from piezo_force_control.two_dof import TwoDofController  # it builds on this module
         laws['proposed_2dof'] = TwoDofController.from_params(model, values)
         return cls(model, laws, compensator, values['mode'], values.get('slew_rate', 0.0))
 
@@ -341,12 +123,6 @@ class ForceController:
         it. All or nothing: everything is built (and so validated) first, and the
         changes that follow cannot fail, so an exception leaves the controller as it was.
         """
-        impedance = self.laws['impedance']
-        robust = self.laws['proposed']
-        pi = self.laws['pi']
-        assert isinstance(impedance, ImpedanceLaw)
-        assert isinstance(robust, RobustImpedanceController)
-        assert isinstance(pi, PIForceController)
         fresh = ForceController.from_params(values)  # validates everything before any change
         old = self.compensator
         new_compensator = fresh.compensator
@@ -360,22 +136,11 @@ class ForceController:
                 new_compensator.set_state(old.state)
             else:
                 new_compensator.reset(old.voltage)  # clamps the voltage into the new range
-        # From here on nothing can raise: plain assignments of values built above.
-        self.model = impedance.model = fresh.model
-        for law, new in ((impedance, fresh.laws['impedance']), (robust, fresh.laws['proposed']),
-                         (pi, fresh.laws['pi']),
-                         (self.laws['proposed_discrete'], fresh.laws['proposed_discrete'])):
-            law.__dict__.update({key: value for key, value in vars(new).items()
-                                 if key in law.GAINS})
-        adrc = self.laws['adrc']
-        adrc.__dict__.update({key: value for key, value in vars(fresh.laws['adrc']).items()
-                              if key in ActiveDisturbanceRejectionController.GAINS})
-        robust.impedance = impedance
-        two_dof, fresh_two_dof = self.laws['proposed_2dof'], fresh.laws['proposed_2dof']
-        for (part, names), (new_part, _) in zip(two_dof.gain_parts(),  # type: ignore[attr-defined]
-                                                fresh_two_dof.gain_parts()):  # type: ignore
-            part.__dict__.update({key: vars(new_part)[key] for key in names})
-        two_dof.reference.model = fresh.model  # type: ignore[attr-defined]
+        # From here on nothing can raise: each setter validates the values validated above.
+        self.model = fresh.model
+        for name, law in self.laws.items():
+            law.set_model(fresh.model)
+            law.retune(**fresh.laws[name].gains)
         if replace:
             self.compensator = new_compensator
         self.slew = fresh.slew
@@ -391,7 +156,7 @@ class ForceController:
 
     @property
     def mode(self) -> str:
-        """Name of the active law; setting it hands over bumplessly at the next step."""
+        """Name of the active law; setting it hands over at the next step (:meth:`hand_over`)."""
         return self._mode
 
     @mode.setter
@@ -415,7 +180,14 @@ class ForceController:
         self._handover = False
 
     def hand_over(self) -> None:
-        """Let the active law take over bumplessly from the last effort at the next step."""
+        """
+        Let the active law take over from the last applied effort at the next step.
+
+        Bumpless (the first effort equals the last applied one) for ``pi`` (integrator
+        preset), ``adrc`` (f preset), and the robust laws ``proposed``, ``proposed_discrete``,
+        ``proposed_2dof`` (S preset, :func:`~piezo_force_control.sliding.surface_for`) while
+        they have a robust term; ``impedance`` is static and starts at its own T'.
+        """
         self._handover = True
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,

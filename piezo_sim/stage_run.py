@@ -42,8 +42,8 @@ _READY = re.compile(r'stage_emulator ready: gcs (\S+):(\d+)')
 def bag_topics() -> list[str]:
     """Return what the recorder records on a stage: the system's topics and diagnostics."""
     from piezo_force_control.nodes.common import DIAGNOSTICS_TOPIC
-    own = [t.name for t in topics.ALL if t.publisher != 'plant_sim' or t is topics.FORCE
-           or t is topics.JOINT_STATES]  # no simulator ground truth, no /clock
+    own = [t.name for t in topics.recorded()  # no simulator ground truth, no /clock
+           if not t.name.startswith(topics.GROUND_TRUTH_PREFIX) and t is not topics.CLOCK]
     return own + [f'{DIAGNOSTICS_TOPIC}:diagnostic_msgs/msg/DiagnosticArray']
 
 

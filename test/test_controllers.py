@@ -97,17 +97,22 @@ def test_sat_is_the_unit_saturation():
 MODEL = ActuatorModel(0.02, 4.47, 1e5)
 
 
+def _clamp(effort):
+    """Clamp the effort to [0, 1] N, as the amplifier does (the PI law has no clamp)."""
+    return min(1.0, max(0.0, effort))
+
+
 def test_pi_back_calculation_bounds_the_integrator_while_clamped():
-    pi = PIForceController(1.0, 1000.0, 500.0, output_min=0.0, output_max=1.0)
+    pi = PIForceController(1.0, 1000.0, 500.0)
     sample = Measurement(0.0, 0.0, 0.0)
-    effort = 0.0
+    applied = 0.0
     for _ in range(20000):
-        effort = pi.step(sample, 10.0, 0.0, effort, 1e-4)
-    assert effort == 1.0
-    # Equilibrium of I' = Ki e + Kb (T_sat - T_cmd): T_cmd - T_sat = Ki e / Kb.
+        applied = _clamp(pi.step(sample, 10.0, 0.0, applied, 1e-4))
+    assert applied == 1.0
+    # Equilibrium of I' = Ki e + Kb (T_applied - T_cmd): T_cmd - T_applied = Ki e / Kb.
     excess = pi.proportional_gain * 10.0 + pi.integral - 1.0
     assert excess == pytest.approx(1000.0 * 10 / 500, rel=1e-3)
-    pi_no_aw = PIForceController(1.0, 1000.0, 0.0, output_min=0.0, output_max=1.0)
+    pi_no_aw = PIForceController(1.0, 1000.0, 0.0)
     for _ in range(20000):
         pi_no_aw.step(sample, 10.0, 0.0, 1.0, 1e-4)
     assert pi_no_aw.integral > 100 * pi.integral
@@ -166,3 +171,21 @@ def test_mode_switch_mid_run_settles_on_the_setpoint(first, second):
     # beyond what the first law left.
     prior = abs(before.contact_force[-1] - F_D)
     assert np.max(np.abs(after.contact_force - F_D)) < prior + 0.2 * F_D
+
+
+@pytest.mark.parametrize('mode, good, bad', [
+    ('proposed', {'sliding_gain': 1.0}, {'boundary_layer': 0.0}),
+    ('impedance', {'desired_mass': 0.02}, {'desired_damping': -1.0}),
+    ('pi', {'proportional_gain': 2.0}, {'integral_gain': math.nan}),
+    ('adrc', {'input_gain': 2.0}, {'controller_bandwidth': 5e4}),  # above omega_o
+    ('proposed_discrete', {'sliding_gain': 1.0}, {'desired_mass': 0.0}),
+    ('proposed_2dof', {'damping_ratio': 2.0}, {'boundary_layer': 0.0}),  # across both parts
+])
+def test_retune_validates_the_whole_set_before_changing_anything(mode, good, bad):
+    law = _controller(mode).laws[mode]
+    before = law.gains
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        law.retune(**good, **bad)
+    assert law.gains == before  # the valid entry was not applied either
+    law.retune(**good)
+    assert law.gains == dict(before, **good)

@@ -13,8 +13,9 @@ typestore, so this works on a machine without ROS.
   plant sent twice (same stamp) is kept once; a sample without a message of a topic gives
   NaN there.
 * :func:`write_trace`: a Trace as such a bag (tests, examples, replay with ``ros2 bag play``).
-* :func:`salvage`: the readable part of an MCAP bag whose recorder was killed (no summary, no
-  metadata.yaml) as a proper bag.
+* :func:`salvage` (:mod:`.bag_files`, re-exported with the other storage helpers): the
+  readable part of an MCAP bag whose recorder was killed (no summary, no metadata.yaml) as a
+  proper bag.
 """
 
 from __future__ import annotations
@@ -30,9 +31,23 @@ from typing import Any
 import numpy as np
 
 from piezo_force_control import cdr, profiles, topics
+from piezo_force_control.evaluation.bag_files import (bag_topics, BagError, custom_data,
+                                                      is_closed_bag, salvage, typestore)
 from piezo_force_control.evaluation.trace import Trace
 
 AXES = ('x', 'y', 'z')
+
+
+def _truth(quantity: str, like: topics.Topic) -> topics.Topic:
+    """Return the optional ground-truth topic of ``quantity`` (``topics.GROUND_TRUTH_PREFIX``)."""
+    return topics.Topic(topics.ground_truth_name(quantity), like.type, like.unit, '(simulator)',
+                        (), f'Ground truth: {quantity}', stamped=True)
+
+
+TRUE_CONTACT_FORCE = _truth('contact_force', topics.FORCE)
+TRUE_DISTURBANCE = _truth('disturbance', topics.FORCE)
+TRUE_JOINT_STATES = _truth('joint_states', topics.JOINT_STATES)
+"""The ground truth a simulator may publish, by the naming convention (read where present)."""
 
 _SIGNALS = (
     ('position', topics.JOINT_STATES, 0),
@@ -40,10 +55,17 @@ _SIGNALS = (
     ('voltage', topics.COMMAND, 0),
     ('effort', topics.COMMAND, 1),
     ('disturbance_estimate', topics.COMMAND, 2),
-    ('contact_force', topics.SIM_CONTACT_FORCE, 0),
-    ('disturbance', topics.SIM_DISTURBANCE, 0),
+    ('contact_force', TRUE_CONTACT_FORCE, 0),
+    ('disturbance', TRUE_DISTURBANCE, 0),
 )
 """Trace signal, the stamped topic and the index of its value (besides force, setpoint)."""
+
+
+def _stamped_topics() -> dict[str, topics.Topic]:
+    """Return every stamped topic a run's bag may hold, by name: the system's and the truth."""
+    found = {t.name: t for t in (TRUE_CONTACT_FORCE, TRUE_DISTURBANCE, TRUE_JOINT_STATES)}
+    found.update({t.name: t for t in topics.recorded() if t.stamped})
+    return found
 
 
 def _values(topic: topics.Topic, data: bytes, axis: int) -> tuple[float, ...]:
@@ -53,16 +75,6 @@ def _values(topic: topics.Topic, data: bytes, axis: int) -> tuple[float, ...]:
     if topic.type == 'sensor_msgs/msg/JointState':
         return cdr.joint_state_values(data)
     return cdr.vector3_values(data)
-
-
-class BagError(ValueError):
-    """A bag cannot be read as a run of the system (the message says why)."""
-
-
-def typestore() -> Any:
-    """Return the rosbags typestore of ROS 2 Jazzy."""
-    from rosbags.typesys import get_typestore, Stores
-    return get_typestore(Stores.ROS2_JAZZY)
 
 
 def topic_name(topic: topics.Topic, namespace: str = '') -> str:
@@ -156,7 +168,7 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
         raise ValueError(f'axis = {axis!r} must be one of {", ".join(AXES)}')
     index = AXES.index(axis)
     path = Path(bag_path)
-    stamped = {topic_name(t, namespace): t for t in topics.ALL if t.stamped}
+    stamped = {topic_name(t, namespace): t for t in _stamped_topics().values()}
     by_stamp: dict[str, dict[int, tuple[float, ...]]] = {name: {} for name in stamped}
     force_name = topic_name(topics.FORCE, namespace)
     setpoint_name = topic_name(topics.FORCE_SETPOINT, namespace)
@@ -187,10 +199,10 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     stamps = np.asarray(sorted(forces), dtype=np.int64)
     force = np.asarray([forces[stamp][0] for stamp in stamps.tolist()])
     aligned: dict[str, np.ndarray] = {}
-    truth = by_stamp[topic_name(topics.SIM_JOINT_STATES, namespace)]
+    truth = by_stamp[topic_name(TRUE_JOINT_STATES, namespace)]
     for signal, topic, position in _SIGNALS:
         if topic is topics.JOINT_STATES and truth:
-            topic = topics.SIM_JOINT_STATES  # the true state where the simulator gives it
+            topic = TRUE_JOINT_STATES  # the true state where the simulator gives it
         rows = by_stamp[topic_name(topic, namespace)]
         aligned[signal] = np.asarray([rows[stamp][position] if stamp in rows else math.nan
                                       for stamp in stamps.tolist()])
@@ -245,7 +257,7 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
     namespace, axis, frame_id : str
         As the system would publish them.
     topics_to_write : iterable of Topic, optional
-        Only these topics (default: every one of ``topics.ALL``).
+        Only these topics (default: every one of ``topics.recorded()``).
 
     Returns
     -------
@@ -262,9 +274,10 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
     if axis not in AXES:
         raise ValueError(f'axis = {axis!r} must be one of {", ".join(AXES)}')
     store = typestore()
-    chosen = list(topics.ALL if topics_to_write is None else topics_to_write)
+    chosen = list(topics.recorded() if topics_to_write is None else topics_to_write)
     stamps = np.rint(np.asarray(trace.time) * 1e9).astype(np.int64)
-    signals = {topic: [name for name, t, _ in _SIGNALS if t is topic] for topic in chosen}
+    signals = {topic: [name for name, t, _ in _SIGNALS if t.name == topic.name]
+               for topic in chosen}
     frame = frame_id.encode()
     index = AXES.index(axis)
     out = Path(path)
@@ -277,7 +290,7 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
         connections = {}
         for topic in chosen:
             names = signals[topic]
-            if topic is topics.SIM_JOINT_STATES:
+            if topic.name == TRUE_JOINT_STATES.name:
                 continue  # the true state is no signal of a Trace
             if names and not any(np.isfinite(getattr(trace, name)).any() for name in names):
                 continue
@@ -305,7 +318,7 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
                 elif topic is topics.COMMAND:
                     data = cdr.vector3(stamp, frame, columns['voltage'][i], columns['effort'][i],
                                        columns['disturbance_estimate'][i])
-                elif topic in (topics.SIM_CONTACT_FORCE, topics.SIM_DISTURBANCE):
+                elif topic.name in (TRUE_CONTACT_FORCE.name, TRUE_DISTURBANCE.name):
                     data = cdr.wrench(stamp, frame, index, columns[signals[topic][0]][i])
                 else:
                     continue  # no signal of the trace for it (sim/joint_states)
@@ -315,105 +328,6 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
         raise
     writer.close()
     return out
-
-
-def _mcap_file(path: Path) -> Path:
-    if path.is_file():
-        return path
-    files = sorted(path.glob('*.mcap'))
-    if not files:
-        raise BagError(f'{path}: no .mcap file to salvage')
-    return files[0]
-
-
-def salvage(source: str | os.PathLike, destination: str | os.PathLike,
-            storage: str = 'mcap') -> int:
-    """
-    Rewrite the readable part of an unclosed MCAP bag (recorder killed) as a closed bag.
-
-    The ``mcap`` stream reader reads the file from the start up to the first incomplete
-    record; every complete chunk's messages are kept (``bag_recorder`` closes a chunk every
-    ``flush_period``). Types come from the schema records, definitions and hashes from the
-    ROS 2 Jazzy typestore.
-
-    Parameters
-    ----------
-    source : path-like
-        The bag folder or its ``.mcap`` file.
-    destination : path-like
-        New bag folder.
-    storage : str
-        Storage of the new bag: ``mcap`` or ``sqlite3``.
-
-    Returns
-    -------
-    int
-        Number of messages recovered.
-
-    """
-    from mcap.exceptions import McapError
-    from mcap.stream_reader import StreamReader
-    from mcap.records import Channel, Message, Schema
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
-    plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
-    store = typestore()
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}
-    messages: list[tuple[int, int, bytes]] = []
-    with open(_mcap_file(Path(source)), 'rb') as stream:
-        try:
-            for record in StreamReader(stream, skip_magic=False).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record.name
-                elif isinstance(record, Channel):
-                    channels[record.id] = (record.topic, schemas.get(record.schema_id, ''))
-                elif isinstance(record, Message):
-                    messages.append((record.log_time, record.channel_id, record.data))
-        except (McapError, EOFError, ValueError):
-            pass  # the end of what the killed recorder had flushed
-    writer = Writer(Path(destination), version=9, storage_plugin=plugins[storage])
-    writer.open()
-    connections: dict[int, Any] = {}
-    try:
-        for channel_id, (topic, msgtype) in channels.items():
-            if msgtype in store.fielddefs:
-                connections[channel_id] = writer.add_connection(topic, msgtype, typestore=store)
-        messages.sort(key=lambda m: m[0])
-        count = 0
-        for log_time, channel_id, data in messages:
-            if channel_id in connections:
-                writer.write(connections[channel_id], log_time, data)
-                count += 1
-    finally:
-        writer.close()
-    return count
-
-
-def custom_data(path: str | os.PathLike) -> dict[str, str]:
-    """Return the ``custom_data`` of a bag's metadata.yaml (empty if none)."""
-    import yaml
-    try:
-        with open(Path(path) / 'metadata.yaml', encoding='utf-8') as stream:
-            info = (yaml.safe_load(stream) or {}).get('rosbag2_bagfile_information', {})
-    except OSError:
-        return {}
-    return {str(k): str(v) for k, v in (info.get('custom_data') or {}).items()}
-
-
-def is_closed_bag(path: str | os.PathLike) -> bool:
-    """Return True when ``path`` is a bag folder with its metadata.yaml (a closed bag)."""
-    return (Path(path) / 'metadata.yaml').is_file()
-
-
-def bag_topics(path: str | os.PathLike) -> dict[str, int]:
-    """Return ``{topic: message count}`` of a closed bag."""
-    from rosbags.highlevel import AnyReader
-    with AnyReader([Path(path)], default_typestore=typestore()) as reader:
-        counts: dict[str, int] = {}
-        for connection in reader.connections:
-            counts[connection.topic] = counts.get(connection.topic, 0) + connection.msgcount
-        return counts
 
 
 __all__: Sequence[str] = ('AXES', 'BagError', 'bag_topics', 'custom_data', 'is_closed_bag',
