@@ -109,7 +109,7 @@ class ContactMonitor:
 
     def __init__(self) -> None:
         import rclpy
-        from piezo_force_control import cdr, topics
+        from piezo_force_control import cdr
         from piezo_force_control.nodes.common import qos
         from rclpy.context import Context
         from rclpy.experimental import EventsExecutor
