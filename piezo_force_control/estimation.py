@@ -15,7 +15,7 @@ offline runner) run on the same inputs, so that they agree bit for bit. Its kind
 Conventions of :meth:`StateEstimator.step` at sample k: ``position`` (and ``velocity``) are the
 sensors of sample k; ``force`` is the measured force of the previous sample F_{k-1}, taken as
 held over ``[t_{k-1}, t_k]``; ``effort`` is the effort computed at the previous sample T_{k-1}
-(the ``control_effort`` topic), of which the estimator takes T_{k-1-D} as the one applied over
+(``command`` vector.y), of which the estimator takes T_{k-1-D} as the one applied over
 that period (D = ``transport_delay``, :class:`~piezo_force_control.zoh.EffortDelay`). The first
 step after :meth:`~StateEstimator.reset` ignores force, effort and dt.
 """

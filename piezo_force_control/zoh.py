@@ -66,7 +66,7 @@ class EffortDelay:
 
     With a transport delay of D periods, the effort computed from sample j is held over
     ``[t_{j+D}, t_{j+D+1}]``. :meth:`push` takes the effort computed at the previous sample
-    (T_{k-1}, what the ``control_effort`` topic carries) and returns the one applied over the
+    (T_{k-1}, what ``command`` vector.y carries) and returns the one applied over the
     last period ``[t_{k-1}, t_k]``: ``T_{k-1-D}``. Before D efforts were pushed it returns the
     first effort pushed (the stage held a constant drive before the start).
 
