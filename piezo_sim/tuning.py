@@ -39,6 +39,13 @@ MIN_PHASE_MARGIN_DEG = 45.0
 MAX_OVERSHOOT_PCT = 5.0
 
 
+def within_limits(gain_margin: float, phase_margin_deg: float, overshoot_pct: float,
+                  iae: float) -> bool:
+    """Return True when the margins (dB, deg) and the overshoot limit (%) hold, IAE finite."""
+    return (gain_margin >= MIN_GAIN_MARGIN and phase_margin_deg >= MIN_PHASE_MARGIN_DEG
+            and overshoot_pct <= MAX_OVERSHOOT_PCT and math.isfinite(iae))
+
+
 @dataclass(frozen=True)
 class Candidate:
     """One evaluated gain pair."""
@@ -53,9 +60,8 @@ class Candidate:
     @property
     def admissible(self) -> bool:
         """Return True when the margins and the overshoot limit hold."""
-        return (self.gain_margin >= MIN_GAIN_MARGIN
-                and self.phase_margin_deg >= MIN_PHASE_MARGIN_DEG
-                and self.overshoot_pct <= MAX_OVERSHOOT_PCT and math.isfinite(self.iae))
+        return within_limits(self.gain_margin, self.phase_margin_deg, self.overshoot_pct,
+                             self.iae)
 
 
 def contact_plant_response(plant_values: Mapping[str, Any], w: np.ndarray) -> np.ndarray:

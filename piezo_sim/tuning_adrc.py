@@ -31,9 +31,8 @@ from piezo_force_control.adrc import observer_gains
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_sim.runner import (ideal_sensors, load_system_params, merge_overrides, rate_overrides,
                               simulate, System)
-from piezo_sim.tuning import (contact_plant_response, margin_frequencies, MAX_OVERSHOOT_PCT,
-                              MIN_GAIN_MARGIN, MIN_PHASE_MARGIN_DEG, run_tuner,
-                              stability_margins)
+from piezo_sim.tuning import (contact_plant_response, margin_frequencies, MIN_GAIN_MARGIN,
+                              MIN_PHASE_MARGIN_DEG, run_tuner, stability_margins, within_limits)
 
 RATIOS = (3.0, 5.0, 10.0)
 """Bandwidth ratios omega_o / omega_c searched (the observer several times faster)."""
@@ -59,10 +58,9 @@ class AdrcCandidate:
 
     @property
     def admissible(self) -> bool:
-        """Return True when the margins and the overshoot limit hold."""
-        return (self.gain_margin >= MIN_GAIN_MARGIN
-                and self.phase_margin_deg >= MIN_PHASE_MARGIN_DEG
-                and self.overshoot_pct <= MAX_OVERSHOOT_PCT and math.isfinite(self.iae))
+        """Return True when the margins and the overshoot limit hold (as for PI)."""
+        return within_limits(self.gain_margin, self.phase_margin_deg, self.overshoot_pct,
+                             self.iae)
 
 
 def feedback_response(wc: float, wo: float, b0: float, period: float,
