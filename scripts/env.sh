@@ -15,8 +15,10 @@
 #   ament_index_python finds share/piezo_force_control), ROS_LOG_DIR (default
 #   <repo>/build/ros_log instead of ~/.ros/log), ROS_AUTOMATIC_DISCOVERY_RANGE (default
 #   LOCALHOST) and ROS_DOMAIN_ID: when it is not set, one derived from the shell's process
-#   id, 1 + $$ % 101 (range 1..101), so that parallel runs on one machine do not see each
-#   other's nodes; export ROS_DOMAIN_ID yourself to join nodes started from another shell;
+#   id, 1 + $$ % 101 (range 1..101), so that parallel runs on one machine rarely see each
+#   other's nodes (two concurrent runs collide with a chance of about 1 in 101: export
+#   distinct ids to rule it out); export ROS_DOMAIN_ID yourself to join nodes started from
+#   another shell;
 # - exports PFC_ROOT (the repository) and PFC_VENV.
 #
 # Works with callers that use `set -euo pipefail`; on failure it prints the reason and
