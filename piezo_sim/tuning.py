@@ -39,15 +39,29 @@ MIN_PHASE_MARGIN_DEG = 45.0
 MAX_OVERSHOOT_PCT = 5.0
 
 
-def within_limits(gain_margin: float, phase_margin_deg: float, overshoot_pct: float,
-                  iae: float) -> bool:
-    """Return True when the margins (dB, deg) and the overshoot limit (%) hold, IAE finite."""
-    return (gain_margin >= MIN_GAIN_MARGIN and phase_margin_deg >= MIN_PHASE_MARGIN_DEG
-            and overshoot_pct <= MAX_OVERSHOOT_PCT and math.isfinite(iae))
+class WithinLimits:
+    """
+    The admissibility of an evaluated candidate (PI here, ADRC in :mod:`.tuning_adrc`).
+
+    For a dataclass with ``gain_margin`` (dB), ``phase_margin_deg``, ``overshoot_pct`` and
+    ``iae`` fields.
+    """
+
+    gain_margin: float
+    phase_margin_deg: float
+    iae: float
+    overshoot_pct: float
+
+    @property
+    def admissible(self) -> bool:
+        """Return True when the margins and the overshoot limit hold, IAE finite."""
+        return (self.gain_margin >= MIN_GAIN_MARGIN
+                and self.phase_margin_deg >= MIN_PHASE_MARGIN_DEG
+                and self.overshoot_pct <= MAX_OVERSHOOT_PCT and math.isfinite(self.iae))
 
 
 @dataclass(frozen=True)
-class Candidate:
+class Candidate(WithinLimits):
     """One evaluated gain pair."""
 
     proportional_gain: float
@@ -56,12 +70,6 @@ class Candidate:
     phase_margin_deg: float
     iae: float
     overshoot_pct: float
-
-    @property
-    def admissible(self) -> bool:
-        """Return True when the margins and the overshoot limit hold."""
-        return within_limits(self.gain_margin, self.phase_margin_deg, self.overshoot_pct,
-                             self.iae)
 
 
 def contact_plant_response(plant_values: Mapping[str, Any], w: np.ndarray) -> np.ndarray:

@@ -32,7 +32,7 @@ from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_sim.runner import (ideal_sensors, load_system_params, merge_overrides, rate_overrides,
                               simulate, System)
 from piezo_sim.tuning import (contact_plant_response, margin_frequencies, MIN_GAIN_MARGIN,
-                              MIN_PHASE_MARGIN_DEG, run_tuner, stability_margins, within_limits)
+                              MIN_PHASE_MARGIN_DEG, run_tuner, stability_margins, WithinLimits)
 
 RATIOS = (3.0, 5.0, 10.0)
 """Bandwidth ratios omega_o / omega_c searched (the observer several times faster)."""
@@ -45,7 +45,7 @@ GAIN_RANGE = (1.0e4, 1.0e7)
 
 
 @dataclass(frozen=True)
-class AdrcCandidate:
+class AdrcCandidate(WithinLimits):
     """One evaluated gain set."""
 
     controller_bandwidth: float
@@ -55,12 +55,6 @@ class AdrcCandidate:
     phase_margin_deg: float
     iae: float
     overshoot_pct: float
-
-    @property
-    def admissible(self) -> bool:
-        """Return True when the margins and the overshoot limit hold (as for PI)."""
-        return within_limits(self.gain_margin, self.phase_margin_deg, self.overshoot_pct,
-                             self.iae)
 
 
 def feedback_response(wc: float, wo: float, b0: float, period: float,
