@@ -66,22 +66,16 @@ class StageBridge:
 
     def step(self) -> Sample | None:
         """Read a sample and apply the gate's voltage; return the sample (None if none)."""
-        sample = None
         try:
-            sample = self.driver.read_sample()
-        except StaleForce as error:
-            self.counters['stale_samples'] += 1
-            self.last_error = str(error)
-        except DeviceError as error:
-            self._device_error(error)
-            return None
-        except ConnectionLost as error:
-            self._reconnect(error)
-            return None
-        # The sample is published after this step: its answer is filed by its stamp.
-        decision = self.gate.tick(self.clock(), None if sample is None else sample.time)
-        self.last_decision = decision
-        try:
+            try:
+                sample: Sample | None = self.driver.read_sample()
+            except StaleForce as error:  # no sample this period; the voltage still goes out
+                sample = None
+                self.counters['stale_samples'] += 1
+                self.last_error = str(error)
+            # The sample is published after this step: its answer is filed by its stamp.
+            decision = self.gate.tick(self.clock(), None if sample is None else sample.time)
+            self.last_decision = decision
             self.applied = self.driver.write_voltage(self.limit(decision.voltage))
         except DeviceError as error:
             self._device_error(error)
