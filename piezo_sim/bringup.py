@@ -59,6 +59,58 @@ NODES = {
 STAGES = ('sim', 'emulator', 'pi_gcs')
 """What ``--stage`` drives: the simulator, the device emulator or a PI controller."""
 
+REALTIME_NODES = (params.NODE_PLANT, params.NODE_OBSERVER, params.NODE_CONTROLLER,
+                  params.NODE_BRIDGE)
+"""The loop's nodes, which take ``realtime_priority``, ``lock_memory`` and ``gc_freeze``."""
+
+COMPOSED_MODULE = 'piezo_force_control.nodes.composed'
+"""``--compose``: the process that runs the observer and the controller together."""
+
+
+def realtime_overrides(priority: int = 0, lock_memory: bool = False,
+                       gc_freeze: bool = False) -> dict[str, list[str]]:
+    """Return the ``-p`` assignments of the loop's nodes for the real-time scheduling options."""
+    assignments = ([f'realtime_priority:={int(priority)}'] if priority else []) + (
+        ['lock_memory:=true'] if lock_memory else []) + (['gc_freeze:=true'] if gc_freeze else [])
+    return {node: list(assignments) for node in REALTIME_NODES} if assignments else {}
+
+
+class realtime_guard:
+    """
+    While a run with ``SCHED_FIFO`` nodes goes on: a guard process over this process's children.
+
+    ``python -m piezo_force_control.realtime`` (:class:`piezo_force_control.realtime.Guard`) at
+    a priority one above the loop's puts a child that holds a core back under
+    ``SCHED_OTHER``; its lines go to ``<log_dir>/realtime_guard.log`` (or stderr). Nothing is
+    started for priority 0.
+    """
+
+    def __init__(self, priority: int, log_dir: str | None = None) -> None:
+        self.priority = int(priority)
+        self.log_dir = log_dir
+        self._proc: subprocess.Popen | None = None
+        self._out = None
+
+    def __enter__(self) -> 'realtime_guard':
+        if self.priority:
+            if self.log_dir is not None:
+                Path(self.log_dir).mkdir(parents=True, exist_ok=True)
+                self._out = open(Path(self.log_dir) / 'realtime_guard.log', 'w',
+                                 encoding='utf-8')
+            self._proc = subprocess.Popen(
+                [sys.executable, '-m', 'piezo_force_control.realtime',
+                 str(min(99, self.priority + 1)), str(os.getpid())],
+                stdout=self._out, stderr=subprocess.STDOUT if self._out else None,
+                preexec_fn=_die_with_parent)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._proc is not None:
+            self._proc.terminate()
+            self._proc.wait()
+        if self._out is not None:
+            self._out.close()
+
 
 @dataclass
 class Result:
@@ -137,6 +189,19 @@ def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> 
     return command
 
 
+def composed_command(commands: dict[str, list[str]]) -> list[str]:
+    """
+    Return the command line of one process running several nodes (:data:`COMPOSED_MODULE`).
+
+    ``commands`` are the nodes' own command lines (:func:`node_command`); each node keeps
+    its ``--ros-args`` (params files, ``-p``), given after ``--node NAME``.
+    """
+    command = [sys.executable, '-m', COMPOSED_MODULE]
+    for node, own in commands.items():
+        command += ['--node', node, *own[own.index('--ros-args'):]]
+    return command
+
+
 def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: float = 2.0,
         extra_files: Sequence[str] = (), bag: str | None = None,
         log_dir: str | None = None, startup_timeout: float = 60.0,
@@ -144,7 +209,7 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         overrides: dict[str, Sequence[str]] | None = None, realtime: bool = False,
         expect_fault: bool = False, excite: bool = False, contact: bool = False,
         stage: str = 'sim', host: str | None = None, port: int | None = None,
-        emulator_args: Sequence[str] = ()) -> Result:
+        emulator_args: Sequence[str] = (), compose: bool = False) -> Result:
     """
     Run the system once; see the module docstring.
 
@@ -181,9 +246,14 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     host, port, emulator_args
         ``pi_gcs``: the controller's address; ``emulator``: extra ``stage_emulator``
         arguments.
+    compose : bool
+        Run ``disturbance_observer`` in ``force_controller``'s process (:data:`COMPOSED_MODULE`:
+        two nodes, one executor; its output goes to the controller's log); simulator only.
 
     """
     if stage != 'sim':
+        if compose:
+            raise ValueError(f'compose runs on the simulator only, not on stage {stage!r}')
         if excite:
             raise ValueError(f'excite runs on the simulator only, not on stage {stage!r}')
         from piezo_sim.stage_run import run_stage
@@ -225,14 +295,21 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     logs = []
     start = time.monotonic()
     try:
+        if compose and params.NODE_OBSERVER in per_node:
+            order.remove(params.NODE_OBSERVER)
         for node in order:
             out = None
             if log_dir is not None:
                 Path(log_dir).mkdir(parents=True, exist_ok=True)
                 out = open(Path(log_dir) / f'{node}.log', 'w', encoding='utf-8')
                 logs.append(out)
+            command = node_command(node, files, common + per_node[node])
+            if compose and node == params.NODE_CONTROLLER:
+                command = composed_command(
+                    {n: node_command(n, files, common + per_node[n])
+                     for n in (params.NODE_OBSERVER, params.NODE_CONTROLLER)})
             procs[node] = subprocess.Popen(
-                node_command(node, files, common + per_node[node]), stdout=out,
+                command, stdout=out,
                 stderr=subprocess.STDOUT if out else None, env=os.environ.copy(),
                 preexec_fn=_die_with_parent)
         plant = procs[params.NODE_PLANT]
@@ -341,6 +418,17 @@ def main(argv: list[str] | None = None) -> int:
                         '--duration in wall time from the first command)')
     parser.add_argument('--host', help='--stage pi_gcs: address of the controller')
     parser.add_argument('--port', type=int, help='--stage pi_gcs: its TCP port (50000)')
+    parser.add_argument('--realtime-priority', type=int, default=0, metavar='P',
+                        help='real time: SCHED_FIFO priority 1-99 of the loop\'s nodes '
+                        '(parameter realtime_priority; 0: the default policy), with a guard '
+                        'that demotes a process holding a core')
+    parser.add_argument('--lock-memory', action='store_true',
+                        help='real time: the loop\'s nodes lock their memory (lock_memory)')
+    parser.add_argument('--gc-freeze', action='store_true',
+                        help='real time: the loop\'s nodes freeze the garbage collector after '
+                        'start-up (gc_freeze)')
+    parser.add_argument('--compose', action='store_true',
+                        help='run disturbance_observer in force_controller\'s process (sim)')
     parser.add_argument('--emulator-arg', action='append', default=[], metavar='ARG',
                         help='--stage emulator: one stage_emulator argument, e.g. '
                         '--emulator-arg=--fault=error@1:10 (repeatable)')
@@ -353,7 +441,18 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('--emulator-arg goes with --stage emulator')
     if args.bag and os.path.exists(args.bag):
         parser.error(f'--bag {args.bag} exists; choose a new path')
-    overrides: dict[str, list[str]] = {}
+    if not 0 <= args.realtime_priority <= 99:
+        parser.error(f'--realtime-priority {args.realtime_priority}: must be in 0..99')
+    if (args.realtime_priority or args.lock_memory or args.gc_freeze) and not (
+            args.realtime or args.stage != 'sim'):
+        parser.error('--realtime-priority, --lock-memory and --gc-freeze act in real time: '
+                     'add --realtime (or a --stage)')
+    if args.compose and args.stage != 'sim':
+        parser.error('--compose runs on the simulator only (--stage sim)')
+    overrides: dict[str, list[str]] = realtime_overrides(args.realtime_priority,
+                                                         args.lock_memory, args.gc_freeze)
+    if args.excite:  # plant + excite: only the plant is a loop node
+        overrides = {n: a for n, a in overrides.items() if n == params.NODE_PLANT}
     for item in args.set:
         node, _, assignment = item.partition(':')
         if node not in NODES or ':=' not in assignment:
@@ -371,11 +470,13 @@ def main(argv: list[str] | None = None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _raise_stop)
     try:
-        result = run(args.scenario, mode, args.duration, args.params, args.bag, log_dir,
-                     run_timeout=args.timeout, progress=True, overrides=overrides,
-                     realtime=realtime, expect_fault=args.expect_fault,
-                     excite=args.excite, contact=args.contact, stage=args.stage,
-                     host=args.host, port=args.port, emulator_args=args.emulator_arg)
+        with realtime_guard(args.realtime_priority, log_dir):
+            result = run(args.scenario, mode, args.duration, args.params, args.bag, log_dir,
+                         run_timeout=args.timeout, progress=True, overrides=overrides,
+                         realtime=realtime, expect_fault=args.expect_fault,
+                         excite=args.excite, contact=args.contact, stage=args.stage,
+                         host=args.host, port=args.port, emulator_args=args.emulator_arg,
+                         compose=args.compose)
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_DFL)

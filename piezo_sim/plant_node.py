@@ -48,7 +48,8 @@ import numpy as np
 from piezo_force_control import cdr, params, topics
 from piezo_force_control.delayed_command import command_gate
 from piezo_force_control.hardware.loop import LatencyStats
-from piezo_force_control.nodes.common import ParameterBinding, qos, spin_node
+from piezo_force_control.nodes.common import (ParameterBinding, qos, realtime_options,
+                                              spin_node)
 from piezo_force_control.protocol import CommandGate, Decision
 from piezo_sim import sim_topics
 from piezo_sim.plant import config_from_params, PiezoPlant, PlantSample
@@ -72,6 +73,7 @@ class PlantNode(Node):
         values = self.parameters.values
         self.plant = PiezoPlant(config_from_params(values))
         self.lockstep = values['lockstep']
+        self.realtime_options = realtime_options(self, values, not self.lockstep)
         self.period_ns = int(round(1e9 / values['control_rate']))
         self.axis = values['axis']
         self.frame_id = values['frame_id']
@@ -233,19 +235,20 @@ class PlantNode(Node):
         self._publish(self.plant.sample(), self._sent_stamp, applied)
 
     def timing_report(self) -> str:
-        """Return the achieved rate and period jitter of real-time mode."""
+        """Return the achieved rate, period jitter, command latency and gate counts (real time)."""
         ticks = np.diff(np.asarray(self._ticks))
         if ticks.size < 2:
             return 'real-time: too few ticks to report'
         nominal = self.period_ns * 1e-9
         jitter = np.abs(ticks - nominal) * 1e6
-        p50, p99 = self.latency.percentiles(50.0, 99.0)
+        p50, p99, most = self.latency.percentiles(50.0, 99.0, 100.0)
         gate = self.newest.counters
         late = self.latency.share_above(nominal, 2.0 * nominal, 3.0 * nominal)
         return (f'real-time: {1.0 / np.mean(ticks):.1f} Hz achieved of {1.0 / nominal:.1f} Hz, '
                 f'period jitter p50 {np.percentile(jitter, 50):.1f} us, '
                 f'p99 {np.percentile(jitter, 99):.1f} us over {ticks.size} periods; '
-                f'command latency p50 {p50 * 1e6:.0f} us, p99 {p99 * 1e6:.0f} us, above 1, 2, '
+                f'command latency p50 {p50 * 1e6:.0f} us, p99 {p99 * 1e6:.0f} us, '
+                f'max {most * 1e6:.0f} us, above 1, 2, '
                 f'3 periods: {late[0]:.2%}, {late[1]:.2%}, {late[2]:.2%}; '
                 f'{self.missed} samples not answered within one period'
                 + (f'; transport_delay {self.delay}: {gate["applied"]} commands applied, '

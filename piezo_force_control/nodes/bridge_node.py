@@ -35,7 +35,8 @@ from piezo_force_control.hardware.loop import (DeadlineClock, END_OF_RUN_MARK, L
                                                LOOP_CLOSED_MARK)
 from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERIOD,
                                               DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
-                                              ParameterBinding, qos, spin_node)
+                                              ParameterBinding, qos, realtime_options,
+                                              spin_node)
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -57,6 +58,7 @@ class StageBridgeNode(Node):
         super().__init__(params.NODE_BRIDGE)
         values = ParameterBinding(self, params.NODE_BRIDGE).values
         self.exit_code = 0
+        self.realtime_options = realtime_options(self, values, True)  # always real time
         driver = make_driver(values)
         try:
             self.limits = driver.open()

@@ -9,7 +9,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
-from piezo_force_control import params, topics
+from piezo_force_control import params, realtime, topics
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 import rclpy
@@ -252,22 +252,71 @@ def make_executor() -> Executor:
     return SingleThreadedExecutor()
 
 
-def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+def realtime_options(node: Node, values: dict[str, Any], real_time: bool) -> realtime.Options:
     """
-    Create, spin and destroy a node, as ros2/examples nodes do; return an exit code.
+    Return the :class:`piezo_force_control.realtime.Options` a node's parameters ask for.
 
-    SIGINT and SIGTERM end the spin cleanly (rclpy's signal handler shuts the context down).
-    A ``ValueError`` from bad parameters at start-up is logged and gives exit code 2. A node
-    may end the process itself by shutting its context down after setting ``exit_code``: that
-    code is returned however the spin ended (the EventsExecutor may raise on the shutdown).
+    ``real_time`` False (lockstep) returns no options, with a warning if any was set:
+    lockstep keeps the processes busy as fast as the round trips go, and ``SCHED_FIFO``
+    there would take the CPU from everything else on the machine. :func:`spin_node` applies
+    what the node keeps in ``realtime_options`` once the node is built.
     """
+    options = realtime.options_from_params(values)
+    if options.any and not real_time:
+        node.get_logger().warning('realtime_priority, lock_memory and gc_freeze act in real '
+                                  'time only (lockstep false): ignored in lockstep')
+        return realtime.Options()
+    return options
+
+
+def start_realtime(nodes: Iterable[Node]) -> realtime.Report | None:
+    """
+    Apply the nodes' ``realtime_options`` to this process once; log what was done.
+
+    Several nodes in one process (``composed``): the highest priority and any memory lock
+    or gc freeze any of them asks for. A refusal is a warning naming the reason; the process
+    goes on under the default policy. Returns the report (None when nothing was asked).
+    """
+    nodes = list(nodes)
+    asked = [getattr(n, 'realtime_options', None) for n in nodes]
+    asked = [o for o in asked if o is not None and o.any]
+    if not asked:
+        return None
+    options = realtime.Options(max(o.priority for o in asked),
+                               any(o.lock_memory for o in asked),
+                               any(o.freeze_gc for o in asked))
+    report = realtime.apply(options)
+    logger = nodes[0].get_logger()
+    for warning in report.warnings:
+        logger.warning(warning)
+    logger.info(f'real time: {report.summary()}')
+    return report
+
+
+def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
+              args: list[str] | None = None) -> int:
+    """
+    Create, spin and destroy a node (or several in one executor); return an exit code.
+
+    As ros2/examples nodes do. SIGINT and SIGTERM end the spin cleanly (rclpy's signal
+    handler shuts the context down). A ``ValueError`` from bad parameters at start-up is
+    logged and gives exit code 2. A node may end the process itself by shutting its context
+    down after setting ``exit_code``: that code is returned however the spin ended (the
+    EventsExecutor may raise on the shutdown). Once the nodes are built, their
+    ``realtime_options`` are applied (:func:`start_realtime`). ``factory`` may be a list of
+    factories: the nodes share the process and its one executor (``composed``).
+    """
+    factories = [factory] if callable(factory) else list(factory)
     rclpy.init(args=args)
-    node = None
+    nodes: list[Node] = []
     code = 0
     try:
-        node = factory()
+        for make in factories:
+            nodes.append(make())
         executor = make_executor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
+        start_realtime(nodes)
         # spin_once with a timeout, not spin(): EventsExecutor.spin() does not return on
         # SIGINT in Jazzy's rclpy 7.1, the loop below does.
         while rclpy.ok():
@@ -291,13 +340,13 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
         print(f'[FATAL] {error}', file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
+        for node in nodes:
             code = code or int(getattr(node, 'exit_code', 0))
         if os.environ.get('PIEZO_CPU_REPORT'):
             import time
-            print(f'[cpu] {node.get_name() if node else "?"}: {time.process_time():.2f} s',
-                  file=sys.stderr)
-        if node is not None:
+            names = ', '.join(n.get_name() for n in nodes) or '?'
+            print(f'[cpu] {names}: {time.process_time():.2f} s', file=sys.stderr)
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     return code

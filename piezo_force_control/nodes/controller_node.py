@@ -13,6 +13,7 @@ watchdog and ``/diagnostics``. It offers ``~/reset_fault``, ``~/retract`` and ``
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
@@ -20,7 +21,7 @@ from piezo_force_control import cdr, params, topics
 from piezo_force_control.control_loop import Answer, ControlLoop
 from piezo_force_control.nodes.common import (
     diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
-    SetpointSubscriptions, spin_node, subscribe_samples)
+    realtime_options, SetpointSubscriptions, spin_node, subscribe_samples)
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.safety import Level, summarize
 from rclpy.clock import Clock, ClockType
@@ -37,10 +38,11 @@ def watchdog_tick(timeout: float) -> float:
 class ForceControllerNode(Node):
     """Thin adapter: stamped messages to :class:`ControlLoop` and its answers back."""
 
-    def __init__(self) -> None:
-        super().__init__(params.NODE_CONTROLLER)
+    def __init__(self, **options: Any) -> None:
+        super().__init__(params.NODE_CONTROLLER, **options)  # options: rclpy Node's keywords
         self.parameters = ParameterBinding(self, params.NODE_CONTROLLER, self._on_parameters)
         values = self.parameters.values
+        self.realtime_options = realtime_options(self, values, not values['lockstep'])
         self.loop = ControlLoop(values, self._notify)
         self.axis = cdr.AXES[values['axis']]
         # Lockstep: wall time (sim time stops with the loop); real time: the system clock

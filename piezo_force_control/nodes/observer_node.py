@@ -12,11 +12,13 @@ its own estimate was not finite (it then restarts from 0 N). Nothing non-finite 
 
 from __future__ import annotations
 
+from typing import Any
+
 from geometry_msgs.msg import Vector3Stamped
 from piezo_force_control import cdr, params, topics
 from piezo_force_control.nodes.common import (
     diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
-    spin_node, subscribe_samples)
+    realtime_options, spin_node, subscribe_samples)
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.observer_loop import Health, ObserverLoop
 from piezo_force_control.safety import Level
@@ -27,11 +29,12 @@ from rclpy.node import Node
 class DisturbanceObserverNode(Node):
     """Thin adapter: stamped messages to :class:`ObserverLoop` and its terms back."""
 
-    def __init__(self) -> None:
-        super().__init__(params.NODE_OBSERVER)
+    def __init__(self, **options: Any) -> None:
+        super().__init__(params.NODE_OBSERVER, **options)  # options: rclpy Node's keywords
         self.parameters = ParameterBinding(self, params.NODE_OBSERVER,
                                            lambda values, changed: self.loop.apply_params(values))
         values = self.parameters.values
+        self.realtime_options = realtime_options(self, values, not values['lockstep'])
         self.loop = ObserverLoop(values)
         self.axis = cdr.AXES[values['axis']]
         self._reported: Level | None = None

@@ -26,11 +26,12 @@ from piezo_force_control.params.spec import (NODE_BRIDGE, NODE_CONTROLLER, NODE_
                                              NODE_OBSERVER, NODE_PLANT, NODE_RECORDER,
                                              ParameterError, ParamSpec, ParamValue)
 from piezo_force_control.params.tables import (AMPLIFIER, CONTROLLER, hysteresis_specs,
-                                               OBSERVER, SHARED)
+                                               OBSERVER, REALTIME, SHARED)
 
 __all__ = [
     'AMPLIFIER', 'BRIDGE', 'CONTROLLER', 'EXCITE', 'NODES', 'NODE_BRIDGE', 'NODE_CONTROLLER',
-    'NODE_EXCITE', 'NODE_OBSERVER', 'NODE_PLANT', 'NODE_RECORDER', 'OBSERVER', 'SHARED',
+    'NODE_EXCITE', 'NODE_OBSERVER', 'NODE_PLANT', 'NODE_RECORDER', 'OBSERVER', 'REALTIME',
+    'SHARED',
     'ParamSpec', 'ParamValue', 'ParameterError', 'check_hysteresis', 'cross_check',
     'defaults', 'hysteresis_specs', 'load_params', 'markdown_table', 'nodes',
     'read_params_file', 'register_node', 'specs', 'unregister_node', 'validate',

@@ -55,11 +55,12 @@ def unregister_node(node: str) -> None:
 def _build_nodes() -> None:
     extensions.load()
     built = {node: build() for node, (build, _) in _REGISTERED.items()}
-    built[NODE_OBSERVER] = tables.SHARED + tables.OBSERVER
+    built[NODE_OBSERVER] = tables.SHARED + tables.OBSERVER + tables.REALTIME
     built[NODE_RECORDER] = device_tables.recorder_specs()
     built[NODE_CONTROLLER] = (tables.SHARED + tables.AMPLIFIER + tables.CONTROLLER
-                              + tables.hysteresis_specs('Identified (compensation)'))
-    built[NODE_BRIDGE] = device_tables.BRIDGE
+                              + tables.hysteresis_specs('Identified (compensation)')
+                              + tables.REALTIME)
+    built[NODE_BRIDGE] = device_tables.BRIDGE + tables.REALTIME
     built[NODE_EXCITE] = (tuple(s for s in tables.SHARED if not s.name.startswith('model.'))
                           + tables.AMPLIFIER + device_tables.EXCITE)
     NODES.update(built)

@@ -56,6 +56,21 @@ SHARED: tuple[ParamSpec, ...] = (
 )
 
 
+REALTIME: tuple[ParamSpec, ...] = (
+    # Scheduling of the real-time loop processes (piezo_force_control/realtime.py): plant_sim,
+    # stage_bridge, disturbance_observer and force_controller; applied once after start-up.
+    _p('realtime_priority', 0, '', 'SCHED_FIFO priority (1-99) of every thread of the node\'s '
+       'process in real time (lockstep false; stage_bridge always), as ros2_control\'s '
+       'controller manager; 0: the default policy. Refused by the OS (EPERM: not root, no '
+       'CAP_SYS_NICE or RLIMIT_RTPRIO): a warning, the node runs on under the default policy',
+       low=0, high=99, read_only=True),
+    _p('lock_memory', False, '', 'Real time: mlockall with MCL_CURRENT, MCL_FUTURE and '
+       'MCL_ONFAULT: touched pages stay in RAM; refused: a warning', read_only=True),
+    _p('gc_freeze', False, '', 'Real time: gc.freeze() after start-up, so that a full garbage '
+       'collection in the loop scans only the objects created since', read_only=True),
+)
+
+
 def hysteresis_specs(role: str, prefix: str = 'hysteresis',
                      empty: bool = False) -> tuple[ParamSpec, ...]:
     """Return the five parameters of a generalized PI model (representative defaults)."""
