@@ -67,12 +67,26 @@ COMPOSED_MODULE = 'piezo_force_control.nodes.composed'
 """``--compose``: the process that runs the observer and the controller together."""
 
 
+RANK = {params.NODE_PLANT: 0, params.NODE_BRIDGE: 0, params.NODE_CONTROLLER: 1,
+        params.NODE_OBSERVER: 2}
+"""``--realtime-priority P``: node n runs at ``P - RANK[n]`` (at least 1), the critical path first.
+
+The stage (its clock) above the controller (the answer) above the observer (off the critical
+path): at one priority for all, ``SCHED_FIFO`` threads of equal priority do not preempt one
+another, and the observer and the controller ended up holding a core each (demoted by the
+guard in every run of ``benchmarks/bench_latency.py``, configuration ``fifo``).
+"""
+
+
 def realtime_overrides(priority: int = 0, lock_memory: bool = False,
                        gc_freeze: bool = False) -> dict[str, list[str]]:
     """Return the ``-p`` assignments of the loop's nodes for the real-time scheduling options."""
-    assignments = ([f'realtime_priority:={int(priority)}'] if priority else []) + (
-        ['lock_memory:=true'] if lock_memory else []) + (['gc_freeze:=true'] if gc_freeze else [])
-    return {node: list(assignments) for node in REALTIME_NODES} if assignments else {}
+    extra = (['lock_memory:=true'] if lock_memory else []) + (
+        ['gc_freeze:=true'] if gc_freeze else [])
+    if not (priority or extra):
+        return {}
+    return {node: ([f'realtime_priority:={max(1, int(priority) - RANK[node])}'] if priority
+                   else []) + extra for node in REALTIME_NODES}
 
 
 class realtime_guard:
@@ -419,7 +433,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--host', help='--stage pi_gcs: address of the controller')
     parser.add_argument('--port', type=int, help='--stage pi_gcs: its TCP port (50000)')
     parser.add_argument('--realtime-priority', type=int, default=0, metavar='P',
-                        help='real time: SCHED_FIFO priority 1-99 of the loop\'s nodes '
+                        help='real time: SCHED_FIFO priority 1-99 of the stage (plant_sim or '
+                        'stage_bridge), P-1 for force_controller, P-2 for disturbance_observer '
                         '(parameter realtime_priority; 0: the default policy), with a guard '
                         'that demotes a process holding a core')
     parser.add_argument('--lock-memory', action='store_true',

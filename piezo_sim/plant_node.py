@@ -108,6 +108,7 @@ class PlantNode(Node):
         self._sent_at = 0.0
         self._recorded_time = -1.0
         self._ticks: list[float] = []
+        self._closed: tuple[int, int] | None = None  # tick and misses at the first applied
         self._born = time.monotonic()
         self._start_ns = 0
         self.exit_code = 0
@@ -230,6 +231,9 @@ class PlantNode(Node):
         applied = None
         if self.delay:  # the voltage of the period starting now, filed before the sample goes
             self._decision = self.newest.tick(self._sent_stamp * 1e-9, self._sent_stamp * 1e-9)
+            counters = self.newest.counters
+            if self._closed is None and counters['applied']:  # the loop closes: (tick, missed)
+                self._closed = (len(self._ticks), counters['missed'])
             if math.isfinite(self._decision.effort):
                 applied = self._decision.effort
         self._publish(self.plant.sample(), self._sent_stamp, applied)
@@ -253,7 +257,14 @@ class PlantNode(Node):
                 f'{self.missed} samples not answered within one period'
                 + (f'; transport_delay {self.delay}: {gate["applied"]} commands applied, '
                    f'{gate["missed"]} periods held (answer not in {self.delay} periods), '
-                   f'{gate["late"]} late' if self.delay else ''))
+                   f'{gate["late"]} late' + self._closed_report() if self.delay else ''))
+
+    def _closed_report(self) -> str:
+        if self._closed is None:
+            return '; no command applied'
+        tick, missed = self._closed
+        return (f'; since the first applied command: {self.newest.counters["missed"] - missed} '
+                f'of {len(self._ticks) - tick} periods held')
 
     # -- messages --------------------------------------------------------------------------
 
