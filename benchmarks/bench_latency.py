@@ -19,7 +19,8 @@ latched.
 
 ``--stage emulator`` runs ``bringup --stage emulator`` instead: the figures are the bridge's
 ``/diagnostics`` (rate, latency p50 / p99, missed deadlines in the ``late`` column; the last
-report in a bag of the run), the bridge taking the place of the plant; PI (mode ``pi``).
+report in a bag of the run), the bridge taking the place of the plant; PI (mode ``pi``); the
+emulator (the stage) gets the plant's options (``bringup.emulator_args_for``).
 
 Configurations: ``default`` (no policy), ``gc_freeze``, ``fifo`` (every loop node at
 SCHED_FIFO 10), ``fifo_ranked`` (the critical path first: plant / bridge 12, controller 11,
@@ -117,7 +118,8 @@ def run_emulator(name, seconds, files, folder):
     with bringup.realtime_guard(_priority(overrides), str(logs)):
         result = bringup.run('nominal', 'pi', seconds, files, bag=str(bag), log_dir=str(logs),
                              stage='emulator', overrides=overrides, expect_fault=True,
-                             run_timeout=seconds + 120.0)
+                             run_timeout=seconds + 120.0,
+                             emulator_args=bringup.emulator_args_for(overrides.get(PLANT, [])))
     figures = {'ok': result.ok, 'faults': list(result.faults), 'error': result.error}
     if bag.exists():
         found = loop_figures(bag, 1.0)

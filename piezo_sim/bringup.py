@@ -89,6 +89,14 @@ def realtime_overrides(priority: int = 0, lock_memory: bool = False,
                    else []) + extra for node in REALTIME_NODES}
 
 
+def emulator_args_for(plant_assignments: Sequence[str]) -> list[str]:
+    """Return the ``stage_emulator`` arguments of the plant's real-time ``-p`` assignments."""
+    found = dict(a.split(':=', 1) for a in plant_assignments if ':=' in a)
+    return ([f'--realtime-priority={found["realtime_priority"]}']
+            if 'realtime_priority' in found else []) + (
+        ['--gc-freeze'] if found.get('gc_freeze') == 'true' else [])
+
+
 class realtime_guard:
     """
     While a run with ``SCHED_FIFO`` nodes goes on: a guard process over this process's children.
@@ -468,6 +476,9 @@ def main(argv: list[str] | None = None) -> int:
                                                          args.lock_memory, args.gc_freeze)
     if args.excite:  # plant + excite: only the plant is a loop node
         overrides = {n: a for n, a in overrides.items() if n == params.NODE_PLANT}
+    emulator_args = list(args.emulator_arg)
+    if args.stage == 'emulator':  # the emulator is the stage: the plant's options
+        emulator_args = emulator_args_for(overrides.get(params.NODE_PLANT, [])) + emulator_args
     for item in args.set:
         node, _, assignment = item.partition(':')
         if node not in NODES or ':=' not in assignment:
@@ -490,7 +501,7 @@ def main(argv: list[str] | None = None) -> int:
                          run_timeout=args.timeout, progress=True, overrides=overrides,
                          realtime=realtime, expect_fault=args.expect_fault,
                          excite=args.excite, contact=args.contact, stage=args.stage,
-                         host=args.host, port=args.port, emulator_args=args.emulator_arg,
+                         host=args.host, port=args.port, emulator_args=emulator_args,
                          compose=args.compose)
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):

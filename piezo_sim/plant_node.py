@@ -33,8 +33,10 @@ over the period that starts at tick n is the command answering the sample of tic
 not come, a miss), exactly the offline runner's delay line, and each sample's
 ``joint_states`` carries in ``effort`` the effort T of the command it applies over the period
 that starts with it (none before the first), so that the loops know a held command. The
-achieved rate, period jitter, latency and the gate's counts (applied, missed, late) are
-logged at ``end_time``.
+achieved rate, period jitter, latency (p50, p99, max) and the gate's counts (applied, missed,
+late; and the periods held from the first applied command on, the loop's own misses) are
+logged at ``end_time``. ``realtime_priority``, ``lock_memory`` and ``gc_freeze`` act in real
+time only (:func:`piezo_force_control.nodes.common.realtime_options`).
 """
 
 from __future__ import annotations

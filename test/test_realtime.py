@@ -146,6 +146,13 @@ def test_bringup_realtime_options_reach_every_loop_node():
     assert bringup.realtime_overrides() == {}
 
 
+def test_the_emulator_gets_the_plants_options():
+    overrides = bringup.realtime_overrides(12, gc_freeze=True)
+    assert bringup.emulator_args_for(overrides[params.NODE_PLANT]) == [
+        '--realtime-priority=12', '--gc-freeze']
+    assert bringup.emulator_args_for([]) == []
+
+
 def test_bringup_refuses_the_options_in_lockstep_and_a_bad_priority(capsys):
     for argv in (['--realtime-priority', '10'], ['--realtime', '--realtime-priority', '100'],
                  ['--gc-freeze'], ['--compose', '--stage', 'emulator']):

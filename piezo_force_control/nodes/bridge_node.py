@@ -10,6 +10,8 @@ out-of-order, late and non-finite commands are ignored, and without a fresh one 
 ``command_timeout`` the safe voltage applies. The safe voltage is also commanded on start, on
 a device error and on SIGINT/SIGTERM. ``/diagnostics`` reports the achieved rate, missed
 deadlines, latency (receipt time minus command stamp, p50/p99), device errors and counters.
+``realtime_priority``, ``lock_memory`` and ``gc_freeze`` apply to its process (the loop thread
+included) once it is built (:func:`piezo_force_control.nodes.common.start_realtime`).
 
 Exit codes: 0 (signal or ``duration``), 2 (bad parameters or a configuration the device
 contradicts), 3 (device unreachable at start), 4 (connection lost, reconnection failed).

@@ -67,6 +67,12 @@ def main(argv: list[str] | None = None) -> int:
                         'changes the voltage)')
     parser.add_argument('--event-log', metavar='PATH', help='CSV of SVA and ERR? events')
     parser.add_argument('--duration', type=float, default=0.0, help='s (0: until a signal)')
+    parser.add_argument('--realtime-priority', type=int, default=None, metavar='P',
+                        help='SCHED_FIFO priority 1-99 of the emulator (the stage) once it '
+                        'listens (default: the params files\' plant_sim realtime_priority; 0: '
+                        'the default policy); refused: a warning')
+    parser.add_argument('--gc-freeze', action='store_true',
+                        help='gc.freeze() once it listens (or the params files\' gc_freeze)')
     args = parser.parse_args(argv)
     try:
         values = params.load_params(params.NODE_PLANT, args.params)
@@ -94,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     with emulator:
         rdt = f' rdt {args.host}:{emulator.rdt.port}' if emulator.rdt else ''
         print(f'stage_emulator ready: gcs {args.host}:{emulator.gcs.port}{rdt}', flush=True)
+        _realtime(values, args)
         end = time.monotonic() + args.duration if args.duration else float('inf')
         if args.faults_from == 'command':
             _wait_for_command(emulator, stop, end)
@@ -107,6 +114,24 @@ def main(argv: list[str] | None = None) -> int:
     if args.event_log:
         _write_events(emulator, args.event_log)
     return 0
+
+
+def _realtime(values: dict, args: argparse.Namespace) -> None:
+    """Apply the real-time options (:mod:`piezo_force_control.realtime`); print what was done."""
+    from piezo_force_control import realtime
+    priority = values['realtime_priority'] if args.realtime_priority is None else (
+        args.realtime_priority)
+    if not 0 <= priority <= realtime.PRIORITY_MAX:
+        print(f'stage_emulator: --realtime-priority {priority} must be in 0..99: ignored',
+              file=sys.stderr, flush=True)
+        priority = 0
+    options = realtime.Options(priority, values['lock_memory'],
+                               values['gc_freeze'] or args.gc_freeze)
+    if options.any:
+        report = realtime.apply(options)
+        for warning in report.warnings:
+            print(f'stage_emulator: {warning}', file=sys.stderr, flush=True)
+        print(f'stage_emulator real time: {report.summary()}', flush=True)
 
 
 def _announced(spec: str, action: Callable[[], None]) -> Callable[[], None]:
