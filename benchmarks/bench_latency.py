@@ -25,7 +25,7 @@ emulator (the stage) gets the plant's options (``bringup.emulator_args_for``).
 Configurations: ``default`` (no policy), ``gc_freeze``, ``fifo`` (every loop node at
 SCHED_FIFO 10), ``fifo_ranked`` (the critical path first: plant / bridge 12, controller 11,
 observer 10), ``fifo_plant`` (the plant or bridge alone at 10), ``fifo_gc`` (``fifo_ranked``
-and ``gc_freeze``), ``compose`` (observer in the controller's process), ``compose_fifo_gc``.
+and ``gc_freeze``), ``fifo_gc_lock`` (and ``lock_memory``), ``compose`` (observer in the controller's process), ``compose_fifo_gc``.
 """
 
 import argparse
@@ -65,6 +65,7 @@ CONFIGS = {
     'fifo_ranked': (RANKED, False),
     'fifo_plant': (_each('realtime_priority:=10', (PLANT, BRIDGE)), False),
     'fifo_gc': (_merge(RANKED, GC), False),
+    'fifo_gc_lock': (_merge(RANKED, GC, _each('lock_memory:=true')), False),
     'compose': ({}, True),
     'compose_fifo_gc': (_merge(RANKED, GC), True),
 }
