@@ -25,7 +25,8 @@ emulator (the stage) gets the plant's options (``bringup.emulator_args_for``).
 Configurations: ``default`` (no policy), ``gc_freeze``, ``fifo`` (every loop node at
 SCHED_FIFO 10), ``fifo_ranked`` (the critical path first: plant / bridge 12, controller 11,
 observer 10), ``fifo_plant`` (the plant or bridge alone at 10), ``fifo_gc`` (``fifo_ranked``
-and ``gc_freeze``), ``fifo_gc_lock`` (and ``lock_memory``), ``compose`` (observer in the controller's process), ``compose_fifo_gc``.
+and ``gc_freeze``), ``fifo_gc_lock`` (and ``lock_memory``), ``compose`` (observer in the
+controller's process), ``compose_fifo_gc``.
 """
 
 import argparse
