@@ -236,13 +236,16 @@ class Guard:
     A ``SCHED_FIFO`` thread that never blocks takes its CPU from every process of the default
     policy (up to the kernel's RT throttling, 95 % of each second); on two cores two such
     threads stall the machine. The guard (a process of its own, at a priority above the loop's)
-    samples the CPU time of each watched process every ``poll`` s; one that used more than
-    ``limit`` of a core over the last ``window`` s is put back under ``SCHED_OTHER`` (all its
-    threads) and reported. ``step`` does one sample; :func:`guard_main` loops.
+    samples the CPU time of each watched process (every 0.1 s in :func:`guard_main`); one that
+    used more than ``limit`` of a core over the last ``window`` s is put back under
+    ``SCHED_OTHER`` (all its threads) and reported. A loop node catches up in bursts above
+    its mean use; one that never blocks is held at 95 % by RT throttling, which the default
+    limit (0.9 of a core over 2 s) still catches. ``step`` does one sample;
+    :func:`guard_main` loops.
     """
 
-    def __init__(self, pids: Callable[[], list[int]], limit: float = 0.85,
-                 window: float = 1.0,
+    def __init__(self, pids: Callable[[], list[int]], limit: float = 0.9,
+                 window: float = 2.0,
                  cpu_seconds: Callable[[int], float] = thread_cpu_seconds,
                  demote_process: Callable[[int], int] = demote) -> None:
         self.limit = limit
