@@ -37,10 +37,12 @@ from piezo_force_control.controllers import Command, ForceController
 from piezo_force_control.estimation import StateEstimator
 from piezo_force_control.model import Measurement
 from piezo_force_control.observer import EstimateTerms
+from piezo_force_control.observer_zoh import continue_terms
 from piezo_force_control.profiles import from_params as profile_from_params
 from piezo_force_control.profiles import Profile
 from piezo_force_control.protocol import Arrival, StepBook
 from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT, WATCHED
+from piezo_force_control.zoh import ZohDesign
 
 SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
@@ -126,7 +128,9 @@ class ControlLoop:
         self._terms: dict[int, EstimateTerms] = {}
         self._newest_terms: EstimateTerms | None = None
         self._newest_stamp = -1  # ns: the step the newest terms integrated
-        self._after: dict[int, float] = {}  # real time: answered stamp -> v_hat of the next
+        # real time: answered stamp -> (stamp, estimates) of the sample after it
+        self._after: dict[int, tuple[int, Measurement]] = {}
+        self._zoh = ZohDesign(self.controller.model, self.period)  # to continue late terms
         self._notify = notify or (lambda level, text: None)
 
     # -- parameters and setpoint ---------------------------------------------------------
@@ -143,6 +147,8 @@ class ControlLoop:
         if any(name.startswith('profile.') for name in changed):
             self.profile = profile_from_params(values)  # validated: params.cross_check
             self.profile_start = None  # restarts at the next step
+        if any(name.startswith('model.') for name in changed):
+            self._zoh = ZohDesign(self.controller.model, self.period)
         if any(name.startswith(('contact.', 'model.')) for name in changed):
             self.contact = ContactSupervisor(ContactConfig.from_params(values),
                                              self.controller.model)
@@ -275,8 +281,6 @@ class ControlLoop:
                 return []  # this step's estimate is still on its way
         else:
             terms = None if previous is None else self._terms.get(previous)
-            if terms is None:
-                terms = self._held_terms()
         inputs = self.book.take(stamp)
         for old in [s for s in self._terms if s < stamp]:
             del self._terms[old]
@@ -292,29 +296,45 @@ class ControlLoop:
                                         state[1], applied)
             self._last_force = inputs['force']
             if not self.lockstep and previous is not None:
-                self._after[previous] = state[1]
+                self._after[previous] = (stamp, Measurement(*state, inputs['force'], applied))
                 if len(self._after) > HELD_VELOCITIES:  # no terms for that long: bounded
                     del self._after[next(iter(self._after))]
         else:
             applied = math.nan
+        if terms is None and not self.lockstep:
+            terms = self._held_terms()  # with this sample's estimates known
         answers = self._step(stamp, inputs['force'], state, terms, dt, now, applied)
         self._last_effort = answers[0].command.effort
         return answers
 
     def _held_terms(self) -> EstimateTerms | None:
         """
-        Real time, the terms of the step before not in yet: the newest estimate, held.
+        Real time, the terms of the step before not in yet: continued, or the newest held.
 
         Terms stamped t_j give ``d_hat[j+1] = offset + gain v_hat[j+1]``, affine in the
         velocity of the sample after j only; evaluated at a later sample's velocity they
-        would add ``gain (v_hat[k] - v_hat[j+1])`` (``gain ~ L m``-sized: large). So the
-        estimate at j + 1 is held (its velocity is the one this loop estimated then).
+        would add ``gain (v_hat[k] - v_hat[j+1])`` (``gain ~ L m``-sized: large). Terms of the
+        ZOH observer (a finite ``weight``) are continued over the samples since, with the
+        efforts the stage reported applying (:func:`~.observer_zoh.continue_terms`, the
+        observer's own recursion on the same estimates: the terms the observer will send);
+        otherwise, or where a sample carries no report, the estimate at j + 1 is held.
         """
         newest = self._newest_terms
-        velocity = self._after.get(self._newest_stamp)
-        if newest is None or velocity is None:
+        after = self._after.get(self._newest_stamp)
+        if newest is None or after is None:
             return newest
-        return EstimateTerms(newest.at(velocity), 0.0)
+        terms = newest
+        zoh = self._zoh.at(self.period)
+        while True:
+            stamp, sample = after
+            estimate = terms.at(sample.velocity)
+            following = self._after.get(stamp)
+            if following is None:  # sample is this step's: terms hold d_hat at it
+                return terms
+            if not (math.isfinite(terms.weight) and math.isfinite(sample.applied_effort)):
+                return EstimateTerms(estimate, 0.0, 0.0)  # cannot continue: hold d_hat
+            terms = continue_terms(estimate, terms.weight, zoh, sample, sample.applied_effort)
+            after = following
 
     def _step(self, stamp: int, force: float, state: tuple[float, float] | None,
               terms: EstimateTerms | None, dt: float, now: float,

@@ -143,10 +143,15 @@ class EstimateTerms:
 
     ``d_hat = offset + velocity_gain * x'`` (paper eq. 33 with ``p1 = L m x'``): ``offset`` is
     z1 (N), ``velocity_gain`` is ``L m`` (N s/m). A held estimate has ``velocity_gain = 0``.
+    ``weight`` is the ZOH observer's per-step weight ``lambda = 1 - exp(-L dt)``
+    (``observer_form zoh``; 0 for a held estimate), with which a receiver can continue the
+    estimate over samples whose terms are late (:func:`.observer_zoh.continue_terms`); NaN
+    for the continuous form, whose terms cannot be continued that way.
     """
 
     offset: float
     velocity_gain: float
+    weight: float = math.nan
 
     def at(self, velocity: float) -> float:
         """Return ``d_hat`` (N) at a sample of velocity ``velocity`` (m/s)."""

@@ -24,7 +24,7 @@ from typing import Any, Union
 
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.observer import DisturbanceObserver, EstimateTerms
-from piezo_force_control.zoh import EffortDelay, ZohDesign
+from piezo_force_control.zoh import EffortDelay, ZohDesign, ZohModel
 
 FORMS = ('continuous', 'zoh')
 """Names of the observer forms, as the parameter ``observer_form`` spells them."""
@@ -105,11 +105,8 @@ class ZohDisturbanceObserver:
         zoh = self.design.at(dt)
         self.delay.applies_next(measurement.applied_effort)  # the stage's report, if any
         applied = self.delay.push(effort)
-        _, v_pred = zoh.predict(measurement.position, measurement.velocity,
-                                applied - measurement.force)
         weight = 1.0 - math.exp(-self.gain * dt)
-        self._terms = EstimateTerms((1.0 - weight) * self.estimate - weight * v_pred / zoh.b2,
-                                    weight / zoh.b2)
+        self._terms = continue_terms(self.estimate, weight, zoh, measurement, applied)
         self._last = measurement
         return self._terms
 
@@ -129,6 +126,28 @@ class ZohDisturbanceObserver:
             self.estimate = self._terms.at(measurement.velocity)
         self._last = measurement
         return self.estimate
+
+
+def continue_terms(estimate: float, weight: float, zoh: ZohModel, measurement: Measurement,
+                   applied: float) -> EstimateTerms:
+    """
+    Return the terms of ``d_hat[k+1]`` from ``d_hat[k]`` (N), sample k and its applied effort.
+
+    The recursion of :meth:`ZohDisturbanceObserver.advance`, in one place: with ``v_pred`` the
+    ZOH prediction of v[k+1] from sample k (x in m, x' in m/s, F in N) and the effort
+    ``applied`` (N) held over [k, k+1], and ``weight`` = ``lambda = 1 - exp(-L dt)``::
+
+        d_hat[k+1] = (1 - lambda) d_hat[k] - lambda v_pred / b2 + (lambda / b2) v[k+1]
+
+    The observer calls it with its own state; the controller's loop calls it with the last
+    terms it has, to continue the estimate over samples whose terms are late
+    (:class:`~piezo_force_control.control_loop.ControlLoop`): the same inputs give the same
+    terms as the observer's.
+    """
+    _, v_pred = zoh.predict(measurement.position, measurement.velocity,
+                            applied - measurement.force)
+    return EstimateTerms((1.0 - weight) * estimate - weight * v_pred / zoh.b2,
+                         weight / zoh.b2, weight)
 
 
 Observer = Union[DisturbanceObserver, ZohDisturbanceObserver]

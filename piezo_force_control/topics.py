@@ -49,7 +49,10 @@ ESTIMATE_TERMS = Topic('estimate_terms', 'geometry_msgs/msg/Vector3Stamped', 'N,
                        'disturbance_observer', ('force_controller',),
                        'Observer output for the step after the stamped one (eq. 33): '
                        "d_hat = vector.x + vector.y x' at that step's velocity (vector.x = z1, "
-                       'vector.y = L m; vector.y = 0 while the estimate is held)', stamped=True)
+                       'vector.y = L m; vector.y = 0 while the estimate is held); vector.z = '
+                       'the ZOH form\'s per-step weight 1 - exp(-L dt), with which the '
+                       'controller continues the estimate over late terms (NaN: continuous '
+                       'form)', stamped=True)
 VOLTAGE_COMMAND = Topic('voltage_command', 'std_msgs/msg/Float64', 'V', 'force_controller',
                         ('(amplifier)',), 'Amplifier voltage v of each command, for an '
                         'amplifier or a user (published while it has subscribers)')

@@ -204,9 +204,11 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         per_node[params.NODE_RECORDER] = [f'bag_path:={bag}', f'scenario:={scenario}',
                                           f'controller:={mode or "pi"}',
                                           'wait_for_controller:=true']
-        per_node[params.NODE_PLANT] += ['startup_subscribers:=3']
-        if not realtime:  # flow control: lockstep waits for the recorder; real time cannot
-            per_node[params.NODE_PLANT] += ['wait_for_recorder:=true', 'recorder_window:=40']
+        # Lockstep waits for the recorder at every step (flow control), real time only for it
+        # to be ready: a real-time loop cannot wait, but its bag must have the first sample.
+        per_node[params.NODE_PLANT] += ['startup_subscribers:=3', 'wait_for_recorder:=true']
+        if not realtime:
+            per_node[params.NODE_PLANT] += ['recorder_window:=40']
     if excite:  # plant + excite (+ recorder): one subscriber of force each besides the recorder
         del per_node[params.NODE_OBSERVER], per_node[params.NODE_CONTROLLER]
         per_node[params.NODE_EXCITE] = [f'excite.command_subscribers:={1 + (bag is not None)}']

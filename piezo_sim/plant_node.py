@@ -24,9 +24,10 @@ without integrating twice. With ``wait_for_recorder`` it also waits until ``bag_
 reports on ``recorder/recorded_time`` that it is at most ``recorder_window`` steps behind. At
 ``end_time`` it publishes a last ``/clock`` and stops.
 
-Real time (``lockstep: false``): a wall-clock timer at ``control_rate`` advances the stage one
-period per tick; samples are stamped with the system time at which they are taken, so that a
-sample's age is what the controller's clock says. With ``transport_delay`` 0 each period is
+Real time (``lockstep: false``): once connected as above (with ``wait_for_recorder``, once the
+recorder is ready), a wall-clock timer at ``control_rate`` advances the stage one period per
+tick; samples are stamped with the system time at which they are taken, so that a sample's
+age is what the controller's clock says. With ``transport_delay`` 0 each period is
 integrated with the newest command (by stamp), whenever it came; with D >= 1 the voltage held
 over the period that starts at tick n is the command answering the sample of tick n - D
 (:class:`piezo_force_control.delayed_command.DelayedCommand`; the last one is held when it has
@@ -207,6 +208,15 @@ class PlantNode(Node):
     # -- real time -------------------------------------------------------------------------
 
     def _tick(self) -> None:
+        if not self._started and not (self._ready() and (
+                self._recorded_time >= 0.0 or not self.parameters.values['wait_for_recorder'])):
+            # Real time starts, like lockstep, once the nodes (and a recorder) are connected:
+            # a run that started before would lose its first samples from the bag.
+            if 0.0 < self.parameters.values['startup_timeout'] < time.monotonic() - self._born:
+                self.get_logger().error('the other nodes did not connect within '
+                                        'startup_timeout: giving up')
+                self.finish(3)
+            return
         self._ticks.append(time.monotonic())
         if self._started:
             if self._answered_stamp < self._sent_stamp:

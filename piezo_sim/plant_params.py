@@ -32,13 +32,15 @@ PLANT: tuple[ParamSpec, ...] = (
     _p('end_time', 0.0, 's', 'Sim time at which the lockstep run stops (0: never)', low=0.0),
     _p('exit_at_end', False, '', 'Leave the process (exit code 0) when end_time is reached',
        read_only=True),
-    _p('startup_timeout', 0.0, 's', 'Exit with code 3 if lockstep has not started after this '
+    _p('startup_timeout', 0.0, 's', 'Exit with code 3 if the run has not started after this '
        'wall time (0: wait forever)', low=0.0, read_only=True),
-    _p('startup_subscribers', 2, '', 'Subscribers force and joint_states need before lockstep '
-       'starts', low=0, high=100, read_only=True),
+    _p('startup_subscribers', 2, '', 'Subscribers force and joint_states need before the run '
+       'starts (lockstep or real time; a command publisher too)', low=0, high=100,
+       read_only=True),
     _p('resend_timeout', 1.0, 's', 'Wall time without a command after which the plant sends '
        'the current step again (lockstep)', low=0.0, low_open=True),
-    _p('wait_for_recorder', False, '', 'Lockstep waits for bag_recorder to keep up',
+    _p('wait_for_recorder', False, '', 'Lockstep waits for bag_recorder to keep up; real '
+       'time waits for it to be ready (recorder/recorded_time) before the first tick',
        read_only=True),
     _p('recorder_window', 40, '', 'Steps the recorder may lag behind (wait_for_recorder)',
        low=1, high=100000),

@@ -39,6 +39,7 @@ def _code(stamp_ns, first_ns):
 
 def test_the_real_time_plant_applies_each_command_exactly_transport_delay_late(tmp_path):
     extra = ['lockstep:=false', f'control_rate:={RATE!r}', f'transport_delay:={DELAY}',
+             'startup_subscribers:=0',
              'use_sim_time:=false']
     log = open(tmp_path / 'plant_sim.log', 'w', encoding='utf-8')
     plant = subprocess.Popen(

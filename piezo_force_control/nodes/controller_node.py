@@ -85,8 +85,8 @@ class ForceControllerNode(Node):
                                       cdr.joint_state_effort(data)))
 
     def _on_terms(self, data: bytes) -> None:
-        offset, gain, _ = cdr.vector3_values(data)
-        self._send(self.loop.on_terms(cdr.stamp(data), EstimateTerms(offset, gain),
+        offset, gain, weight = cdr.vector3_values(data)
+        self._send(self.loop.on_terms(cdr.stamp(data), EstimateTerms(offset, gain, weight),
                                       self._now()))
 
     def _on_setpoint(self, value: float) -> None:

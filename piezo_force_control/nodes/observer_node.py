@@ -57,7 +57,8 @@ class DisturbanceObserverNode(Node):
     def _send(self, answers: list[tuple[int, EstimateTerms]]) -> None:
         held = self.loop.health.held
         for stamp, terms in answers:
-            self._terms.publish(cdr.vector3(stamp, b'', terms.offset, terms.velocity_gain, 0.0))
+            self._terms.publish(cdr.vector3(stamp, b'', terms.offset, terms.velocity_gain,
+                                            terms.weight))
         if answers and (self.loop.health.held != held or self._level() != self._reported):
             self._report()
 

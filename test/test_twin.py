@@ -1,0 +1,128 @@
+"""
+The offline twin of the real-time path (``piezo_sim.twin``) against independent references.
+
+* With every answer in time, one period of delay and no other imperfection, the twin (the
+  nodes' command gate, the effort report, real-time loops) runs the same closed loop as the
+  lockstep offline runner with ``transport_delay`` 1 (its own delay line): the traces agree.
+* The timing model does what its parameters say (counted by the gate, not by the twin).
+* The controller continues late ZOH terms with the observer's own recursion: 70 % late terms
+  give the trace of a run without any (the observer's terms are the reference).
+* A sensor that answers a period late, unknown to the design, reaches the loops.
+* A real-time bag replayed through the twin gives the bag's commands (``test_twin_replay``
+  records one through the nodes).
+"""
+
+from dataclasses import replace
+import math
+
+import numpy as np
+from piezo_force_control import params
+from piezo_force_control.evaluation.metrics import compute_metrics
+from piezo_sim.runner import simulate, System
+from piezo_sim.twin import realtime_params, run_realtime, simulate_realtime, Timing
+import pytest
+
+DURATION = 0.4  # s of a run: 400 periods at 1 kHz, through contact into the disturbance
+
+
+def _lockstep_twin(mode):
+    """Return the real-time parameter sets as the lockstep runner takes them."""
+    values = realtime_params('disturbance_20hz', mode)
+    for node in (params.NODE_CONTROLLER, params.NODE_OBSERVER):
+        values[node] = dict(values[node], lockstep=True)
+    return values
+
+
+@pytest.mark.parametrize('mode', ['proposed_discrete', 'pi'])
+def test_on_time_answers_give_the_lockstep_runner_with_one_period_of_delay(mode):
+    run = run_realtime('disturbance_20hz', mode, DURATION)
+    reference = simulate(System.from_params(_lockstep_twin(mode)), DURATION)
+    twin = run.trace
+    # The real-time controller answers the safe voltage until its first estimate is in (one
+    # step); the lockstep one controls from the first step with d_hat = 0. After contact
+    # (about 50 ms) both run the same law on the same samples.
+    assert run.faults == 0 and reference.meta['faults'] == 0
+    settled = twin.time > 0.2
+    error = np.abs(twin.contact_force - reference.contact_force)[settled]
+    assert np.max(error) < 1e-3 * 0.05, np.max(error)  # below 0.1 % of F_d
+    assert run.gate['missed'] == 0 and run.gate['late'] == 0
+
+
+def test_the_timing_model_misses_what_it_says_and_the_gate_counts_them():
+    steps, period, delay = 4000, 1e-3, 1
+    schedule = Timing(misses=0.25, seed=3).schedule(steps, period, delay)
+    run = simulate_realtime(System.from_params(realtime_params('nominal', 'pi')), schedule)
+    # Binomial(4000, 0.25): standard deviation 27 answers; the gate counts what it holds.
+    assert abs(run.gate['missed'] - 0.25 * steps) < 5 * math.sqrt(steps * 0.25 * 0.75)
+    # From tick D on each tick applies its answer or misses it (holding the last command,
+    # or the initial voltage before any was applied).
+    assert run.gate['missed'] == sum(reason != 'command' for reason in run.reasons[delay:])
+
+
+def test_a_stall_holds_the_last_command_for_its_length():
+    period = 1e-3
+    timing = Timing(stall=0.02, stall_every=0.25)
+    schedule = timing.schedule(600, period, 1)
+    run = simulate_realtime(System.from_params(realtime_params('nominal', 'pi')), schedule)
+    # Two stalls of 20 periods, from tick 250 and tick 500: the samples of ticks 250-269 are
+    # answered when the stall ends, at tick 270. The answers due at ticks 251-269 are late
+    # (19 periods held); the one due at tick 270 is in at its tick, as are all after it.
+    assert run.gate['missed'] == 2 * 19
+    held = [k for k, reason in enumerate(run.reasons) if reason == 'held']
+    assert held[:19] == list(range(251, 270)) and held[19:] == list(range(501, 520))
+
+
+def _late_after_start(schedule, share, seed=5):
+    """Return ``schedule`` with terms late at random (``share``) once the loop has started."""
+    late = np.random.default_rng(seed).random(len(schedule)) < share
+    late[:10] = False  # the first estimate comes in time: both runs start at the same step
+    return replace(schedule, terms_late=late)
+
+
+def test_late_zoh_terms_are_continued_exactly_by_the_controller():
+    on_time = run_realtime('disturbance_20hz', None, DURATION)
+    schedule = _late_after_start(Timing().schedule(400, 1e-3, 1), 0.7)
+    late = run_realtime('disturbance_20hz', None, DURATION, schedule)
+    assert on_time.trace.meta['controller'] == 'proposed_discrete'
+    assert late.faults == 0 and late.trace.meta['gate']['missed'] == 0
+    # The continued terms are the observer's recursion on the controller's estimates, which
+    # differ from the observer's by its estimator's start (it skips the samples before the
+    # first effort report): 1e-5 of F_d after the transient, where holding the estimate
+    # instead cost 19 times the on-time RMS error (bench_realtime_offline on the same law).
+    settled = on_time.trace.time > 0.2
+    difference = np.abs(late.trace.contact_force - on_time.trace.contact_force)[settled]
+    assert np.max(difference) < 1e-4 * 0.05, np.max(difference)
+
+
+def test_a_sensor_delay_the_design_does_not_know_reaches_the_loop():
+    # sensor.delay 1: the samples show the sensors of one period before, so the observer
+    # and the law see the effort report one period before its effect.
+    exact = run_realtime('nominal', 'pi', DURATION)
+    late = run_realtime('nominal', 'pi', DURATION, sensor_delay=1)
+    metrics = compute_metrics(late.trace)
+    assert late.faults == 0 and math.isfinite(metrics.rms_force_error_N)
+    # The measured force of sample k is the true force of sample k - 1 (the plant's
+    # ideal force sensor has only white noise of 10 uN: 5 sigma).
+    shifted = np.abs(late.trace.force[1:] - late.trace.contact_force[:-1])
+    assert np.median(shifted) < np.median(np.abs(late.trace.force - late.trace.contact_force))
+    assert not np.array_equal(exact.trace.effort, late.trace.effort)
+
+
+def test_continued_terms_are_the_observers_own():
+    # The observer's terms after each sample are the oracle: continuing the first ones with
+    # the same samples and reported efforts gives them bit for bit.
+    from piezo_force_control.model import ActuatorModel, Measurement
+    from piezo_force_control.observer_zoh import continue_terms, ZohDisturbanceObserver
+    from piezo_force_control.zoh import ZohDesign
+
+    model, period = ActuatorModel(0.02, 4.47, 1e5), 1e-3
+    observer = ZohDisturbanceObserver(model, 3000.0, period, transport_delay=1)
+    rng = np.random.default_rng(2)
+    samples = [Measurement(x, v, f, t) for x, v, f, t in rng.normal(0.0, 1e-3, (30, 4))]
+    sent = [observer.advance(sample, sample.applied_effort, period) for sample in samples]
+    zoh = ZohDesign(model, period).at(period)
+    terms = sent[0]
+    for sample, expected in zip(samples[1:], sent[1:]):
+        terms = continue_terms(terms.at(sample.velocity), terms.weight, zoh, sample,
+                               sample.applied_effort)
+        assert terms == expected
