@@ -29,10 +29,12 @@ disturbance_observer:
 force_controller:
   ros__parameters:
     mode: proposed_discrete
-    # 0.3 s: on this shared machine the observer's terms stalled 101-175 ms now and then
-    # (PI and proposed alike, mostly while the processes start), which the default 100
-    # periods latched as a stale-input fault; force_limit still latches on its own.
-    watchdog_periods: 300
+    # The default: an input is stale after no new message for max(100 periods, the
+    # watchdog_min_time floor 0.5 s) = 0.5 s, by receipt time. 300 periods were a workaround
+    # for the old rule, which aged a sample by its stamp, so late observer terms that kept
+    # coming counted as stopped; now lateness is no fault, and the floor, not the period
+    # count, is what rides through process stalls (force_limit still latches on its own).
+    watchdog_periods: 100
     desired_damping: 100.0
     sliding_gain: 900.0
     switching_gain: 0.0

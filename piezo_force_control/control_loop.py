@@ -20,9 +20,13 @@ One lockstep step k (stamps in ns, :mod:`piezo_force_control.protocol`):
 * duplicates and late messages are dropped and counted.
 
 Real time: a step runs on every complete sample with the newest estimate terms; until every
-input has arrived once the controller answers with the safe voltage. The watchdog ages a
-sample by the clock that stamped it: the caller passes ``now`` on that clock (system time);
-in lockstep ``now`` is wall time (simulated time stops with the loop).
+input has arrived once the controller answers with the safe voltage.
+
+The watchdog (:class:`~piezo_force_control.safety.Watchdog`, the rule) judges whether each
+input keeps arriving: ``now``, in both modes, is the receipt time on the caller's monotonic
+wall clock (simulated time stops with a lockstep loop), and an input is stale when no value
+with a newer stamp has been received for longer than the timeout; how old a stamp is when it
+arrives does not count.
 """
 
 from __future__ import annotations
@@ -193,14 +197,9 @@ class ControlLoop:
 
     # -- inputs --------------------------------------------------------------------------
 
-    def _sampled(self, stamp: int, now: float) -> float:
-        # Real time: a sample is as old as its stamp says (same clock as now); lockstep: the
-        # wall time it arrived.
-        return now if self.lockstep else stamp * 1e-9
-
     def on_force(self, stamp: int, force: float, now: float) -> list[Answer]:
         """Take the ``force`` (N) of the sample stamped ``stamp`` (ns), received at ``now``."""
-        answers = self._observe('force', force, self._sampled(stamp, now))
+        answers = self._observe('force', force, stamp, now)
         arrival = self.book.put('force', stamp, force)
         if arrival is Arrival.ANSWERED and self.last is not None:
             # The plant re-sent the step: the same answer, or the safe one if latched since.
@@ -221,18 +220,16 @@ class ControlLoop:
         ``applied`` (N): the effort the stage reports it applies from this sample on (NaN:
         none; :meth:`piezo_force_control.zoh.EffortDelay.applies_next`).
         """
-        sampled = self._sampled(stamp, now)
-        answers = self._observe('position', position, sampled)
+        answers = self._observe('position', position, stamp, now)
         if self.velocity_measured:
-            answers += self._observe('velocity', velocity, sampled)
+            answers += self._observe('velocity', velocity, stamp, now)
         self.book.put('state', stamp, (position, velocity, applied))
         return answers + self._try(now)
 
     def on_terms(self, stamp: int, terms: EstimateTerms, now: float) -> list[Answer]:
         """Take the observer's terms computed from the step stamped ``stamp`` (ns)."""
         finite = math.isfinite(terms.offset) and math.isfinite(terms.velocity_gain)
-        answers = self._observe(ESTIMATE, terms.offset if finite else math.nan,
-                                self._sampled(stamp, now))
+        answers = self._observe(ESTIMATE, terms.offset if finite else math.nan, stamp, now)
         answered = self.book.answered
         if answered is None or stamp >= answered:
             self._terms[stamp] = terms
@@ -244,8 +241,8 @@ class ControlLoop:
                 del self._terms[old]
         return answers + self._try(now)
 
-    def _observe(self, name: str, value: float, sampled: float) -> list[Answer]:
-        if self.safety.observe(name, value, sampled) is not None:
+    def _observe(self, name: str, value: float, stamp: int, now: float) -> list[Answer]:
+        if self.safety.observe(name, value, now, stamp) is not None:
             return self._tripped(self.safety.reason)
         return []
 

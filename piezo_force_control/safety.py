@@ -10,13 +10,16 @@ decision logic; the node only feeds it values and times:
   timeout. While latched the controller commands ``safe_voltage`` (default: full retract,
   ``voltage_min``) with every integrator reset. Only :meth:`SafetySupervisor.reset` clears the
   latch, and it refuses while a condition persists.
-* :class:`Watchdog` keeps the time of the last finite value of each watched input.
+* :class:`Watchdog` keeps, for each watched input, when its newest new finite value arrived:
+  an input is stale when no new value of it has arrived for longer than the timeout (the rule,
+  with the timeout of each mode, is in its docstring).
 * :class:`~piezo_force_control.slew.SlewLimiter` (re-exported here) bounds the voltage change
   per period (``slew_rate``, V/s; 0 = off).
 * :func:`summarize` turns the state into the OK / WARN / ERROR line of ``/diagnostics``.
 
-Times are seconds on any monotonic base the caller chooses (the node uses wall time, since
-simulated time stops with a stalled lockstep loop); only differences matter.
+Times are seconds on any monotonic base the caller chooses (the node uses its monotonic wall
+clock in both modes, since simulated time stops with a stalled lockstep loop); only
+differences matter.
 """
 
 from __future__ import annotations
@@ -66,7 +69,8 @@ class SafetyConfig:
     voltage_min, voltage_max : float
         Amplifier range (V).
     watchdog_timeout : float
-        Largest age (s) of a watched input before the fault latches. > 0.
+        Longest wall time (s) without a new value of a watched input before the fault
+        latches (:class:`Watchdog`). > 0.
 
     """
 
@@ -93,28 +97,57 @@ class SafetyConfig:
         """
         Build from the ``force_controller`` parameter set (see :mod:`.params`).
 
-        In lockstep the watchdog measures wall time against ``watchdog_lockstep_timeout``
-        (simulated time stops when the loop stops); in real time it allows
-        ``watchdog_periods`` control periods.
+        The watchdog timeout is :func:`watchdog_timeout` of the set.
         """
-        if values['lockstep']:
-            timeout = float(values['watchdog_lockstep_timeout'])
-        else:
-            timeout = values['watchdog_periods'] / float(values['control_rate'])
+        timeout = watchdog_timeout(values)
         return cls(float(values['force_limit']), float(values['safe_voltage']),
                    float(values['voltage_min']), float(values['voltage_max']), timeout)
 
 
+def watchdog_timeout(values: Mapping[str, Any]) -> float:
+    """
+    Return the watchdog timeout T (s) of a ``force_controller`` parameter set.
+
+    Lockstep: ``T = watchdog_lockstep_timeout`` (wall time; simulated time stops when the loop
+    stops). Real time: ``T = max(watchdog_periods / control_rate, watchdog_min_time)``, so an
+    input is stale only after both at least ``watchdog_periods`` control periods and at least
+    ``watchdog_min_time`` of wall time without a new value (:class:`Watchdog`).
+    """
+    if values['lockstep']:
+        return float(values['watchdog_lockstep_timeout'])
+    return max(values['watchdog_periods'] / float(values['control_rate']),
+               float(values['watchdog_min_time']))
+
+
+def watchdog_tick(timeout: float) -> float:
+    """Return the period (s) of the watchdog's wall-clock check for timeout T (s): T/2, 1-100 ms."""
+    return min(0.1, max(1e-3, 0.5 * timeout))
+
+
 class Watchdog:
     """
-    Time of the last finite value of each watched input, and their ages.
+    When each watched input last brought a new finite value, and how long ago that is.
+
+    The rule: an input is stale at ``now`` when no new finite value of it has arrived for
+    longer than the timeout T (s), i.e. ``now - received > T``, where ``received`` is the
+    receipt time (s, the caller's wall clock) of its newest new value. A value is new when it
+    carries a stamp newer than every value of that input before (or no stamp): a re-sent or
+    out-of-order message, or a publisher whose stamps stopped, does not keep an input fresh.
+    How late a value arrives after its stamp does not count: a loop that runs slowly, or
+    whose messages come late but keep coming, is alive; only one whose messages stop is
+    stale. T is :func:`watchdog_timeout`: ``watchdog_lockstep_timeout`` in lockstep,
+    ``max(watchdog_periods / control_rate, watchdog_min_time)`` in real time. Checked at every
+    control step and every :func:`watchdog_tick` of wall time, an input that stops is found
+    stale between T and T plus one tick (plus the checking process's own scheduling delay)
+    after its last value arrived. A stall of the checking process itself longer than T counts
+    as silence of its inputs (it cannot tell).
 
     Parameters
     ----------
     names : iterable of str
         The watched inputs.
     timeout : float
-        Largest accepted age (s).
+        T (s): the longest time without a new value that is not stale.
 
     """
 
@@ -122,11 +155,28 @@ class Watchdog:
         self.names = tuple(names)
         self.timeout = timeout
         self._seen: dict[str, float | None] = {name: None for name in self.names}
+        self._stamps: dict[str, int | None] = {name: None for name in self.names}
 
-    def feed(self, name: str, time: float) -> None:
-        """Record that a finite value of ``name`` was sampled at ``time`` (s)."""
-        if name in self._seen:
-            self._seen[name] = time
+    def feed(self, name: str, time: float, stamp: int | None = None) -> bool:
+        """
+        Record a finite value of ``name`` received at ``time`` (s), stamped ``stamp`` (ns).
+
+        Returns
+        -------
+        bool
+            True if the value is new (no stamp, or newer than every stamp of ``name`` fed
+            before) and so refreshes the input; False if it does not (or is not watched).
+
+        """
+        if name not in self._seen:
+            return False
+        if stamp is not None:
+            newest = self._stamps[name]
+            if newest is not None and stamp <= newest:
+                return False
+            self._stamps[name] = stamp
+        self._seen[name] = time
+        return True
 
     @property
     def complete(self) -> bool:
@@ -138,12 +188,12 @@ class Watchdog:
         return [name for name, seen in self._seen.items() if seen is None]
 
     def ages(self, now: float) -> dict[str, float]:
-        """Return the age (s) of each input at ``now``; ``inf`` if it never arrived."""
+        """Return the time (s) since each input's newest new value at ``now``; ``inf``: none."""
         return {name: math.inf if seen is None else now - seen
                 for name, seen in self._seen.items()}
 
     def stale(self, now: float) -> list[tuple[str, float]]:
-        """Return ``[(name, age)]`` of the inputs older than the timeout at ``now``."""
+        """Return ``[(name, age)]`` of the inputs without a new value for over T at ``now``."""
         return [(name, age) for name, age in self.ages(now).items() if age > self.timeout]
 
 
@@ -153,7 +203,8 @@ class SafetySupervisor:
 
     The fault latches on the first of: a non-finite value on any input (it is never used), a
     measured force above ``force_limit``, or (once every watched input has arrived) a watched
-    input older than the watchdog timeout. The first reason is kept until
+    input without a new value for longer than the watchdog timeout (:class:`Watchdog`: the
+    rule). The first reason is kept until
     :meth:`reset` succeeds.
 
     Parameters
@@ -195,9 +246,10 @@ class SafetySupervisor:
 
     # -- inputs ----------------------------------------------------------------------------
 
-    def observe(self, name: str, value: float, time: float) -> str | None:
+    def observe(self, name: str, value: float, time: float,
+                stamp: int | None = None) -> str | None:
         """
-        Record a value of input ``name`` sampled at ``time`` (s).
+        Record a value of input ``name`` received at ``time`` (s), stamped ``stamp`` (ns).
 
         A non-finite value is kept as "the latest value" (so that a reset is refused until a
         finite one follows) but never fed to the watchdog, and it latches the fault.
@@ -211,7 +263,7 @@ class SafetySupervisor:
         self._latest[name] = value
         if math.isfinite(value):
             self._bad[name] = False
-            self.watchdog.feed(name, time)
+            self.watchdog.feed(name, time, stamp)
             return None
         self._bad[name] = True
         return self.trip(f'non-finite {name}: {value!r} (never used)', time)
@@ -257,7 +309,7 @@ class SafetySupervisor:
         timeout = self.watchdog.timeout
         # Oldest first: when one input stops, the loop stops and the others follow it.
         stale = sorted(self.watchdog.stale(now), key=lambda item: -item[1])
-        return [f'stale {name}: last finite value {age * 1e3:.3g} ms old '
+        return [f'stale {name}: no new finite value for {age * 1e3:.3g} ms '
                 f'(watchdog {timeout * 1e3:.3g} ms)' for name, age in stale]
 
     def conditions(self, now: float) -> list[str]:

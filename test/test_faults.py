@@ -47,7 +47,7 @@ LOCKSTEP_TIMEOUT = 1.0  # s wall: watchdog_lockstep_timeout of the controller un
 # (above the process stalls that other work on a loaded 2-core machine causes: up to 0.5 s seen)
 ANSWER_TIMEOUT = 20.0  # s: bounds a missing answer only (a normal one takes milliseconds)
 WATCHDOG_ANSWER_TIMEOUT = LOCKSTEP_TIMEOUT + ANSWER_TIMEOUT
-STALE = re.compile(r'stale (\w+): last finite value ([0-9.e+-]+) ms old')
+STALE = re.compile(r'stale (\w+): no new finite value for ([0-9.e+-]+) ms')
 STATE_MESSAGES = ('estimate_terms', 'joint_states', 'force')
 """One step as the full loop sends it: the terms of the step before, then the sample."""
 
@@ -602,9 +602,10 @@ class TestObserverAlone:
 
 def test_real_time_with_dropped_messages_then_a_dead_force_publisher(tmp_path):
     files = params_files('nominal', [str(config_path('realtime.yaml')), ideal_sensors()])
-    # The shipped watchdog_periods (100: 0.1 s at 1 kHz) never tripped in 4 undisturbed 6 s
-    # runs, but other work loading this 2-core machine stalled a process for up to 0.5 s:
-    # the test allows 1.5 s.
+    # The shipped watchdog (no new message for 0.5 s at 1 kHz) is about the stalls of the
+    # nodes; this test's own 1 kHz plant runs in the pytest process, which other work on this
+    # 2-core machine stalled for up to 0.5 s: the test allows 1.5 s (1500 periods, above the
+    # 0.5 s floor, so T = 1.5 s).
     periods = 1500
     # On a loaded machine the 1 kHz loop's round trip reaches 10-20 ms, and the PI then
     # overshoots up to 10x at contact (0.52 N seen from 50 mN, which trips force_limit as it
@@ -618,7 +619,7 @@ def test_real_time_with_dropped_messages_then_a_dead_force_publisher(tmp_path):
     rig = Probe(publish=('joint_states', 'force'), record=('command',))
     plant_values = params.load_params(params.NODE_PLANT, files)
     limit = params.load_params(CONTROLLER, files)['force_limit']
-    timeout = periods * 1e-3
+    timeout = max(periods / 1000.0, params.load_params(CONTROLLER, files)['watchdog_min_time'])
     period = 1.0 / plant_values['control_rate']
     rng = np.random.default_rng(1)
     log = {'force': []}

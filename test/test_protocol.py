@@ -609,7 +609,7 @@ def test_the_observer_holds_on_a_non_finite_input_and_bridges_the_gap(
             feed(twin_loop, bridged_samples, bridged_efforts, period_ns)[start + gap:])
 
 
-# -- real time: the watchdog ages samples by their stamps -----------------------------------
+# -- real time: the watchdog judges whether new samples keep arriving ----------------------
 
 EPOCH_NS = 1_700_000_000 * NS
 """Stamps on the system clock, as a real-time plant stamps its samples."""
@@ -632,7 +632,8 @@ def run_realtime(system, steps, first=0, frozen_from=None):
     Run the real-time loop with every message arriving ``LATENCY`` after its stamp.
 
     From step ``frozen_from`` on, the plant's samples keep coming but all carry the stamp of
-    that step. The watchdog is checked every period. As in real time, the answer to sample k
+    that step. The watchdog is checked every period, half a period after each sample arrives
+    (the node's timer is not in phase with the samples). As in real time, the answer to sample k
     is applied from the next tick on (one period of transport delay, ``realtime.yaml``'s
     ``transport_delay``). Returns the answers and the steps at which a tick found the fault
     latched.
@@ -656,7 +657,7 @@ def run_realtime(system, steps, first=0, frozen_from=None):
         plant.step(held)  # the newest command that had arrived when the period began
         if step:
             held = step[-1].command.voltage
-        answers += ctl.on_tick(now)
+        answers += ctl.on_tick(now + 0.5 * system.period)
         if ctl.safety.latched:
             latched_at.append(k)
     return answers, latched_at
@@ -674,29 +675,38 @@ def test_real_time_loop_with_constant_latency_never_trips_in_60_s():
 
 
 @pytest.mark.parametrize('frozen', [True, False], ids=['frozen-stamps', 'silent'])
-def test_real_time_loop_trips_watchdog_periods_after_its_stamps_stop(frozen):
+def test_real_time_loop_trips_the_watchdog_timeout_after_new_samples_stop(frozen):
+    # The rule (safety.Watchdog): stale when no value with a newer stamp has been received for
+    # longer than T = max(watchdog_periods / control_rate, watchdog_min_time). Samples that
+    # keep coming with a frozen stamp are not new, so both cases stop at the same instant.
     system, values = realtime_system()
     ctl = system.control_loop
     _, latched_at = run_realtime(system, 500)
     assert latched_at == []
-    stop = 499  # the last good stamp
-    periods = values['watchdog_periods']
+    stop = 499  # the last new sample, received at now_stop
+    rate = values['control_rate']
+    limit = max(values['watchdog_periods'] / rate, values['watchdog_min_time'])  # T (s)
+    periods = round(limit * rate)
+    assert periods == pytest.approx(limit * rate)  # T is a whole number of periods here
+    last = 500 + periods + 100
     if frozen:
-        _, latched_at = run_realtime(system, 300, first=500, frozen_from=stop)
+        _, latched_at = run_realtime(system, last - 499, first=500, frozen_from=stop)
     else:
         period_ns = int(round(system.period * 1e9))
         latched_at = []
-        for k in range(500, 800):
-            now = (EPOCH_NS + k * period_ns) * 1e-9 + LATENCY
+        for k in range(500, last + 1):
+            now = (EPOCH_NS + k * period_ns) * 1e-9 + LATENCY + 0.5 * system.period
             answers = ctl.on_tick(now)
             if ctl.safety.latched:
                 latched_at.append(k)
                 if len(latched_at) == 1:
                     [answer] = answers
                     assert answer.command.voltage == values['safe_voltage']
-    # Age at step k: (k - stop) periods + LATENCY; stale when above watchdog_periods periods.
-    assert latched_at[0] == stop + periods and latched_at[-1] == 799
-    assert 'stale' in ctl.safety.reason
+    # The tick after sample k is (k - stop + 1/2) periods after now_stop: stale from the
+    # first k with k - stop + 1/2 > periods, k = stop + periods; latched from then on.
+    assert latched_at[0] == stop + periods and latched_at[-1] == last
+    assert ctl.safety.reason.startswith(('stale force', 'stale position', 'stale disturbance'))
+    assert f'(watchdog {limit * 1e3:.3g} ms)' in ctl.safety.reason
 
 
 def test_real_time_late_terms_give_the_estimate_at_their_own_next_sample():

@@ -154,9 +154,16 @@ def test_config_rejects_inconsistent_limits_and_builds_from_params():
     assert values['lockstep']  # lockstep: wall seconds from watchdog_lockstep_timeout
     lockstep = dict(values, watchdog_lockstep_timeout=3.5)
     assert SafetyConfig.from_params(lockstep).watchdog_timeout == 3.5
-    values.update(lockstep=False, control_rate=1000.0, watchdog_periods=20)
+    # Real time: T = max(watchdog_periods / control_rate, watchdog_min_time), either side.
+    values.update(lockstep=False, control_rate=1000.0, watchdog_periods=20,
+                  watchdog_min_time=0.25)
     config = SafetyConfig.from_params(values)
-    assert config.watchdog_timeout == pytest.approx(0.02)
+    assert config.watchdog_timeout == 0.25  # the floor: 20 periods are only 20 ms
+    values.update(control_rate=50.0)
+    assert SafetyConfig.from_params(values).watchdog_timeout == pytest.approx(0.4)  # 20 / 50 Hz
+    values.update(watchdog_min_time=0.0)  # no floor: periods alone
+    values.update(control_rate=1000.0)
+    assert SafetyConfig.from_params(values).watchdog_timeout == pytest.approx(0.02)
     assert config.safe_voltage == values['voltage_min'] == -20.0  # default: full retract
 
 
@@ -190,6 +197,8 @@ def test_summary_levels_and_reasons():
     ({'watchdog_periods': 0}, 'watchdog_periods', 'must be >= 1'),
     ({'watchdog_periods': 2.5}, 'watchdog_periods', 'integer'),
     ({'watchdog_lockstep_timeout': 0.0}, 'watchdog_lockstep_timeout', 'must be > 0'),
+    ({'watchdog_min_time': -0.1}, 'watchdog_min_time', 'must be >= 0'),
+    ({'watchdog_min_time': math.nan}, 'watchdog_min_time', 'finite'),
     ({'slew_rate': -1.0}, 'slew_rate', 'must be >= 0'),
     ({'slew_rate': math.nan}, 'slew_rate', 'finite'),
 ])

@@ -22,16 +22,11 @@ from piezo_force_control.nodes.common import (
     diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
     SetpointSubscriptions, spin_node, subscribe_samples)
 from piezo_force_control.observer import EstimateTerms
-from piezo_force_control.safety import Level, summarize
+from piezo_force_control.safety import Level, summarize, watchdog_tick
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
-
-
-def watchdog_tick(timeout: float) -> float:
-    """Return the wall period (s) of the watchdog timer for a timeout (s): half, 1-100 ms."""
-    return min(0.1, max(1e-3, 0.5 * timeout))
 
 
 class ForceControllerNode(Node):
@@ -43,9 +38,9 @@ class ForceControllerNode(Node):
         values = self.parameters.values
         self.loop = ControlLoop(values, self._notify)
         self.axis = cdr.AXES[values['axis']]
-        # Lockstep: wall time (sim time stops with the loop); real time: the system clock
-        # that stamps the samples, so that a sample's age is now - stamp.
-        self._now = time.monotonic if values['lockstep'] else time.time
+        # Receipt times on the monotonic wall clock, in both modes: the watchdog judges
+        # whether inputs keep arriving, not their stamps' age (sim time stops in lockstep).
+        self._now = time.monotonic
         self._reported: tuple[Level, str] | None = None
         self._command = self.create_publisher(Vector3Stamped, topics.COMMAND.name,
                                               qos(topics.COMMAND))
