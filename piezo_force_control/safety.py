@@ -120,7 +120,7 @@ def watchdog_timeout(values: Mapping[str, Any]) -> float:
 
 
 def watchdog_tick(timeout: float) -> float:
-    """Return the period (s) of the watchdog's wall-clock check for timeout T (s): T/2, 1-100 ms."""
+    """Return the period (s) of the wall-clock watchdog check for timeout T (s): T/2, 1-100 ms."""
     return min(0.1, max(1e-3, 0.5 * timeout))
 
 
