@@ -11,8 +11,8 @@ One lockstep step k (stamps in ns, :mod:`piezo_force_control.protocol`):
 * the step needs ``force`` and ``joint_states`` stamped t_k, and the observer's
   :class:`~piezo_force_control.observer.EstimateTerms` stamped t_{k-1} (the step answered
   before; the first step after start-up needs none: ``d_hat = 0`` there);
-* a latched controller waits for the same inputs, except one older than the watchdog timeout
-  (a dead publisher): the safe voltage never waits for that;
+* a latched controller waits for the same inputs, except a stale one (a dead publisher: no
+  new value for longer than the watchdog timeout): the safe voltage never waits for that;
 * a re-sent step (force stamped with the step answered last) is answered again with the same
   command, or the safe one if a fault latched since; nothing is integrated twice; a re-sent
   step still waiting for its estimate gets the previous answer again (the observer may have

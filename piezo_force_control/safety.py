@@ -6,8 +6,8 @@ make it impossible in software whatever arrives on its topics. This module holds
 decision logic; the node only feeds it values and times:
 
 * :class:`SafetySupervisor` latches a fault (with its reason) when the measured force exceeds
-  ``force_limit``, when an input is not finite, or when an input is older than the watchdog
-  timeout. While latched the controller commands ``safe_voltage`` (default: full retract,
+  ``force_limit``, when an input is not finite, or when an input stopped (no new value for
+  longer than the watchdog timeout). While latched the controller commands ``safe_voltage`` (default: full retract,
   ``voltage_min``) with every integrator reset. Only :meth:`SafetySupervisor.reset` clears the
   latch, and it refuses while a condition persists.
 * :class:`Watchdog` keeps, for each watched input, when its newest new finite value arrived:
