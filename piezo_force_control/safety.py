@@ -7,9 +7,9 @@ decision logic; the node only feeds it values and times:
 
 * :class:`SafetySupervisor` latches a fault (with its reason) when the measured force exceeds
   ``force_limit``, when an input is not finite, or when an input stopped (no new value for
-  longer than the watchdog timeout). While latched the controller commands ``safe_voltage`` (default: full retract,
-  ``voltage_min``) with every integrator reset. Only :meth:`SafetySupervisor.reset` clears the
-  latch, and it refuses while a condition persists.
+  longer than the watchdog timeout). While latched the controller commands ``safe_voltage``
+  (default: full retract, ``voltage_min``) with every integrator reset. Only
+  :meth:`SafetySupervisor.reset` clears the latch, and it refuses while a condition persists.
 * :class:`Watchdog` keeps, for each watched input, when its newest new finite value arrived:
   an input is stale when no new value of it has arrived for longer than the timeout (the rule,
   with the timeout of each mode, is in its docstring).
