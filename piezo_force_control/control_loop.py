@@ -26,7 +26,10 @@ The watchdog (:class:`~piezo_force_control.safety.Watchdog`, the rule) judges wh
 input keeps arriving: ``now``, in both modes, is the receipt time on the caller's monotonic
 wall clock (simulated time stops with a lockstep loop), and an input is stale when no value
 with a newer stamp has been received for longer than the timeout; how old a stamp is when it
-arrives does not count.
+arrives does not count. In real time the loop also notes its own gaps: when two of its
+calls are more than two watchdog ticks apart (this process did not run), no input is found
+stale for half a tick after it resumes, so that the messages queued meanwhile are taken
+before their silence is judged (:meth:`ControlLoop.judging`).
 """
 
 from __future__ import annotations
@@ -44,7 +47,8 @@ from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.profiles import from_params as profile_from_params
 from piezo_force_control.profiles import Profile
 from piezo_force_control.protocol import Arrival, StepBook
-from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT, WATCHED
+from piezo_force_control.safety import (SafetyConfig, SafetySupervisor, SETPOINT, WATCHED,
+                                        watchdog_tick)
 
 SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
@@ -132,6 +136,8 @@ class ControlLoop:
         self._newest_stamp = -1  # ns: the step the newest terms integrated
         self._after: dict[int, float] = {}  # real time: answered stamp -> v_hat of the next
         self._notify = notify or (lambda level, text: None)
+        self._called: float | None = None  # real time: wall time (s) of the latest call
+        self._woke = -math.inf  # real time: when this loop last resumed after its own gap
 
     # -- parameters and setpoint ---------------------------------------------------------
 
@@ -164,6 +170,7 @@ class ControlLoop:
         A non-finite value or one not below ``force_limit`` is ignored with a warning (a
         note on ``/diagnostics``): the setpoint in use, or the running profile, holds.
         """
+        self._awake(now)
         if not math.isfinite(value):
             self.note(f'force_setpoint message {value!r} ignored: not finite (holding '
                       f'{self.setpoint:g} N)')
@@ -199,6 +206,7 @@ class ControlLoop:
 
     def on_force(self, stamp: int, force: float, now: float) -> list[Answer]:
         """Take the ``force`` (N) of the sample stamped ``stamp`` (ns), received at ``now``."""
+        self._awake(now)
         answers = self._observe('force', force, stamp, now)
         arrival = self.book.put('force', stamp, force)
         if arrival is Arrival.ANSWERED and self.last is not None:
@@ -220,6 +228,7 @@ class ControlLoop:
         ``applied`` (N): the effort the stage reports it applies from this sample on (NaN:
         none; :meth:`piezo_force_control.zoh.EffortDelay.applies_next`).
         """
+        self._awake(now)
         answers = self._observe('position', position, stamp, now)
         if self.velocity_measured:
             answers += self._observe('velocity', velocity, stamp, now)
@@ -228,6 +237,7 @@ class ControlLoop:
 
     def on_terms(self, stamp: int, terms: EstimateTerms, now: float) -> list[Answer]:
         """Take the observer's terms computed from the step stamped ``stamp`` (ns)."""
+        self._awake(now)
         finite = math.isfinite(terms.offset) and math.isfinite(terms.velocity_gain)
         answers = self._observe(ESTIMATE, terms.offset if finite else math.nan, stamp, now)
         answered = self.book.answered
@@ -240,6 +250,26 @@ class ControlLoop:
             for old in [s for s in self._terms if answered is not None and s < answered]:
                 del self._terms[old]
         return answers + self._try(now)
+
+    def _awake(self, now: float) -> None:
+        if self.lockstep:
+            return
+        if self._called is not None and now - self._called > 2.0 * self._tick():
+            self._woke = now  # this process itself did not run in between
+        self._called = now
+
+    def _tick(self) -> float:
+        return watchdog_tick(self.safety.config.watchdog_timeout)
+
+    def judging(self, now: float) -> bool:
+        """
+        Return whether the watchdog judges silence at ``now`` (s).
+
+        Always in lockstep. In real time not for half a watchdog tick (s) after the loop
+        resumes from a gap of its own of more than two ticks between calls: the inputs queued
+        during it are taken first, so a stall of this process is not read as theirs.
+        """
+        return self.lockstep or now - self._woke >= 0.5 * self._tick()
 
     def _observe(self, name: str, value: float, stamp: int, now: float) -> list[Answer]:
         if self.safety.observe(name, value, now, stamp) is not None:
@@ -320,7 +350,7 @@ class ControlLoop:
         if not safety.latched and not self.lockstep and (terms is None or not safety.armed):
             # Real-time start-up: no control before every input has arrived once.
             return [self._send(stamp, self._hold(), 0.0)]
-        if not safety.latched and safety.check_step(now) is not None:
+        if not safety.latched and safety.check_step(now, self.judging(now)) is not None:
             self._notify('error', self._latched_text())
         if safety.latched or state is None:
             return [self._send(stamp, self._hold(), 0.0)]
@@ -399,7 +429,8 @@ class ControlLoop:
 
     def on_tick(self, now: float) -> list[Answer]:
         """Check the watchdog at ``now`` (s); answer a step waiting for a dead input."""
-        if self.safety.check_watchdog(now) is not None:
+        self._awake(now)
+        if self.judging(now) and self.safety.check_watchdog(now) is not None:
             answers = self._tripped(self.safety.reason)
             return answers + (self._try(now) if self.lockstep else [])
         if self.lockstep and self.safety.latched:

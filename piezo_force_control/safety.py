@@ -139,8 +139,10 @@ class Watchdog:
     ``max(watchdog_periods / control_rate, watchdog_min_time)`` in real time. Checked at every
     control step and every :func:`watchdog_tick` of wall time, an input that stops is found
     stale between T and T plus one tick (plus the checking process's own scheduling delay)
-    after its last value arrived. A stall of the checking process itself longer than T counts
-    as silence of its inputs (it cannot tell).
+    after its last value arrived, while that process runs. Its own stalls are the caller's to
+    discount: the real-time controller judges nothing for half a tick after a gap of more
+    than two ticks between its own calls (:meth:`.ControlLoop.judging`), so that its queued
+    messages come first.
 
     Parameters
     ----------
@@ -268,9 +270,11 @@ class SafetySupervisor:
         self._bad[name] = True
         return self.trip(f'non-finite {name}: {value!r} (never used)', time)
 
-    def check_step(self, now: float) -> str | None:
+    def check_step(self, now: float, watchdog: bool = True) -> str | None:
         """
         Check the conditions of a control step at ``now`` (s), with the latest inputs.
+
+        ``watchdog`` False leaves the ages out (the caller cannot judge silence now).
 
         Returns
         -------
@@ -279,9 +283,9 @@ class SafetySupervisor:
 
         """
         if not (self._any_bad() or self._latest['force'] > self.config.force_limit
-                or self._any_stale(now)):
+                or (watchdog and self._any_stale(now))):
             return None  # the fast path of every normal step
-        reasons = self.conditions(now)
+        reasons = self.conditions(now, watchdog)
         return self.trip(reasons[0], now) if reasons else None
 
     def _any_bad(self) -> bool:
@@ -312,11 +316,12 @@ class SafetySupervisor:
         return [f'stale {name}: no new finite value for {age * 1e3:.3g} ms '
                 f'(watchdog {timeout * 1e3:.3g} ms)' for name, age in stale]
 
-    def conditions(self, now: float) -> list[str]:
+    def conditions(self, now: float, watchdog: bool = True) -> list[str]:
         """
         Return every unsafe condition that holds at ``now`` (s): what a reset must wait for.
 
-        Inputs that never arrived count only when at least one watched input has arrived.
+        Inputs that never arrived count only when at least one watched input has arrived;
+        ``watchdog`` False leaves the stale inputs out.
         """
         reasons = [f'non-finite {name}: latest value {self._latest[name]!r}'
                    for name, bad in self._bad.items() if bad]
@@ -324,7 +329,8 @@ class SafetySupervisor:
         if force > self.config.force_limit:
             reasons.append(f'force {force:.6g} N above force_limit '
                            f'{self.config.force_limit:g} N')
-        reasons += self._stale_reasons(now)
+        if watchdog:
+            reasons += self._stale_reasons(now)
         missing = self.watchdog.missing()
         if missing and len(missing) < len(self.watchdog.names):
             reasons.append(f'no value yet on {", ".join(missing)}')

@@ -250,3 +250,51 @@ def test_lockstep_keeps_wall_time_and_a_re_sent_step_keeps_nothing_fresh():
     assert supervisor.check_watchdog(10.0 + timeout) is None  # exactly T: not stale
     reason = supervisor.check_watchdog(10.0 + timeout + 1e-3)
     assert reason is not None and stale(reason)[0] == 'force'
+
+
+# -- a stall of the controller itself ---------------------------------------------------------
+
+def _controller_stall(terms_until, end=BASE + 1.6, queued=0.03, spacing=10e-6):
+    """
+    Return the events of a controller process that does not run from BASE + 1 s to ``end``.
+
+    The observer sends terms of the samples below ``terms_until`` only. Everything sent
+    before ``end + queued`` is taken from ``end`` on, ``spacing`` s apart, in the order worst
+    for the watchdog: every queued sample before any queued term; one tick first of all (a
+    timer that came due in the stall). Later messages come on time, ticks go on after.
+    """
+    samples = [(k, sampled(k)) for k in range(3000)]
+    terms = [(k, t + HOP) for k, t in samples if k < terms_until]
+    stall = BASE + 1.0
+    backlog = ([('sample', k) for k, t in samples if stall <= t < end + queued]
+               + [('terms', k) for k, t in terms if stall <= t < end + queued])
+    moved = {item: end + (i + 1) * spacing for i, item in enumerate(backlog)}
+    samples = [(k, moved.get(('sample', k), t)) for k, t in samples]
+    terms = [(k, moved.get(('terms', k), t)) for k, t in terms]
+    checks = [t for t in ticks(BASE + 3.0) if not stall <= t < end] + [end]
+    return samples, terms, checks
+
+
+def test_a_stall_of_the_controller_itself_is_not_read_as_its_inputs_stopping():
+    # The controller does not run for 0.6 s (> T). When it resumes, the tick comes first and
+    # then 0.6 s of queued samples before their terms: all of them 0.6 s silent if judged at
+    # once. Its own gap (0.6 s > 2 ticks = 0.2 s) holds judging off until BASE + 1.65; the
+    # backlog (about 1260 messages, 10 us apart) is in by BASE + 1.613: no fault in 3 s.
+    samples, terms, checks = _controller_stall(terms_until=3000)
+    loop = ControlLoop(realtime_values())
+    assert run(loop, samples, terms, checks)[0] is None
+    assert loop.safety.faults == 0
+
+
+def test_an_input_that_stopped_during_a_controller_stall_is_found_half_a_tick_after_it():
+    # The same stall, and the observer dead since sample 999 (last terms received at
+    # BASE + 0.9997). Judging resumes at BASE + 1.6 + 0.05 = BASE + 1.65 (not at the tick at
+    # BASE + 1.63); the first call from then on is sample 1650 at BASE + 1.6504: latched there.
+    samples, terms, checks = _controller_stall(terms_until=1000)
+    loop = ControlLoop(realtime_values())
+    latched, reason, answer = run(loop, samples, terms, checks)
+    assert latched == pytest.approx(sampled(1650), abs=1e-9)
+    name, age, limit = stale(reason)
+    assert (name, limit) == ('disturbance', T)
+    assert age == pytest.approx(sampled(1650) - (sampled(999) + HOP), abs=0.5e-3)
+    assert answer.command.voltage == loop.safety.config.safe_voltage
