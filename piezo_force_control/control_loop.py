@@ -47,8 +47,8 @@ from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.profiles import from_params as profile_from_params
 from piezo_force_control.profiles import Profile
 from piezo_force_control.protocol import Arrival, StepBook
-from piezo_force_control.safety import (SafetyConfig, SafetySupervisor, SETPOINT, WATCHED,
-                                        watchdog_tick)
+from piezo_force_control.safety import (SafetyConfig, SafetySupervisor, SETPOINT, watchdog_tick,
+                                        WATCHED)
 
 SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
