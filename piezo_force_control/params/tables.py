@@ -141,7 +141,8 @@ CONTROLLER: tuple[ParamSpec, ...] = (
     _p('watchdog_min_time', 0.5, 's', 'Real time: wall-time floor of the watchdog timeout T '
        '(see watchdog_periods), above the process stalls the loop rides through; a stopped '
        'input is found between T and T plus one watchdog check interval (T / 2 within '
-       '[1 ms, 0.1 s]) after its last message arrived (0: periods only)',
+       '[1 ms, 0.1 s]) after its last message arrived, while the controller runs (0: '
+       'periods only)',
        low=0.0, high=3600.0),
     _p('watchdog_lockstep_timeout', 2.0, 's', 'Lockstep: wall time without a new message (newer '
        'stamp, by receipt time) of an input after which the fault latches (sim time stops '
