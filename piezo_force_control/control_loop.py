@@ -11,8 +11,8 @@ One lockstep step k (stamps in ns, :mod:`piezo_force_control.protocol`):
 * the step needs ``force`` and ``joint_states`` stamped t_k, and the observer's
   :class:`~piezo_force_control.observer.EstimateTerms` stamped t_{k-1} (the step answered
   before; the first step after start-up needs none: ``d_hat = 0`` there);
-* a latched controller waits for the same inputs, except one older than the watchdog timeout
-  (a dead publisher): the safe voltage never waits for that;
+* a latched controller waits for the same inputs, except a stale one (a dead publisher: no
+  new value for longer than the watchdog timeout): the safe voltage never waits for that;
 * a re-sent step (force stamped with the step answered last) is answered again with the same
   command, or the safe one if a fault latched since; nothing is integrated twice; a re-sent
   step still waiting for its estimate gets the previous answer again (the observer may have
@@ -20,9 +20,16 @@ One lockstep step k (stamps in ns, :mod:`piezo_force_control.protocol`):
 * duplicates and late messages are dropped and counted.
 
 Real time: a step runs on every complete sample with the newest estimate terms; until every
-input has arrived once the controller answers with the safe voltage. The watchdog ages a
-sample by the clock that stamped it: the caller passes ``now`` on that clock (system time);
-in lockstep ``now`` is wall time (simulated time stops with the loop).
+input has arrived once the controller answers with the safe voltage.
+
+The watchdog (:class:`~piezo_force_control.safety.Watchdog`, the rule) judges whether each
+input keeps arriving: ``now``, in both modes, is the receipt time on the caller's monotonic
+wall clock (simulated time stops with a lockstep loop), and an input is stale when no value
+with a newer stamp has been received for longer than the timeout; how old a stamp is when it
+arrives does not count. In real time the loop also notes its own gaps: when two of its
+calls are more than two watchdog ticks apart (this process did not run), no input is found
+stale for half a tick after it resumes, so that the messages queued meanwhile are taken
+before their silence is judged (:meth:`ControlLoop.judging`).
 """
 
 from __future__ import annotations
@@ -41,7 +48,8 @@ from piezo_force_control.observer_zoh import continue_terms
 from piezo_force_control.profiles import from_params as profile_from_params
 from piezo_force_control.profiles import Profile
 from piezo_force_control.protocol import Arrival, StepBook
-from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT, WATCHED
+from piezo_force_control.safety import (SafetyConfig, SafetySupervisor, SETPOINT, watchdog_tick,
+                                        WATCHED)
 from piezo_force_control.zoh import ZohDesign
 
 SAMPLE = ('force', 'state')
@@ -132,6 +140,8 @@ class ControlLoop:
         self._after: dict[int, tuple[int, Measurement]] = {}
         self._zoh = ZohDesign(self.controller.model, self.period)  # to continue late terms
         self._notify = notify or (lambda level, text: None)
+        self._called: float | None = None  # real time: wall time (s) of the latest call
+        self._woke = -math.inf  # real time: when this loop last resumed after its own gap
 
     # -- parameters and setpoint ---------------------------------------------------------
 
@@ -166,6 +176,7 @@ class ControlLoop:
         A non-finite value or one not below ``force_limit`` is ignored with a warning (a
         note on ``/diagnostics``): the setpoint in use, or the running profile, holds.
         """
+        self._awake(now)
         if not math.isfinite(value):
             self.note(f'force_setpoint message {value!r} ignored: not finite (holding '
                       f'{self.setpoint:g} N)')
@@ -199,14 +210,10 @@ class ControlLoop:
 
     # -- inputs --------------------------------------------------------------------------
 
-    def _sampled(self, stamp: int, now: float) -> float:
-        # Real time: a sample is as old as its stamp says (same clock as now); lockstep: the
-        # wall time it arrived.
-        return now if self.lockstep else stamp * 1e-9
-
     def on_force(self, stamp: int, force: float, now: float) -> list[Answer]:
         """Take the ``force`` (N) of the sample stamped ``stamp`` (ns), received at ``now``."""
-        answers = self._observe('force', force, self._sampled(stamp, now))
+        self._awake(now)
+        answers = self._observe('force', force, stamp, now)
         arrival = self.book.put('force', stamp, force)
         if arrival is Arrival.ANSWERED and self.last is not None:
             # The plant re-sent the step: the same answer, or the safe one if latched since.
@@ -227,18 +234,18 @@ class ControlLoop:
         ``applied`` (N): the effort the stage reports it applies from this sample on (NaN:
         none; :meth:`piezo_force_control.zoh.EffortDelay.applies_next`).
         """
-        sampled = self._sampled(stamp, now)
-        answers = self._observe('position', position, sampled)
+        self._awake(now)
+        answers = self._observe('position', position, stamp, now)
         if self.velocity_measured:
-            answers += self._observe('velocity', velocity, sampled)
+            answers += self._observe('velocity', velocity, stamp, now)
         self.book.put('state', stamp, (position, velocity, applied))
         return answers + self._try(now)
 
     def on_terms(self, stamp: int, terms: EstimateTerms, now: float) -> list[Answer]:
         """Take the observer's terms computed from the step stamped ``stamp`` (ns)."""
+        self._awake(now)
         finite = math.isfinite(terms.offset) and math.isfinite(terms.velocity_gain)
-        answers = self._observe(ESTIMATE, terms.offset if finite else math.nan,
-                                self._sampled(stamp, now))
+        answers = self._observe(ESTIMATE, terms.offset if finite else math.nan, stamp, now)
         answered = self.book.answered
         if answered is None or stamp >= answered:
             self._terms[stamp] = terms
@@ -250,8 +257,28 @@ class ControlLoop:
                 del self._terms[old]
         return answers + self._try(now)
 
-    def _observe(self, name: str, value: float, sampled: float) -> list[Answer]:
-        if self.safety.observe(name, value, sampled) is not None:
+    def _awake(self, now: float) -> None:
+        if self.lockstep:
+            return
+        if self._called is not None and now - self._called > 2.0 * self._tick():
+            self._woke = now  # this process itself did not run in between
+        self._called = now
+
+    def _tick(self) -> float:
+        return watchdog_tick(self.safety.config.watchdog_timeout)
+
+    def judging(self, now: float) -> bool:
+        """
+        Return whether the watchdog judges silence at ``now`` (s).
+
+        Always in lockstep. In real time not for half a watchdog tick (s) after the loop
+        resumes from a gap of its own of more than two ticks between calls: the inputs queued
+        during it are taken first, so a stall of this process is not read as theirs.
+        """
+        return self.lockstep or now - self._woke >= 0.5 * self._tick()
+
+    def _observe(self, name: str, value: float, stamp: int, now: float) -> list[Answer]:
+        if self.safety.observe(name, value, now, stamp) is not None:
             return self._tripped(self.safety.reason)
         return []
 
@@ -343,7 +370,7 @@ class ControlLoop:
         if not safety.latched and not self.lockstep and (terms is None or not safety.armed):
             # Real-time start-up: no control before every input has arrived once.
             return [self._send(stamp, self._hold(), 0.0)]
-        if not safety.latched and safety.check_step(now) is not None:
+        if not safety.latched and safety.check_step(now, self.judging(now)) is not None:
             self._notify('error', self._latched_text())
         if safety.latched or state is None:
             return [self._send(stamp, self._hold(), 0.0)]
@@ -422,7 +449,8 @@ class ControlLoop:
 
     def on_tick(self, now: float) -> list[Answer]:
         """Check the watchdog at ``now`` (s); answer a step waiting for a dead input."""
-        if self.safety.check_watchdog(now) is not None:
+        self._awake(now)
+        if self.judging(now) and self.safety.check_watchdog(now) is not None:
             answers = self._tripped(self.safety.reason)
             return answers + (self._try(now) if self.lockstep else [])
         if self.lockstep and self.safety.latched:
