@@ -1,108 +1,122 @@
 """
-Print how the real-time loop's imperfections cost each controller, offline (not a test).
+Print how real-time imperfections cost each controller, on the offline twin (not a test).
 
-    python benchmarks/bench_realtime_offline.py [--rate 1000] [--delay 1] [--scenario ...]
+    python benchmarks/bench_realtime_offline.py [--duration 2] [--out docs/realtime_twin.md]
 
-The nodes' own loop objects (``ControlLoop``, ``ObserverLoop``, real time: ``lockstep``
-false) and the plant's real command gate (``DelayedCommand``, ``transport_delay`` D), with
-two imperfections the nodes show, drawn at random with a fixed seed:
+The twin (``piezo_sim.twin``) runs the nodes' own objects (command gate, effort report,
+real-time loops) with ``config/realtime.yaml`` (1 kHz, ``transport_delay`` 1, the default
+mode and PI with the gains ``tune(1000, 1)`` finds) on seeded timing models:
 
-* misses: the answer to a sample is not in at its tick (probability ``p``): the gate holds the
-  last command, and the plant reports what it applies (``joint_states`` effort) unless
-  ``--no-report``;
-* late terms: the observer's terms of a step reach the controller only after its next sample
-  (probability ``q``): the controller holds the newest estimate.
+* the issue's conditions at 20 Hz: nominal, a sensor answering 1 and 2 periods late (delay
+  D + 1, D + 2 that the design does not know), 40 % misses, 70 % late observer terms, stalls
+  of the control processes of 20 ms once a second; RMS error after the transient, the peak
+  contact force and faults, and the default mode's RMS over PI's;
+* the four paper scenarios at nominal timing: faults;
+* the default mode's margins, each imperfection alone: the largest sensor delay, miss rate
+  and stall length (of the grids printed) that run 2 s with no fault.
 
-Prints the 20 Hz RMS and largest force error after the transient, the peak contact force of
-the whole run and the faults latched, for ``proposed_discrete`` and PI (re-tuned by
-``tune(rate, delay)``) over a grid of p and q. The miss and lateness rates measured through
-the nodes are in the README ("Real sensors, real rates").
+With ``--out`` the tables are also written to that markdown file (the README links it).
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+from pathlib import Path
+import sys
 
 import numpy as np
-from piezo_force_control.delayed_command import DelayedCommand
 from piezo_force_control.evaluation.metrics import compute_metrics
-from piezo_force_control.evaluation.trace import Trace
-from piezo_sim.rate_sweep import mode_overrides, pi_overrides
-from piezo_sim.runner import load_system_params, merge_overrides, System
+from piezo_sim.runner import SCENARIOS
+from piezo_sim.twin import run_realtime, Timing
 
-EPOCH_NS = 1_700_000_000 * 1_000_000_000
+CONDITIONS = (
+    ('nominal', Timing(), 0),
+    ('sensor delay +1 period (D + 1)', Timing(), 1),
+    ('sensor delay +2 periods (D + 2)', Timing(), 2),
+    ('40 % misses', Timing(misses=0.4), 0),
+    ('70 % late observer terms', Timing(late_terms=0.7), 0),
+    ('20 ms stalls once a second', Timing(stall=0.02, stall_every=1.0), 0),
+)
+"""(label, timing, sensor delay in periods) of the issue's conditions."""
 
-
-def run(mode: str, rate: float, delay: int, misses: float, late: float, report: bool = True,
-        scenario: str = 'disturbance_20hz', duration: float = 2.0, seed: int = 1,
-        pi: dict | None = None) -> tuple[Trace, int]:
-    """Return the trace of one run and the faults its controller latched."""
-    rng = np.random.default_rng(seed)
-    realtime = {node: {'lockstep': False} for node in ('force_controller',
-                                                       'disturbance_observer')}
-    overrides = merge_overrides(mode_overrides(mode, rate, delay, pi or {}), realtime)
-    system = System.from_params(load_system_params(scenario, mode, (), overrides))
-    plant, observer, controller = system.plant, system.observer_loop, system.control_loop
-    period_ns = int(round(system.period * 1e9))
-    gate = DelayedCommand(delay, plant.voltage, math.inf)
-    steps = int(round(duration / system.period))
-    rows = np.empty((steps, 10))
-    late_terms: list = []
-    for k in range(steps):
-        stamp = EPOCH_NS + k * period_ns
-        now = stamp * 1e-9
-        decision = gate.tick(now, now)  # the voltage of [t_k, t_k+1], before sample k goes
-        sample = plant.sample()
-        applied = decision.effort if report else math.nan
-        observer.on_force(stamp, sample.force)
-        observer.on_state(stamp, sample.measured_position, sample.measured_velocity, applied)
-        answers = controller.on_force(stamp, sample.force, now)
-        answers += controller.on_state(stamp, sample.measured_position,
-                                       sample.measured_velocity, now, applied)
-        answer = answers[-1]
-        for terms_stamp, terms in late_terms:
-            controller.on_terms(terms_stamp, terms, now)
-        late_terms = []
-        for terms_stamp, terms in observer.on_command(stamp, answer.command.effort):
-            if rng.random() < late:
-                late_terms.append((terms_stamp, terms))
-            else:
-                controller.on_terms(terms_stamp, terms, now)
-        if rng.random() >= misses:
-            gate.offer(now, answer.command.voltage, now, answer.command.effort)
-        rows[k] = (sample.time, controller.setpoint, sample.force, sample.contact_force,
-                   sample.position, sample.velocity, sample.disturbance, answer.estimate,
-                   answer.command.effort, answer.command.voltage)
-        plant.step(decision.voltage)
-    return Trace(*rows.T), controller.safety.faults
+MISS_GRID = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+STALL_GRID = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)  # s
+DELAY_GRID = (1, 2, 3)  # periods
 
 
-def main() -> None:
-    """Print the grid."""
+def measure(mode: str | None, timing: Timing, sensor_delay: int, scenario: str,
+            duration: float) -> dict:
+    """Return RMS and peak force (mN) and the faults of one twin run."""
+    run = run_realtime(scenario, mode, duration, timing, sensor_delay=sensor_delay)
+    metrics = compute_metrics(run.trace)
+    return {'mode': run.trace.meta['controller'], 'rms': metrics.rms_force_error_N * 1e3,
+            'peak': float(np.max(run.trace.contact_force)) * 1e3, 'faults': run.faults,
+            'fault': run.fault, 'missed': run.gate.get('missed', 0)}
+
+
+def _holds(result: dict) -> bool:
+    return result['faults'] == 0
+
+
+def margin(label: str, values, make, duration: float) -> str:
+    """Return the largest value of ``values`` whose run (``make(value)``) holds, as text."""
+    held = None
+    for value in values:
+        timing, delay = make(value)
+        if not _holds(measure(None, timing, delay, 'disturbance_20hz', duration)):
+            break
+        held = value
+    return f'{label}: ' + ('none of the grid' if held is None else f'{held:g}')
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print (and write) the tables."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--rate', type=float, default=1000.0, help='control rate (Hz)')
-    parser.add_argument('--delay', type=int, default=1, help='transport_delay (periods)')
-    parser.add_argument('--scenario', default='disturbance_20hz')
-    parser.add_argument('--no-report', action='store_true',
-                        help='the plant does not report the effort it applies')
-    args = parser.parse_args()
-    pi = pi_overrides(args.rate, args.delay)
-    print(f'{args.scenario}, {args.rate:g} Hz, transport_delay {args.delay}, report '
-          f'{not args.no_report}')
-    print('| mode | misses p | late terms q | RMS (mN) | max after transient (mN) | peak F (mN) '
-          '| faults |')
-    print('| --- | --- | --- | --- | --- | --- | --- |')
-    for mode in ('proposed_discrete', 'pi'):
-        for misses, late in ((0.0, 0.0), (0.15, 0.0), (0.4, 0.0), (0.15, 0.3), (0.15, 0.7)):
-            trace, faults = run(mode, args.rate, args.delay, misses, late,
-                                not args.no_report, args.scenario,
-                                pi=pi if mode == 'pi' else None)
-            metrics = compute_metrics(trace)
-            print(f'| {mode} | {misses:g} | {late:g} | {metrics.rms_force_error_N * 1e3:.3f} | '
-                  f'{metrics.max_force_error_N * 1e3:.2f} | '
-                  f'{np.max(trace.contact_force) * 1e3:.1f} | {faults} |', flush=True)
+    parser.add_argument('--duration', type=float, default=2.0, help='run length (s)')
+    parser.add_argument('--out', help='also write the tables to this markdown file')
+    args = parser.parse_args(argv)
+    lines = ['Offline twin of the real-time path (`python benchmarks/bench_realtime_offline.py'
+             f' --duration {args.duration:g}`): `config/realtime.yaml` (1 kHz, '
+             '`transport_delay` 1), realistic sensors, 20 Hz disturbance, mN after the '
+             'transient; PI with the gains `tune(1000, 1)` finds.', '',
+             '| condition | default mode RMS | PI RMS | default / PI | default peak F | '
+             'PI peak F | faults (default, PI) |',
+             '| --- | --- | --- | --- | --- | --- | --- |']
+    default_mode = None
+    for label, timing, delay in CONDITIONS:
+        own = measure(None, timing, delay, 'disturbance_20hz', args.duration)
+        pi = measure('pi', timing, delay, 'disturbance_20hz', args.duration)
+        default_mode = own['mode']
+        ratio = own['rms'] / pi['rms'] if own['faults'] == 0 else float('nan')
+        lines.append(f'| {label} | {own["rms"]:.3f} | {pi["rms"]:.3f} | '
+                     + ('trips' if own['faults'] else f'{ratio:.2f}')
+                     + f' | {own["peak"]:.1f} | {pi["peak"]:.1f} | {own["faults"]}, '
+                     f'{pi["faults"]} |')
+        print(lines[-1], flush=True)
+    lines += ['', f'Default mode: `{default_mode}`. Paper scenarios at nominal timing:', '',
+              '| scenario | default RMS (mN) | faults |', '| --- | --- | --- |']
+    for scenario in SCENARIOS:
+        own = measure(None, Timing(), 0, scenario, args.duration)
+        lines.append(f'| {scenario} | {own["rms"]:.3f} | {own["faults"]} |')
+        print(lines[-1], flush=True)
+    lines += ['', 'Margins of the default mode (each imperfection alone, 20 Hz, no fault in '
+              f'{args.duration:g} s; largest value of the grid that holds):', '']
+    for text in (
+            margin('sensor delay (periods beyond the design D)', DELAY_GRID,
+                   lambda e: (Timing(), e), args.duration),
+            margin('miss probability', MISS_GRID, lambda p: (Timing(misses=p), 0),
+                   args.duration),
+            margin('stall once a second (s)', STALL_GRID,
+                   lambda s: (Timing(stall=s, stall_every=1.0), 0), args.duration)):
+        lines.append(f'- {text}')
+        print(lines[-1], flush=True)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text('# Real time on the offline twin\n\n' + '\n'.join(lines)
+                                  + '\n', encoding='utf-8')
+        print(f'wrote {args.out}', file=sys.stderr)
+    return 0
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())
