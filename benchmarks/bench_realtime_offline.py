@@ -12,8 +12,10 @@ mode and PI with the gains ``tune(1000, 1)`` finds) on seeded timing models:
   of the control processes of 20 ms once a second; RMS error after the transient, the peak
   contact force and faults, and the default mode's RMS over PI's;
 * the four paper scenarios at nominal timing: faults;
-* the default mode's margins, each imperfection alone: the largest sensor delay, miss rate
-  and stall length (of the grids printed) that run 2 s with no fault.
+* the default mode's margins without its model check (``fallback.*``), each imperfection
+  alone: the largest sensor delay, miss rate and stall length (of the grids printed) that
+  run 2 s with no fault; with the check, the law it ends with (the fallback, PI, where the
+  model failed).
 
 With ``--out`` the tables are also written to that markdown file (the README links it).
 """
@@ -44,12 +46,18 @@ STALL_GRID = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)  # s
 DELAY_GRID = (1, 2, 3)  # periods
 
 
+NO_CHECK = {'force_controller': {'fallback.mode': 'none'}}
+"""Overrides that turn the model check (``fallback.*``) off."""
+
+
 def measure(mode: str | None, timing: Timing, sensor_delay: int, scenario: str,
-            duration: float) -> dict:
-    """Return RMS and peak force (mN) and the faults of one twin run."""
-    run = run_realtime(scenario, mode, duration, timing, sensor_delay=sensor_delay)
+            duration: float, overrides: dict | None = None) -> dict:
+    """Return RMS and peak force (mN), the faults and the law at the end of one twin run."""
+    run = run_realtime(scenario, mode, duration, timing, sensor_delay=sensor_delay,
+                       overrides=overrides)
     metrics = compute_metrics(run.trace)
-    return {'mode': run.trace.meta['controller'], 'rms': metrics.rms_force_error_N * 1e3,
+    return {'mode': run.trace.meta['controller'], 'law': run.trace.meta['law'],
+            'rms': metrics.rms_force_error_N * 1e3,
             'peak': float(np.max(run.trace.contact_force)) * 1e3, 'faults': run.faults,
             'fault': run.fault, 'missed': run.gate.get('missed', 0)}
 
@@ -63,7 +71,8 @@ def margin(label: str, values, make, duration: float) -> str:
     held = None
     for value in values:
         timing, delay = make(value)
-        if not _holds(measure(None, timing, delay, 'disturbance_20hz', duration)):
+        result = measure(None, timing, delay, 'disturbance_20hz', duration, NO_CHECK)
+        if not _holds(result):
             break
         held = value
     return f'{label}: ' + ('none of the grid' if held is None else f'{held:g}')
@@ -79,16 +88,20 @@ def main(argv: list[str] | None = None) -> int:
              f' --duration {args.duration:g}`): `config/realtime.yaml` (1 kHz, '
              '`transport_delay` 1), realistic sensors, 20 Hz disturbance, mN after the '
              'transient; PI with the gains `tune(1000, 1)` finds.', '',
-             '| condition | default mode RMS | PI RMS | default / PI | default peak F | '
-             'PI peak F | faults (default, PI) |',
-             '| --- | --- | --- | --- | --- | --- | --- |']
+             '| condition | default mode RMS | its law at the end | without the model '
+             'check | PI RMS | default / PI | default peak F | PI peak F | faults (default, '
+             'PI) |',
+             '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     default_mode = None
     for label, timing, delay in CONDITIONS:
         own = measure(None, timing, delay, 'disturbance_20hz', args.duration)
+        bare = measure(None, timing, delay, 'disturbance_20hz', args.duration, NO_CHECK)
         pi = measure('pi', timing, delay, 'disturbance_20hz', args.duration)
         default_mode = own['mode']
         ratio = own['rms'] / pi['rms'] if own['faults'] == 0 else float('nan')
-        lines.append(f'| {label} | {own["rms"]:.3f} | {pi["rms"]:.3f} | '
+        lines.append(f'| {label} | {own["rms"]:.3f} | {own["law"]} | '
+                     + ('trips' if bare['faults'] else f'{bare["rms"]:.3f}')
+                     + f' | {pi["rms"]:.3f} | '
                      + ('trips' if own['faults'] else f'{ratio:.2f}')
                      + f' | {own["peak"]:.1f} | {pi["peak"]:.1f} | {own["faults"]}, '
                      f'{pi["faults"]} |')
@@ -99,8 +112,9 @@ def main(argv: list[str] | None = None) -> int:
         own = measure(None, Timing(), 0, scenario, args.duration)
         lines.append(f'| {scenario} | {own["rms"]:.3f} | {own["faults"]} |')
         print(lines[-1], flush=True)
-    lines += ['', 'Margins of the default mode (each imperfection alone, 20 Hz, no fault in '
-              f'{args.duration:g} s; largest value of the grid that holds):', '']
+    lines += ['', 'Margins of the default mode without the model check (each imperfection '
+              f'alone, 20 Hz, no fault in {args.duration:g} s; largest value of the grid that '
+              'holds):', '']
     for text in (
             margin('sensor delay (periods beyond the design D)', DELAY_GRID,
                    lambda e: (Timing(), e), args.duration),

@@ -38,6 +38,16 @@ force_controller:
     desired_damping: 100.0
     sliding_gain: 900.0
     switching_gain: 0.0
+    # The model check (piezo_force_control/fallback.py): the discrete form has no margin in a
+    # delay it does not know (a sensor a period late trips the force limit; PI holds), so
+    # when its disturbance estimate changes by more than 0.25 N RMS per period over 10
+    # periods (physical disturbances stay below 0.11 N on the twin, a failed model passes
+    # 0.25 N within about 20 ms of contact, tens of ms before the force limit) the loop
+    # hands over to PI, bumplessly, until mode is set again (DEVELOPERS.md).
+    fallback:
+      mode: pi
+      threshold: 0.25
+      window: 10
     adrc:  # the 10 kHz gains of adrc_tuned.yaml are invalid at 1 kHz (omega_c dt < 1)
       controller_bandwidth: 200.0
       observer_bandwidth: 1000.0

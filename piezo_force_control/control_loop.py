@@ -42,6 +42,7 @@ from typing import Any
 from piezo_force_control.contact import ContactConfig, ContactSupervisor
 from piezo_force_control.controllers import Command, ForceController
 from piezo_force_control.estimation import StateEstimator
+from piezo_force_control.fallback import ModelCheck
 from piezo_force_control.model import Measurement
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.observer_zoh import continue_terms
@@ -129,6 +130,8 @@ class ControlLoop:
         self.profile_start: int | None = None  # stamp (ns) of the profile's t = 0
         self.contact = ContactSupervisor(ContactConfig.from_params(values),
                                          self.controller.model)
+        self.model_check = ModelCheck.from_params(values)
+        self.fallback = ''  # while the fallback law runs: why the model check failed
         self.book = StepBook(SAMPLE)
         self.window = Window()
         self.notes: list[str] = []
@@ -154,6 +157,11 @@ class ControlLoop:
             self.trip(f'parameter set could not be applied: {error}', math.nan)
             return
         self.safety.apply(config)
+        if 'mode' in changed or any(name.startswith('fallback.') for name in changed):
+            self.model_check = ModelCheck.from_params(values)  # the mode set again: it leads
+            self.fallback = ''
+        elif self.fallback:
+            self.controller.mode = self.model_check.mode  # other parameters keep the fallback
         if any(name.startswith('profile.') for name in changed):
             self.profile = profile_from_params(values)  # validated: params.cross_check
             self.profile_start = None  # restarts at the next step
@@ -393,6 +401,8 @@ class ControlLoop:
             'contact_losses': str(contact.losses),
             'profile': 'off' if self.profile is None else (
                 'waiting' if self.profile_start is None else 'playing'),
+            'law': self.controller.mode,
+            'fallback': self.fallback or ('watching' if self.model_check.enabled else 'off'),
         }
 
     def approach(self) -> str:
@@ -404,6 +414,15 @@ class ControlLoop:
         if contact.update(measurement, dt):
             self.controller.hand_over()  # contact detected: the force law takes over
         law = contact.servo if contact.servo_active else None
+        check = self.model_check
+        if law is None and check.enabled and not self.fallback:
+            reason = check.update(estimate)
+            if reason is not None:  # the model failed: the fallback law takes over
+                mode = self.controller.mode
+                self.controller.mode = check.mode  # bumpless, from this step
+                self.fallback = reason
+                self.note(f'{reason}: {check.mode} takes over from {mode} until mode is set '
+                          'again')
         try:
             command = self.controller.step(measurement, self.setpoint, estimate, dt, law)
         except ValueError as error:  # the compensator refuses a non-finite effort

@@ -329,6 +329,7 @@ def simulate_realtime(system: System, schedule: Schedule, report: bool = True) -
     trace = Trace(*rows.T)
     safety = controller.safety
     trace.meta.update(faults=safety.faults, fault=safety.reason, source='twin',
+                      law=controller.controller.mode, fallback=controller.fallback,
                       gate=dict(gate.counters) if hasattr(gate, 'counters') else {})
     return TwinRun(trace, dict(trace.meta['gate']), commands, reasons, safety.faults,
                    safety.reason)

@@ -126,3 +126,25 @@ def test_continued_terms_are_the_observers_own():
         terms = continue_terms(terms.at(sample.velocity), terms.weight, zoh, sample,
                                sample.applied_effort)
         assert terms == expected
+
+
+def test_the_model_check_hands_a_failed_model_over_to_pi_and_leaves_a_sound_one_alone():
+    # A sensor one period late, unknown to the design: without the check the discrete form
+    # trips the force limit; with it (realtime.yaml) PI takes over before, bumplessly, and the
+    # run is the PI run's within 1 % of its RMS error (PI itself holds there).
+    off = {params.NODE_CONTROLLER: {'fallback.mode': 'none'}}
+    bare = run_realtime('disturbance_20hz', None, 1.0, sensor_delay=1, overrides=off)
+    checked = run_realtime('disturbance_20hz', None, 1.0, sensor_delay=1)
+    pi = run_realtime('disturbance_20hz', 'pi', 1.0, sensor_delay=1)
+    assert bare.faults == 1 and 'force_limit' in bare.fault
+    assert checked.faults == 0 and checked.trace.meta['law'] == 'pi'
+    assert 'model check' in checked.trace.meta['fallback']
+    rms = [compute_metrics(run.trace).rms_force_error_N for run in (checked, pi)]
+    assert abs(rms[0] - rms[1]) < 0.01 * rms[1], rms
+    # A sound model under misses and the disturbance: the check never fires, and the run is
+    # the unchecked one to the last digit.
+    timing = Timing(misses=0.4)
+    with_check = run_realtime('disturbance_20hz', None, DURATION, timing)
+    without = run_realtime('disturbance_20hz', None, DURATION, timing, overrides=off)
+    assert with_check.trace.meta['law'] == 'proposed_discrete'
+    np.testing.assert_array_equal(with_check.trace.effort, without.trace.effort)

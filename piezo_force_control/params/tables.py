@@ -149,6 +149,15 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        'with the loop); keep it above the plant\'s resend_timeout', low=0.0, low_open=True,
        high=3600.0),
     _p('slew_rate', 0.0, 'V/s', 'Largest slope of the voltage command (0: no limit)', low=0.0),
+    # Model check (piezo_force_control/fallback.py): a failed model hands over to a fallback.
+    _p('fallback.mode', 'none', '', 'Law the loop hands over to (bumpless) when the model '
+       'check fails, until mode or a fallback parameter is set again (none: no check)',
+       choices=('none',) + MODES),
+    _p('fallback.threshold', 0.25, 'N', 'Model check: RMS change of the disturbance estimate '
+       'per period, over fallback.window periods, above which the model counts as failed',
+       low=0.0, low_open=True),
+    _p('fallback.window', 10, 'periods', 'Model check: periods of that RMS', low=2,
+       high=100000),
     # Approach and contact supervision (piezo_force_control/contact.py).
     _p('contact.enabled', False, '', 'Approach at a limited speed, detect contact, hand over to '
        'the force law, re-approach after a contact loss, retract on command (false: the force '
