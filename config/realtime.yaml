@@ -29,13 +29,25 @@ disturbance_observer:
 force_controller:
   ros__parameters:
     mode: proposed_discrete
-    # 0.3 s: on this shared machine the observer's terms stalled 101-175 ms now and then
-    # (PI and proposed alike, mostly while the processes start), which the default 100
-    # periods latched as a stale-input fault; force_limit still latches on its own.
-    watchdog_periods: 300
+    # The default: an input is stale after no new message for max(100 periods, the
+    # watchdog_min_time floor 0.5 s) = 0.5 s, by receipt time. 300 periods were a workaround
+    # for the old rule, which aged a sample by its stamp, so late observer terms that kept
+    # coming counted as stopped; now lateness is no fault, and the floor, not the period
+    # count, is what rides through process stalls (force_limit still latches on its own).
+    watchdog_periods: 100
     desired_damping: 100.0
     sliding_gain: 900.0
     switching_gain: 0.0
+    # The model check (piezo_force_control/fallback.py): the discrete form has no margin in a
+    # delay it does not know (a sensor a period late trips the force limit; PI holds), so
+    # when its disturbance estimate changes by more than 0.25 N RMS per period over 10
+    # periods (physical disturbances stay below 0.11 N on the twin, a failed model passes
+    # 0.25 N within about 20 ms of contact, tens of ms before the force limit) the loop
+    # hands over to PI, bumplessly, until mode is set again (DEVELOPERS.md).
+    fallback:
+      mode: pi
+      threshold: 0.25
+      window: 10
     adrc:  # the 10 kHz gains of adrc_tuned.yaml are invalid at 1 kHz (omega_c dt < 1)
       controller_bandwidth: 200.0
       observer_bandwidth: 1000.0

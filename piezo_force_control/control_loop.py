@@ -11,8 +11,8 @@ One lockstep step k (stamps in ns, :mod:`piezo_force_control.protocol`):
 * the step needs ``force`` and ``joint_states`` stamped t_k, and the observer's
   :class:`~piezo_force_control.observer.EstimateTerms` stamped t_{k-1} (the step answered
   before; the first step after start-up needs none: ``d_hat = 0`` there);
-* a latched controller waits for the same inputs, except one older than the watchdog timeout
-  (a dead publisher): the safe voltage never waits for that;
+* a latched controller waits for the same inputs, except a stale one (a dead publisher: no
+  new value for longer than the watchdog timeout): the safe voltage never waits for that;
 * a re-sent step (force stamped with the step answered last) is answered again with the same
   command, or the safe one if a fault latched since; nothing is integrated twice; a re-sent
   step still waiting for its estimate gets the previous answer again (the observer may have
@@ -20,9 +20,16 @@ One lockstep step k (stamps in ns, :mod:`piezo_force_control.protocol`):
 * duplicates and late messages are dropped and counted.
 
 Real time: a step runs on every complete sample with the newest estimate terms; until every
-input has arrived once the controller answers with the safe voltage. The watchdog ages a
-sample by the clock that stamped it: the caller passes ``now`` on that clock (system time);
-in lockstep ``now`` is wall time (simulated time stops with the loop).
+input has arrived once the controller answers with the safe voltage.
+
+The watchdog (:class:`~piezo_force_control.safety.Watchdog`, the rule) judges whether each
+input keeps arriving: ``now``, in both modes, is the receipt time on the caller's monotonic
+wall clock (simulated time stops with a lockstep loop), and an input is stale when no value
+with a newer stamp has been received for longer than the timeout; how old a stamp is when it
+arrives does not count. In real time the loop also notes its own gaps: when two of its
+calls are more than two watchdog ticks apart (this process did not run), no input is found
+stale for half a tick after it resumes, so that the messages queued meanwhile are taken
+before their silence is judged (:meth:`ControlLoop.judging`).
 """
 
 from __future__ import annotations
@@ -35,12 +42,16 @@ from typing import Any
 from piezo_force_control.contact import ContactConfig, ContactSupervisor
 from piezo_force_control.controllers import Command, ForceController
 from piezo_force_control.estimation import StateEstimator
+from piezo_force_control.fallback import ModelCheck
 from piezo_force_control.model import Measurement
 from piezo_force_control.observer import EstimateTerms
+from piezo_force_control.observer_zoh import continue_terms
 from piezo_force_control.profiles import from_params as profile_from_params
 from piezo_force_control.profiles import Profile
 from piezo_force_control.protocol import Arrival, StepBook
-from piezo_force_control.safety import SafetyConfig, SafetySupervisor, SETPOINT, WATCHED
+from piezo_force_control.safety import (SafetyConfig, SafetySupervisor, SETPOINT, watchdog_tick,
+                                        WATCHED)
+from piezo_force_control.zoh import ZohDesign
 
 SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
@@ -119,6 +130,8 @@ class ControlLoop:
         self.profile_start: int | None = None  # stamp (ns) of the profile's t = 0
         self.contact = ContactSupervisor(ContactConfig.from_params(values),
                                          self.controller.model)
+        self.model_check = ModelCheck.from_params(values)
+        self.fallback = ''  # while the fallback law runs: why the model check failed
         self.book = StepBook(SAMPLE)
         self.window = Window()
         self.notes: list[str] = []
@@ -126,8 +139,12 @@ class ControlLoop:
         self._terms: dict[int, EstimateTerms] = {}
         self._newest_terms: EstimateTerms | None = None
         self._newest_stamp = -1  # ns: the step the newest terms integrated
-        self._after: dict[int, float] = {}  # real time: answered stamp -> v_hat of the next
+        # real time: answered stamp -> (stamp, estimates) of the sample after it
+        self._after: dict[int, tuple[int, Measurement]] = {}
+        self._zoh = ZohDesign(self.controller.model, self.period)  # to continue late terms
         self._notify = notify or (lambda level, text: None)
+        self._called: float | None = None  # real time: wall time (s) of the latest call
+        self._woke = -math.inf  # real time: when this loop last resumed after its own gap
 
     # -- parameters and setpoint ---------------------------------------------------------
 
@@ -140,9 +157,16 @@ class ControlLoop:
             self.trip(f'parameter set could not be applied: {error}', math.nan)
             return
         self.safety.apply(config)
+        if 'mode' in changed or any(name.startswith('fallback.') for name in changed):
+            self.model_check = ModelCheck.from_params(values)  # the mode set again: it leads
+            self.fallback = ''
+        elif self.fallback:
+            self.controller.mode = self.model_check.mode  # other parameters keep the fallback
         if any(name.startswith('profile.') for name in changed):
             self.profile = profile_from_params(values)  # validated: params.cross_check
             self.profile_start = None  # restarts at the next step
+        if any(name.startswith('model.') for name in changed):
+            self._zoh = ZohDesign(self.controller.model, self.period)
         if any(name.startswith(('contact.', 'model.')) for name in changed):
             self.contact = ContactSupervisor(ContactConfig.from_params(values),
                                              self.controller.model)
@@ -160,6 +184,7 @@ class ControlLoop:
         A non-finite value or one not below ``force_limit`` is ignored with a warning (a
         note on ``/diagnostics``): the setpoint in use, or the running profile, holds.
         """
+        self._awake(now)
         if not math.isfinite(value):
             self.note(f'force_setpoint message {value!r} ignored: not finite (holding '
                       f'{self.setpoint:g} N)')
@@ -193,14 +218,10 @@ class ControlLoop:
 
     # -- inputs --------------------------------------------------------------------------
 
-    def _sampled(self, stamp: int, now: float) -> float:
-        # Real time: a sample is as old as its stamp says (same clock as now); lockstep: the
-        # wall time it arrived.
-        return now if self.lockstep else stamp * 1e-9
-
     def on_force(self, stamp: int, force: float, now: float) -> list[Answer]:
         """Take the ``force`` (N) of the sample stamped ``stamp`` (ns), received at ``now``."""
-        answers = self._observe('force', force, self._sampled(stamp, now))
+        self._awake(now)
+        answers = self._observe('force', force, stamp, now)
         arrival = self.book.put('force', stamp, force)
         if arrival is Arrival.ANSWERED and self.last is not None:
             # The plant re-sent the step: the same answer, or the safe one if latched since.
@@ -221,18 +242,18 @@ class ControlLoop:
         ``applied`` (N): the effort the stage reports it applies from this sample on (NaN:
         none; :meth:`piezo_force_control.zoh.EffortDelay.applies_next`).
         """
-        sampled = self._sampled(stamp, now)
-        answers = self._observe('position', position, sampled)
+        self._awake(now)
+        answers = self._observe('position', position, stamp, now)
         if self.velocity_measured:
-            answers += self._observe('velocity', velocity, sampled)
+            answers += self._observe('velocity', velocity, stamp, now)
         self.book.put('state', stamp, (position, velocity, applied))
         return answers + self._try(now)
 
     def on_terms(self, stamp: int, terms: EstimateTerms, now: float) -> list[Answer]:
         """Take the observer's terms computed from the step stamped ``stamp`` (ns)."""
+        self._awake(now)
         finite = math.isfinite(terms.offset) and math.isfinite(terms.velocity_gain)
-        answers = self._observe(ESTIMATE, terms.offset if finite else math.nan,
-                                self._sampled(stamp, now))
+        answers = self._observe(ESTIMATE, terms.offset if finite else math.nan, stamp, now)
         answered = self.book.answered
         if answered is None or stamp >= answered:
             self._terms[stamp] = terms
@@ -244,8 +265,28 @@ class ControlLoop:
                 del self._terms[old]
         return answers + self._try(now)
 
-    def _observe(self, name: str, value: float, sampled: float) -> list[Answer]:
-        if self.safety.observe(name, value, sampled) is not None:
+    def _awake(self, now: float) -> None:
+        if self.lockstep:
+            return
+        if self._called is not None and now - self._called > 2.0 * self._tick():
+            self._woke = now  # this process itself did not run in between
+        self._called = now
+
+    def _tick(self) -> float:
+        return watchdog_tick(self.safety.config.watchdog_timeout)
+
+    def judging(self, now: float) -> bool:
+        """
+        Return whether the watchdog judges silence at ``now`` (s).
+
+        Always in lockstep. In real time not for half a watchdog tick (s) after the loop
+        resumes from a gap of its own of more than two ticks between calls: the inputs queued
+        during it are taken first, so a stall of this process is not read as theirs.
+        """
+        return self.lockstep or now - self._woke >= 0.5 * self._tick()
+
+    def _observe(self, name: str, value: float, stamp: int, now: float) -> list[Answer]:
+        if self.safety.observe(name, value, now, stamp) is not None:
             return self._tripped(self.safety.reason)
         return []
 
@@ -275,8 +316,6 @@ class ControlLoop:
                 return []  # this step's estimate is still on its way
         else:
             terms = None if previous is None else self._terms.get(previous)
-            if terms is None:
-                terms = self._held_terms()
         inputs = self.book.take(stamp)
         for old in [s for s in self._terms if s < stamp]:
             del self._terms[old]
@@ -292,29 +331,45 @@ class ControlLoop:
                                         state[1], applied)
             self._last_force = inputs['force']
             if not self.lockstep and previous is not None:
-                self._after[previous] = state[1]
+                self._after[previous] = (stamp, Measurement(*state, inputs['force'], applied))
                 if len(self._after) > HELD_VELOCITIES:  # no terms for that long: bounded
                     del self._after[next(iter(self._after))]
         else:
             applied = math.nan
+        if terms is None and not self.lockstep:
+            terms = self._held_terms()  # with this sample's estimates known
         answers = self._step(stamp, inputs['force'], state, terms, dt, now, applied)
         self._last_effort = answers[0].command.effort
         return answers
 
     def _held_terms(self) -> EstimateTerms | None:
         """
-        Real time, the terms of the step before not in yet: the newest estimate, held.
+        Real time, the terms of the step before not in yet: continued, or the newest held.
 
         Terms stamped t_j give ``d_hat[j+1] = offset + gain v_hat[j+1]``, affine in the
         velocity of the sample after j only; evaluated at a later sample's velocity they
-        would add ``gain (v_hat[k] - v_hat[j+1])`` (``gain ~ L m``-sized: large). So the
-        estimate at j + 1 is held (its velocity is the one this loop estimated then).
+        would add ``gain (v_hat[k] - v_hat[j+1])`` (``gain ~ L m``-sized: large). Terms of the
+        ZOH observer (a finite ``weight``) are continued over the samples since, with the
+        efforts the stage reported applying (:func:`~.observer_zoh.continue_terms`, the
+        observer's own recursion on the same estimates: the terms the observer will send);
+        otherwise, or where a sample carries no report, the estimate at j + 1 is held.
         """
         newest = self._newest_terms
-        velocity = self._after.get(self._newest_stamp)
-        if newest is None or velocity is None:
+        after = self._after.get(self._newest_stamp)
+        if newest is None or after is None:
             return newest
-        return EstimateTerms(newest.at(velocity), 0.0)
+        terms = newest
+        zoh = self._zoh.at(self.period)
+        while True:
+            stamp, sample = after
+            estimate = terms.at(sample.velocity)
+            following = self._after.get(stamp)
+            if following is None:  # sample is this step's: terms hold d_hat at it
+                return terms
+            if not (math.isfinite(terms.weight) and math.isfinite(sample.applied_effort)):
+                return EstimateTerms(estimate, 0.0, 0.0)  # cannot continue: hold d_hat
+            terms = continue_terms(estimate, terms.weight, zoh, sample, sample.applied_effort)
+            after = following
 
     def _step(self, stamp: int, force: float, state: tuple[float, float] | None,
               terms: EstimateTerms | None, dt: float, now: float,
@@ -323,7 +378,7 @@ class ControlLoop:
         if not safety.latched and not self.lockstep and (terms is None or not safety.armed):
             # Real-time start-up: no control before every input has arrived once.
             return [self._send(stamp, self._hold(), 0.0)]
-        if not safety.latched and safety.check_step(now) is not None:
+        if not safety.latched and safety.check_step(now, self.judging(now)) is not None:
             self._notify('error', self._latched_text())
         if safety.latched or state is None:
             return [self._send(stamp, self._hold(), 0.0)]
@@ -346,6 +401,8 @@ class ControlLoop:
             'contact_losses': str(contact.losses),
             'profile': 'off' if self.profile is None else (
                 'waiting' if self.profile_start is None else 'playing'),
+            'law': self.controller.mode,
+            'fallback': self.fallback or ('watching' if self.model_check.enabled else 'off'),
         }
 
     def approach(self) -> str:
@@ -357,6 +414,15 @@ class ControlLoop:
         if contact.update(measurement, dt):
             self.controller.hand_over()  # contact detected: the force law takes over
         law = contact.servo if contact.servo_active else None
+        check = self.model_check
+        if law is None and check.enabled and not self.fallback:
+            reason = check.update(estimate)
+            if reason is not None:  # the model failed: the fallback law takes over
+                mode = self.controller.mode
+                self.controller.mode = check.mode  # bumpless, from this step
+                self.fallback = reason
+                self.note(f'{reason}: {check.mode} takes over from {mode} until mode is set '
+                          'again')
         try:
             command = self.controller.step(measurement, self.setpoint, estimate, dt, law)
         except ValueError as error:  # the compensator refuses a non-finite effort
@@ -402,7 +468,8 @@ class ControlLoop:
 
     def on_tick(self, now: float) -> list[Answer]:
         """Check the watchdog at ``now`` (s); answer a step waiting for a dead input."""
-        if self.safety.check_watchdog(now) is not None:
+        self._awake(now)
+        if self.judging(now) and self.safety.check_watchdog(now) is not None:
             answers = self._tripped(self.safety.reason)
             return answers + (self._try(now) if self.lockstep else [])
         if self.lockstep and self.safety.latched:

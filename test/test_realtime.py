@@ -186,7 +186,8 @@ def test_a_plant_started_with_fifo_and_gc_freeze_runs_its_real_time_loop(tmp_pat
     pytest.importorskip('rclpy')
     from ros_helpers import Probe
     extra = ['lockstep:=false', f'control_rate:={RATE!r}', 'transport_delay:=1',
-             'use_sim_time:=false', 'realtime_priority:=10', 'gc_freeze:=true']
+             'use_sim_time:=false', 'realtime_priority:=10', 'gc_freeze:=true',
+             'startup_subscribers:=1']  # the probe: force, joint_states and command
     log_path = tmp_path / 'plant_sim.log'
     with open(log_path, 'w', encoding='utf-8') as log:
         plant = subprocess.Popen(
