@@ -127,6 +127,18 @@ def _end_of_run(plant_log: Path) -> float:
     return math.inf
 
 
+def resolved_mode(files: Sequence[str], overrides: Sequence[str] = ()) -> str:
+    """
+    Return the control law ``force_controller`` runs with these params files and ``-p``s.
+
+    As ROS resolves it: the controller's default, then each file in order (its ``/**`` and
+    ``force_controller`` sections), then a ``mode:=...`` among ``overrides``.
+    """
+    chosen = [item.split(':=', 1)[1] for item in overrides if item.startswith('mode:=')]
+    return str(params.load_params(params.NODE_CONTROLLER, files,
+                                  {'mode': chosen[-1]} if chosen else None)['mode'])
+
+
 def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> list[str]:
     """Return the command line that starts ``node`` with params files and ``-p`` arguments."""
     command = [sys.executable, '-m', NODES[node], '--ros-args']
@@ -202,7 +214,6 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     }
     if bag is not None:
         per_node[params.NODE_RECORDER] = [f'bag_path:={bag}', f'scenario:={scenario}',
-                                          f'controller:={mode or "pi"}',
                                           'wait_for_controller:=true']
         per_node[params.NODE_PLANT] += ['startup_subscribers:=3']
         if not realtime:  # flow control: lockstep waits for the recorder; real time cannot
@@ -217,6 +228,9 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
             per_node[params.NODE_RECORDER] += ['scenario:=excite', 'controller:=excite']
     for node, assignments in (overrides or {}).items():
         per_node.setdefault(node, []).extend(assignments)
+    if bag is not None and not excite:  # the recorder notes the law the params files give
+        per_node[params.NODE_RECORDER].insert(2, 'controller:=' + resolved_mode(
+            files, per_node[params.NODE_CONTROLLER]))
     order = [n for n in (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,
                          params.NODE_EXCITE, params.NODE_PLANT) if n in per_node]
     result = Result(expect_fault=expect_fault)

@@ -114,10 +114,12 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
     if bag is not None:
         per_node[params.NODE_RECORDER] = [
             f'bag_path:={bag}', f'scenario:={scenario}',
-            *([] if mode is None else [f'controller:={mode}']),  # else noted from the controller
             'wait_for_controller:=true', f'topics:={_yaml_list(bag_topics())}']
     for node, assignments in (overrides or {}).items():
         per_node.setdefault(node, []).extend(assignments)
+    if bag is not None:  # the label; the recorder also notes the mode the controller reports
+        per_node[params.NODE_RECORDER].insert(2, 'controller:=' + bringup.resolved_mode(
+            files, per_node[params.NODE_CONTROLLER]))
     result = bringup.Result(expect_fault=expect_fault)
     procs: dict[str, subprocess.Popen] = {}
     outs = []

@@ -46,7 +46,8 @@ def synthetic_signals() -> dict:
 
 def write_bag(path: Path, signals: dict, ground_truth: bool = True, setpoint_at=(0.0,),
               custom: dict | None = None, storage=StoragePlugin.MCAP, skip_every: dict = None,
-              duplicate_step: int | None = None, logged_late: dict | None = None) -> Path:
+              duplicate_step: int | None = None, logged_late: dict | None = None,
+              origin_ns: int = 0) -> Path:
     """
     Write a bag of the system's stamped topics with rosbags alone (independent of write_trace).
 
@@ -55,6 +56,7 @@ def write_bag(path: Path, signals: dict, ground_truth: bool = True, setpoint_at=
     ``duplicate_step``: every message of that step is written twice (the plant's re-send).
     ``logged_late[topic] = n``: that topic's messages are logged n steps after their stamp
     (a subscriber that got them late: the bag's time order is not the steps' order).
+    ``origin_ns``: added to every stamp (a wall-clock run: system time of its first sample).
     """
     types = STORE.types
     Float64, Time = types['std_msgs/msg/Float64'], types['builtin_interfaces/msg/Time']
@@ -65,7 +67,7 @@ def write_bag(path: Path, signals: dict, ground_truth: bool = True, setpoint_at=
     Vector3Stamped = types['geometry_msgs/msg/Vector3Stamped']
 
     def header(k: int) -> object:
-        ns = int(round(signals['time'][k] * 1e9))
+        ns = origin_ns + int(round(signals['time'][k] * 1e9))
         return Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id='tip')
 
     def wrench(k: int, name: str) -> object:
@@ -98,14 +100,14 @@ def write_bag(path: Path, signals: dict, ground_truth: bool = True, setpoint_at=
                                      typestore=STORE)
     connections = {topic: writer.add_connection('/' + topic.name, topic.type, typestore=STORE)
                    for topic in messages}
-    steps = list(range(N))
+    steps = list(range(len(signals['time'])))
     if duplicate_step is not None:
         steps.insert(duplicate_step, duplicate_step)
     period_ns = int(round(1e9 / RATE))
     for k in steps:
-        ns = int(round(signals['time'][k] * 1e9))
+        ns = origin_ns + int(round(signals['time'][k] * 1e9))
         for at in setpoint_at:
-            if ns == int(round(at * 1e9)):
+            if ns == origin_ns + int(round(at * 1e9)):
                 writer.write(setpoint, ns, STORE.serialize_cdr(
                     Float64(data=SETPOINT), Float64.__msgtype__))
         for topic, connection in connections.items():
@@ -159,6 +161,93 @@ def test_bag_without_ground_truth_gives_none(tmp_path):
     measured = signals['force'][1000:2000] - SETPOINT
     assert rec['rms_force_error_N'] == pytest.approx(np.sqrt(np.mean(measured ** 2)), rel=1e-9)
     assert (out / 'nominal_pi.png').read_bytes()[:8] == PNG
+
+
+EPOCH_NS = 1_797_765_854_123_456_789
+"""A system-clock stamp (ns) of a real-time run's first sample (late 2026)."""
+STEP_AT, STEP = 2.5, 1e-4
+"""The long synthetic run's contact force steps up by STEP (N) at STEP_AT (s)."""
+
+
+def long_signals(seconds: float = 3.0) -> dict:
+    """Return the synthetic run lengthened to ``seconds`` with a force step at STEP_AT."""
+    signals = synthetic_signals()
+    n = int(round(seconds * RATE))
+    t = np.arange(n) / RATE
+    contact = np.where(t < CONTACT_AT, 0.0, SETPOINT + AMPLITUDE * np.sin(2 * np.pi * 10 * t))
+    contact += np.where(t >= STEP_AT, STEP, 0.0)
+    out = {name: np.resize(values, n) for name, values in signals.items()}
+    out.update(time=t, contact_force=contact, force=contact + 1e-5 * np.cos(2 * np.pi * 50 * t),
+               voltage=np.full(n, 20.0))
+    return out
+
+
+@pytest.mark.parametrize('noted', [True, False])
+def test_a_wall_clock_bag_counts_from_its_first_sample_and_its_window_runs_to_the_end(
+        tmp_path, noted):
+    signals = long_signals()
+    bag = write_bag(tmp_path / 'bag', signals, origin_ns=EPOCH_NS,
+                    custom={'clock': 'system'} if noted else None)
+    trace = bagio.read_trace(bag)
+    assert trace.meta['clock'] == 'system'  # noted by bag_recorder, or told by the stamps
+    assert trace.meta['time_origin_s'] == EPOCH_NS / 1e9
+    assert trace.time[0] == 0.0 and trace.time[-1] == pytest.approx(2.999, abs=1e-12)
+    out = tmp_path / 'out'
+    assert cli.main([str(bag), '--out', str(out), '--no-figures']) == 0
+    rec = _record(out)
+    assert rec['clock'] == 'system' and rec['force_source'] == 'ground_truth'
+    assert rec['steady_window_s'] == [1.0, pytest.approx(3.0, abs=1e-12)]
+    # Over [1, 3) s: A sin(2 pi 10 t) (20 whole periods) plus STEP over the last quarter of
+    # the window: mean STEP / 4, mean square A^2 / 2 + STEP^2 / 4 (the cross term is a sine
+    # over 5 whole periods: 0); the largest error is STEP + A (at t = 2.525 s).
+    assert rec['mean_force_error_N'] == pytest.approx(STEP / 4, rel=1e-9)
+    assert rec['rms_force_error_N'] == pytest.approx(
+        math.sqrt(AMPLITUDE ** 2 / 2 + STEP ** 2 / 4), rel=1e-9)
+    assert rec['max_force_error_N'] == pytest.approx(AMPLITUDE + STEP, rel=1e-9)
+    # Settling: the last sample outside 2 % of F_d is the last one before contact.
+    assert rec['settling_time_s'] == pytest.approx(CONTACT_AT, abs=1e-12)
+    # The same signals in sim time keep the paper's window [1, 2) s: the step is outside.
+    sim = write_bag(tmp_path / 'sim', signals)
+    sim_trace = bagio.read_trace(sim)
+    assert sim_trace.meta['clock'] == 'sim' and sim_trace.meta['time_origin_s'] == 0.0
+    assert compute_metrics(sim_trace).rms_force_error_N == pytest.approx(
+        AMPLITUDE / math.sqrt(2), rel=1e-9)
+
+
+def test_ground_truth_recorded_for_some_samples_is_judged_where_it_is(tmp_path):
+    signals = long_signals()
+    bag = write_bag(tmp_path / 'bag', signals, origin_ns=EPOCH_NS,
+                    skip_every={sim_topics.SIM_CONTACT_FORCE: 3, sim_topics.SIM_DISTURBANCE: 3})
+    rec = record(bagio.read_trace(bag))
+    assert rec['force_source'] == 'ground_truth'
+    t = signals['time']
+    have = (np.arange(t.size) % 3 == 0) & (t >= 1.0)
+    error = signals['contact_force'][have] - SETPOINT
+    assert rec['rms_force_error_N'] == pytest.approx(np.sqrt(np.mean(error ** 2)), rel=1e-12)
+    assert rec['max_force_error_N'] == pytest.approx(np.max(np.abs(error)), rel=1e-12)
+    assert rec['rms_disturbance_error_N'] == pytest.approx(ESTIMATE_OFFSET, rel=1e-9)
+
+
+def test_a_stage_bag_without_ground_truth_is_judged_on_the_measured_force(tmp_path, capsys):
+    signals = synthetic_signals()
+    bag = write_bag(tmp_path / 'bag', signals, ground_truth=False, origin_ns=EPOCH_NS,
+                    custom={'clock': 'system', 'controller': 'pi',
+                            'controller.mode': 'proposed_discrete'})
+    out = tmp_path / 'out'
+    assert cli.main([str(bag), '--out', str(out)]) == 0
+    rec = _record(out)
+    # The controller's own report of its mode wins over the recorder's label.
+    assert (rec['controller'], rec['controller_source']) == ('proposed_discrete',
+                                                             'force_controller')
+    assert rec['force_source'] == 'measured' and rec['steady_window_s'] == [1.0, 2.0]
+    # Over [1, 2) s the measured error is A sin(2 pi 10 t) + B cos(2 pi 50 t), B = 10 uN,
+    # both over whole periods: mean square (A^2 + B^2) / 2.
+    assert rec['rms_force_error_N'] == pytest.approx(math.sqrt((AMPLITUDE ** 2 + 1e-10) / 2),
+                                                     rel=1e-9)
+    assert rec['rms_disturbance_error_N'] is None
+    printed = capsys.readouterr().out
+    assert 'of the measured force over t in [1, 2) s' in printed
+    assert 'wall-clock runs, t from the first sample' in printed
 
 
 def test_setpoint_needed_before_first_message(tmp_path):
@@ -227,7 +316,9 @@ def test_bag_of_a_run_gives_the_runs_metrics(tmp_path):
     out = tmp_path / 'out'
     assert cli.main([str(bag), '--out', str(out), '--no-figures']) == 0
     rec = _record(out)
-    expected = record(trace, bag=str(bag))
+    # The bag adds what a trace of the offline runner does not carry: its clock, and that
+    # the controller's name came from the metadata write_trace wrote.
+    expected = record(trace, bag=str(bag), clock='sim', controller_source='metadata')
     assert rec.keys() == expected.keys()
     for key, value in expected.items():
         assert rec[key] == (pytest.approx(value, rel=1e-12) if isinstance(value, float)

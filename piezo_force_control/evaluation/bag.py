@@ -11,7 +11,9 @@ typestore, so this works on a machine without ROS.
   simulator's ground truth (``sim/joint_states``) where the bag has it, else what the
   stage measured (``joint_states``), as the offline runner's trace holds them. A step the
   plant sent twice (same stamp) is kept once; a sample without a message of a topic gives
-  NaN there.
+  NaN there. Times count from the run's first sample: a sim-time bag's stamps already do
+  (sim time starts with the run), a wall-clock bag's (real time, a stage: stamps are system
+  time) are taken relative to its first ``force`` stamp.
 * :func:`write_trace`: a Trace as such a bag (tests, examples, replay with ``ros2 bag play``).
 * :func:`salvage` (:mod:`.bag_files`, re-exported with the other storage helpers): the
   readable part of an MCAP bag whose recorder was killed (no summary, no metadata.yaml) as a
@@ -36,6 +38,11 @@ from piezo_force_control.evaluation.bag_files import (bag_topics, BagError, cust
 from piezo_force_control.evaluation.trace import Trace
 
 AXES = ('x', 'y', 'z')
+
+SYSTEM_TIME_FROM = 1e6
+"""
+Without a ``clock`` note in the metadata (bags of other recorders), a first stamp at or
+above this (s; 11.6 days) is taken for system time: no sim-time run starts that late."""
 
 
 def _truth(quantity: str, like: topics.Topic) -> topics.Topic:
@@ -151,10 +158,16 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     Returns
     -------
     Trace
-        Sampled at the ``force`` header stamps (s). A missing ground-truth topic
-        (``sim/disturbance``, ``sim/contact_force``) or any other missing topic gives NaN.
-        ``meta``: ``source`` (the path), ``scenario`` / ``controller`` from the bag's custom
-        metadata or else its folder name, ``samples_dropped`` when the plant re-sent steps.
+        Sampled at the ``force`` header stamps, in s from the run's first sample (module
+        docstring). A missing ground-truth topic (``sim/disturbance``,
+        ``sim/contact_force``) or any other missing topic gives NaN. ``meta``: ``source``
+        (the path); ``clock`` (``sim`` or ``system``: the bag's ``clock`` note, else
+        :data:`SYSTEM_TIME_FROM` decides) and ``time_origin_s`` (the first sample's stamp,
+        s, subtracted from a system-clock bag's times, 0 for sim time); ``scenario``;
+        ``controller``, the law that ran, and ``controller_source``, where that name comes
+        from: ``force_controller`` (its ``mode`` as the node reported it to
+        ``bag_recorder``), ``metadata`` (the recorder's ``controller`` parameter) or
+        ``path`` (the bag's folder name); ``samples_dropped`` when the plant re-sent steps.
 
     Raises
     ------
@@ -206,7 +219,9 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
         rows = by_stamp[topic_name(topic, namespace)]
         aligned[signal] = np.asarray([rows[stamp][position] if stamp in rows else math.nan
                                       for stamp in stamps.tolist()])
-    time = stamps / 1e9
+    clock = custom.get('clock') or ('system' if stamps[0] >= SYSTEM_TIME_FROM * 1e9 else 'sim')
+    origin = int(stamps[0]) if clock == 'system' else 0
+    time = (stamps - origin) / 1e9
     desired = _hold(np.asarray(log, dtype=np.int64), np.asarray(values, dtype=float), stamps)
     before = np.isnan(desired)
     if setpoint is None and custom.get('force_setpoint'):
@@ -226,9 +241,16 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
                 desired[before] = [shape((int(stamp) - start) * 1e-9)
                                    for stamp in stamps[before].tolist()]
 
-    meta: dict[str, Any] = {'source': str(path)}
+    meta: dict[str, Any] = {'source': str(path), 'clock': clock,
+                            'time_origin_s': origin / 1e9}
     meta.update(names_from_path(path))
-    meta.update({key: custom[key] for key in ('scenario', 'controller') if custom.get(key)})
+    if meta.get('controller'):
+        meta['controller_source'] = 'path'
+    if custom.get('scenario'):
+        meta['scenario'] = custom['scenario']
+    for key, where in (('controller', 'metadata'), ('controller.mode', 'force_controller')):
+        if custom.get(key):  # the controller's own report last: it is what ran
+            meta['controller'], meta['controller_source'] = custom[key], where
     if sent > stamps.size:
         meta['samples_dropped'] = sent - int(stamps.size)
     return Trace(time=time, setpoint=desired, force=force, **aligned, meta=meta)
@@ -240,11 +262,12 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
     """
     Write a :class:`Trace` as a bag of the system's topics, one message per sample and topic.
 
-    Every message is logged at its sample time; ``force`` carries the measured force on
-    ``axis`` with header stamp = sample time, ``/clock`` the sample time, ``force_setpoint`` a
-    message at the first sample and at every change. Ground-truth topics whose signal is all
-    NaN are left out, as on a real stage. ``meta['scenario']`` / ``['controller']`` go into
-    the bag's custom metadata.
+    Every message is logged at its sample time (plus ``meta['time_origin_s']``, s, if
+    given: the system time of a wall-clock run's first sample); ``force`` carries the
+    measured force on ``axis`` with header stamp = sample time, ``/clock`` the sample time,
+    ``force_setpoint`` a message at the first sample and at every change. Ground-truth
+    topics whose signal is all NaN are left out, as on a real stage. ``meta['scenario']`` /
+    ``['controller']`` / ``['clock']`` go into the bag's custom metadata.
 
     Parameters
     ----------
@@ -275,14 +298,15 @@ def write_trace(trace: Trace, path: str | os.PathLike, storage: str = 'mcap',
         raise ValueError(f'axis = {axis!r} must be one of {", ".join(AXES)}')
     store = typestore()
     chosen = list(topics.recorded() if topics_to_write is None else topics_to_write)
-    stamps = np.rint(np.asarray(trace.time) * 1e9).astype(np.int64)
+    origin = float(trace.meta.get('time_origin_s') or 0.0)  # a system-clock run's first stamp
+    stamps = np.rint((np.asarray(trace.time) + origin) * 1e9).astype(np.int64)
     signals = {topic: [name for name, t, _ in _SIGNALS if t.name == topic.name]
                for topic in chosen}
     frame = frame_id.encode()
     index = AXES.index(axis)
     out = Path(path)
     writer = Writer(out, version=9, storage_plugin=plugins[storage])
-    for key in ('scenario', 'controller'):
+    for key in ('scenario', 'controller', 'clock'):
         if trace.meta.get(key):
             writer.set_custom_data(key, str(trace.meta[key]))
     writer.open()

@@ -3,9 +3,11 @@
 
     evaluate BAG... --out DIR [--setpoint N] [--namespace NS] [--axis z]
 
-For every bag: the run is read (:func:`piezo_force_control.evaluation.bag.read_trace`), its
-metrics computed; ``DIR/metrics.json`` gets one record per bag (the keys of
-:func:`piezo_force_control.evaluation.table.record` plus ``bag``), ``DIR/<bag>.png`` the run's
+For every bag: the run is read (:func:`piezo_force_control.evaluation.bag.read_trace`: times
+from the run's first sample, the law that ran), its metrics computed (of the true contact
+force where the bag recorded it, else of the measured force); ``DIR/metrics.json`` gets one
+record per bag (the keys of :func:`piezo_force_control.evaluation.table.record`, among them
+``force_source`` and ``controller_source``, plus ``bag``), ``DIR/<bag>.png`` the run's
 figure, and ``DIR/compare_<scenario>.png`` the runs of each scenario that two or more bags
 share. The Markdown table is printed. A bag whose recorder was killed (MCAP without
 metadata.yaml) is salvaged into ``DIR/salvaged/`` first. ROS-free.
@@ -22,7 +24,7 @@ import sys
 from typing import Any
 
 from piezo_force_control.evaluation import bag as bagio
-from piezo_force_control.evaluation import figures, table
+from piezo_force_control.evaluation import figures, metrics, table
 from piezo_force_control.evaluation.trace import Trace
 
 
@@ -103,7 +105,7 @@ def evaluate(bags: Sequence[str], out: str, setpoint: float | None = None,
                     members, out_dir / f'compare_{_slug(scenario)}_all.png', scenario))
     metrics_path = out_dir / 'metrics.json'
     metrics_path.write_text(json.dumps(records, indent=2) + '\n', encoding='utf-8')
-    durations = {round(figures.duration(trace), 6) for trace in traces}
+    durations = {round(metrics.duration(trace), 6) for trace in traces}
     return {'records': records, 'figures': written, 'metrics': metrics_path, 'errors': errors,
             'duration': durations.pop() if len(durations) == 1 else None}
 
@@ -130,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     if result['records']:
         print(table.markdown(result['records']))
         print()
-        print(table.caption(result['duration']))
+        print(table.caption(result['duration'], result['records']))
     print(f'\nmetrics: {result["metrics"]}')
     for path in result['figures']:
         print(f'figure: {path}')

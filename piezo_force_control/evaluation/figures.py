@@ -7,7 +7,7 @@ PNG figures of runs, drawn with matplotlib's Agg canvas (no display, no pyplot s
   paper's Figures 5-12: force of every controller with the setpoint, force error, the error
   zoomed on the steady window, and the disturbance estimates against the true disturbance.
 
-Forces are drawn in mN, voltages in V, time in s.
+Forces are drawn in mN, voltages in V, time in s from the run's first sample.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 import numpy as np
 
-from piezo_force_control.evaluation.metrics import steady_window
+from piezo_force_control.evaluation.metrics import judged_force, window_of
 from piezo_force_control.evaluation.trace import Trace
 
 MN = 1e3
@@ -30,21 +30,9 @@ COLORS = {'proposed': 'tab:blue', 'pi': 'tab:red', 'adrc': 'tab:purple', 'impeda
 """Line colour and drawing order of each controller (others: matplotlib's cycle, last)."""
 
 
-def duration(trace: Trace) -> float:
-    """Return the length of a run (s): last sample time plus one period."""
-    if len(trace) < 2:
-        return float(trace.time[-1]) if len(trace) else 0.0
-    return float(trace.time[-1] + (trace.time[1] - trace.time[0]))
-
-
-def window_of(trace: Trace) -> tuple[float, float]:
-    """Return the steady window (s) the metrics use for this run."""
-    return steady_window(duration(trace))
-
-
 def _force(trace: Trace) -> np.ndarray:
-    """Return the force the metrics judge: the true contact force if known, else measured."""
-    return trace.contact_force if np.all(np.isfinite(trace.contact_force)) else trace.force
+    """Return the force the metrics judge: the true contact force if recorded, else measured."""
+    return judged_force(trace)
 
 
 def run_title(trace: Trace) -> str:

@@ -14,6 +14,9 @@ STEADY_WINDOW = (1.0, 2.0)
 Default window (s) "after the transient": the second second of a 2 s run, which holds a
 whole period of the 1 Hz disturbance and twenty of the 20 Hz one."""
 
+WALL_CLOCK = 'system'
+"""``Trace.meta['clock']`` of a run stamped with the system (wall) clock: real time, a stage."""
+
 SETTLING_BAND = 0.02
 """Settling band as a fraction of the setpoint (2 %)."""
 
@@ -67,16 +70,46 @@ def settling_time(time: np.ndarray, error: np.ndarray, band: float) -> float:
     return float(time[last + 1]) if last + 1 < time.size else math.nan
 
 
-def steady_window(duration: float) -> tuple[float, float]:
+def steady_window(duration: float, clock: str | None = None) -> tuple[float, float]:
     """
-    Return the steady window of a run of ``duration`` (s).
+    Return the steady window (s, from the run's first sample) of a run of ``duration`` (s).
 
-    :data:`STEADY_WINDOW` when the run covers it, else the second half of the run (short
-    runs, e.g. in CI).
+    Sim-time runs (the paper's 2 s runs): :data:`STEADY_WINDOW` when the run covers it. A
+    wall-clock run (``clock`` = :data:`WALL_CLOCK`: real time, a stage), whose length is
+    whatever the user chose: from ``STEADY_WINDOW[0]`` to its end. Shorter runs of either
+    kind: the second half of the run (short runs, e.g. in CI).
     """
     if duration >= STEADY_WINDOW[1] - 1e-9:
-        return STEADY_WINDOW
+        return (STEADY_WINDOW[0], duration) if clock == WALL_CLOCK else STEADY_WINDOW
     return (0.5 * duration, duration)
+
+
+def duration(trace: Trace) -> float:
+    """Return the length of a run (s): last sample time plus one period."""
+    if len(trace) < 2:
+        return float(trace.time[-1]) if len(trace) else 0.0
+    return float(trace.time[-1] + (trace.time[1] - trace.time[0]))
+
+
+def window_of(trace: Trace) -> tuple[float, float]:
+    """Return the steady window (s) the metrics use for this run (:func:`steady_window`)."""
+    return steady_window(duration(trace), trace.meta.get('clock'))
+
+
+def force_source(trace: Trace) -> str:
+    """
+    Return which force the metrics judge: ``ground_truth`` or ``measured``.
+
+    ``ground_truth`` (the true contact force, ``Trace.contact_force``) when the trace has any
+    value of it (a simulation; a bag that recorded ``sim/contact_force``), else ``measured``
+    (``Trace.force``: a stage has no ground truth).
+    """
+    return 'ground_truth' if np.any(np.isfinite(trace.contact_force)) else 'measured'
+
+
+def judged_force(trace: Trace) -> np.ndarray:
+    """Return the force of :func:`force_source` (N); NaN where a sample has none recorded."""
+    return trace.contact_force if force_source(trace) == 'ground_truth' else trace.force
 
 
 def compute_metrics(trace: Trace, window: tuple[float, float] | None = None,
@@ -84,30 +117,35 @@ def compute_metrics(trace: Trace, window: tuple[float, float] | None = None,
     """
     Return the :class:`Metrics` of a run.
 
-    The force is the true contact force where the trace has it (simulation) and the measured
-    force otherwise. The settling band is ``band * |F_d|`` around the final setpoint. The
-    window defaults to :func:`steady_window` of the trace's length.
+    The force is that of :func:`force_source`: the true contact force where the trace has
+    it (simulation, or a bag that recorded it), the measured force otherwise; samples
+    without a value of it (NaN: no message of that topic recorded for the sample) are left
+    out of every figure, as are those without a disturbance pair from the disturbance
+    error. The settling band is ``band * |F_d|`` around the final setpoint. The window
+    defaults to :func:`window_of` the trace (times count from the run's first sample).
     """
     if window is None:
-        period = float(trace.time[1] - trace.time[0]) if len(trace) > 1 else 0.0
-        window = steady_window(float(trace.time[-1]) + period if len(trace) else 0.0)
-    force = trace.contact_force
-    if not np.all(np.isfinite(force)):
-        force = trace.force
-    error = force - trace.setpoint
+        window = window_of(trace)
+    recorded = ~np.isnan(judged_force(trace))
+    time = trace.time[recorded]
+    force = judged_force(trace)[recorded]
+    setpoint = trace.setpoint[recorded]
+    error = force - setpoint
     start, stop = window
-    inside = (trace.time >= start) & (trace.time < stop)
+    inside = (time >= start) & (time < stop)
     target = float(trace.setpoint[-1]) if len(trace) else math.nan
-    disturbance_error = trace.disturbance_estimate[inside] - trace.disturbance[inside]
+    disturbance_error = (trace.disturbance_estimate - trace.disturbance)[recorded][inside]
+    disturbance_error = disturbance_error[~np.isnan(disturbance_error)]
     overshoot = (float(np.max(force) - target) / abs(target) * 100.0
-                 if len(trace) and target else math.nan)
+                 if force.size and target else math.nan)
     return Metrics(
         rms_force_error_N=_rms(error[inside]),
         max_force_error_N=float(np.max(np.abs(error[inside]))) if inside.any() else math.nan,
         mean_force_error_N=float(np.mean(error[inside])) if inside.any() else math.nan,
-        settling_time_s=settling_time(trace.time, error, band * abs(target)),
+        settling_time_s=settling_time(time, error, band * abs(target)),
         overshoot_pct=max(0.0, overshoot) if not math.isnan(overshoot) else math.nan,
         rms_disturbance_error_N=(_rms(disturbance_error)
                                  if np.all(np.isfinite(disturbance_error)) else math.nan),
-        peak_voltage_V=float(np.max(trace.voltage)) if len(trace) else math.nan,
+        peak_voltage_V=float(np.nanmax(trace.voltage)) if np.any(np.isfinite(trace.voltage))
+        else math.nan,
     )

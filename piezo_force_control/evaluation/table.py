@@ -6,8 +6,8 @@ from collections.abc import Mapping, Sequence
 import math
 from typing import Any
 
-from piezo_force_control.evaluation.metrics import compute_metrics, Metrics
-from piezo_force_control.evaluation.metrics import STEADY_WINDOW, steady_window
+from piezo_force_control.evaluation.metrics import compute_metrics, force_source, Metrics
+from piezo_force_control.evaluation.metrics import STEADY_WINDOW, steady_window, window_of
 from piezo_force_control.evaluation.trace import Trace
 
 COLUMNS = (
@@ -25,11 +25,23 @@ COLUMNS = (
 
 
 def record(trace: Trace, metrics: Metrics | None = None, **extra: Any) -> dict[str, Any]:
-    """Return the JSON record of one run: scenario, controller, metrics and ``extra``."""
+    """
+    Return the JSON record of one run: scenario, controller, metrics and ``extra``.
+
+    Besides the :class:`Metrics` fields: ``force_source`` (``ground_truth`` or ``measured``:
+    which force the errors are of), ``steady_window_s`` ([start, stop) in s from the run's
+    first sample, the default window of :func:`~.metrics.window_of`), and where the trace
+    has them, ``clock`` (``sim`` or ``system``) and ``controller_source`` (where the
+    controller's name comes from, :func:`piezo_force_control.evaluation.bag.read_trace`).
+    """
     metrics = metrics or compute_metrics(trace)
     out: dict[str, Any] = {'scenario': trace.meta.get('scenario'),
                            'controller': trace.meta.get('controller')}
     out.update(metrics.as_record())
+    out['force_source'] = force_source(trace)
+    out['steady_window_s'] = list(window_of(trace))
+    out.update({key: trace.meta[key] for key in ('clock', 'controller_source')
+                if key in trace.meta})
     out.update(extra)
     return out
 
@@ -53,10 +65,31 @@ def markdown(records: Sequence[Mapping[str, Any]]) -> str:
     return '\n'.join([head, rule, *rows])
 
 
-def caption(duration: float | None = None) -> str:
-    """Return the sentence that says how the table's figures are measured."""
-    start, stop = steady_window(duration) if duration else STEADY_WINDOW
-    run = f'{duration:g} s runs; ' if duration else ''
-    return (f'{run}errors are F_e - F_d of the true contact force over t in [{start:g}, '
-            f'{stop:g}) s (after the transient); settling: last exit from a 2 % band; '
-            'RMS d error: d_hat minus the true lumped disturbance over the same window.')
+def caption(duration: float | None = None,
+            records: Sequence[Mapping[str, Any]] = ()) -> str:
+    """
+    Return the sentence that says how the table's figures are measured.
+
+    ``records`` (optional) name the force each run is judged on and, for wall-clock runs,
+    their window (``force_source``, ``clock``, ``steady_window_s`` of :func:`record`).
+    """
+    sources = {rec.get('force_source') for rec in records} - {None}
+    force = {frozenset({'measured'}): 'the measured force',
+             frozenset(): 'the true contact force',
+             frozenset({'ground_truth'}): 'the true contact force'}.get(
+                 frozenset(sources), 'the true contact force where it was recorded, else the '
+                 'measured force (column force_source of metrics.json)')
+    if any(rec.get('clock') == 'system' for rec in records):
+        stops = {round(rec['steady_window_s'][1], 3) for rec in records
+                 if rec.get('steady_window_s')}
+        start = min(rec['steady_window_s'][0] for rec in records if rec.get('steady_window_s'))
+        window = (f'[{start:g}, {stops.pop():g}) s' if len(stops) == 1
+                  else f'[{start:g} s, the end of each run)')
+        run = 'wall-clock runs, t from the first sample; '
+    else:
+        start, stop = steady_window(duration) if duration else STEADY_WINDOW
+        window = f'[{start:g}, {stop:g}) s'
+        run = f'{duration:g} s runs; ' if duration else ''
+    return (f'{run}errors are F_e - F_d of {force} over t in {window} (after the '
+            'transient); settling: last exit from a 2 % band; RMS d error: d_hat minus the '
+            'true lumped disturbance over the same window.')

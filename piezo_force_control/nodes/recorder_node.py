@@ -158,6 +158,9 @@ class BagRecorder(Node):
             if values[key]:
                 self.bag.set_custom_data(key, values[key])
         self.bag.set_custom_data('recorder.stamp', self.stamp_rule)
+        # The clock of the stamps: evaluate counts a system-clock run from its first sample.
+        sim_time = self.get_parameter('use_sim_time').value
+        self.bag.set_custom_data('clock', 'sim' if sim_time else 'system')
 
         self.references = References()
         self.writer = BagWriterThread(self.bag, self.recorded, self.references,
@@ -187,8 +190,9 @@ class BagRecorder(Node):
             lambda data, info, index=index: self._on_message(index, data, info),
             self._subscription_qos(topic), raw=True) for index, topic in enumerate(self.recorded)]
         self._takers = [taker(s) for s in self.recording_subscriptions]
-        # The controller's mode and initial setpoint go into the bag's metadata, so that
-        # evaluate needs no --setpoint (parameter changes during the run are not recorded).
+        # The controller's mode (custom data `controller.mode`) and initial setpoint go into the
+        # bag's metadata, so that evaluate names the law that ran and needs no --setpoint
+        # (parameter changes during the run are not recorded).
         self._controller = AsyncParameterClient(self, params.NODE_CONTROLLER)
         self._controller_asked = False
         self._sine: dict[str, float] = {}
@@ -309,7 +313,9 @@ class BagRecorder(Node):
         except Exception as error:  # an older controller, or gone: nothing to note
             self.get_logger().debug(f'controller parameters not read: {error!r}')
             return
-        if mode.type == ParameterType.PARAMETER_STRING:  # parameter `controller` wins
+        if mode.type == ParameterType.PARAMETER_STRING:
+            # What ran, from the controller itself; the parameter `controller` stays the label.
+            self.bag.set_custom_data('controller.mode', mode.string_value)
             self.bag.set_custom_data('controller', mode.string_value, replace=False)
         if setpoint.type == ParameterType.PARAMETER_DOUBLE:
             self.bag.set_custom_data('force_setpoint', repr(setpoint.double_value))
