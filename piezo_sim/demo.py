@@ -13,8 +13,8 @@ The main job: every paper scenario with every controller through the ROS nodes, 
    ``--full-sensitivity``);
 6. a reduced robustness study (:mod:`piezo_sim.robustness`, offline, a process pool);
 7. the identification of the stage from its own bags (:mod:`piezo_sim.ident_report`);
-8. a short closed-loop run through ``stage_emulator`` and ``stage_bridge`` in real time
-   (``bringup --stage emulator``, :func:`emulator_leg`);
+8. two short closed-loop runs through ``stage_emulator`` and ``stage_bridge`` in real time,
+   the default real-time law and PI (``bringup --stage emulator``, :func:`emulator_leg`);
 
 and writes ``<out>/index.md`` with the tables and figures, after checking that the numbers
 from the bags equal the offline ones. A second run replaces ``<out>`` entirely.
@@ -36,7 +36,8 @@ import time
 from typing import Any
 
 from piezo_force_control.controllers import MODES
-from piezo_force_control.evaluation import table
+from piezo_force_control.evaluation import metrics, table
+from piezo_force_control.evaluation.bag import read_trace
 from piezo_force_control.evaluation.cli import evaluate
 from piezo_force_control.resources import config_path
 from piezo_sim import bringup, rate_sweep, sensitivity
@@ -134,38 +135,121 @@ def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[
     return path
 
 
-def emulator_leg(out: Path, seconds: float = 3.0) -> tuple[list[str], bool]:
-    """
-    Run PI through ``stage_emulator`` + ``stage_bridge`` for ``seconds`` (s); return the section.
+EMULATOR_SECONDS = 3.0
+"""Closed-loop wall time (s) of each run of the emulator leg."""
 
-    ``bringup --stage emulator`` with ``config/stage_200hz.yaml`` (a rate a shared machine
-    sustains), recorded into ``<out>/emulator/bag`` (logs beside it); the figures are the
-    bridge's rate and latency and the RMS error of the measured force from 1 s after the
-    loop closed.
+
+def _json_ready(value: Any) -> Any:
+    """Return ``value`` with NaN as None and numpy numbers as Python ones (strict JSON)."""
+    if isinstance(value, dict):
+        return {key: _json_ready(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(item) for item in value]
+    if isinstance(value, float) or hasattr(value, 'dtype'):
+        number = float(value)
+        return None if math.isnan(number) else number
+    return value
+
+
+def _ms(value: float | None) -> str:
+    return '-' if value is None or not math.isfinite(value) else f'{value:.3g}'
+
+
+def emulator_leg(out: Path, seconds: float = EMULATOR_SECONDS) -> tuple[list[str], bool]:
     """
-    from piezo_sim.stage_figures import loop_figures
-    _say(f'[emulator] the loop through stage_emulator + stage_bridge ({seconds:g} s)')
-    bag, logs = out / 'emulator' / 'bag', out / 'emulator' / 'logs'
-    result = bringup.run('nominal', 'pi', seconds, [str(config_path('stage_200hz.yaml'))],
-                         bag=str(bag), log_dir=str(logs), stage='emulator')
+    Run the default real-time law and PI through the device emulator; return the section.
+
+    Each run is ``bringup --stage emulator`` (``stage_emulator`` + ``stage_bridge`` in real
+    time, ``config/realtime.yaml``, nominal scenario) for ``seconds`` (s) of closed loop,
+    recorded into ``<out>/emulator/nominal_<mode>`` (logs in ``<out>/emulator/logs/``): first
+    with the mode the params files give (the default real-time law), then with ``mode:=pi``,
+    nothing else changed. From each bag: the force error (of the measured force: a stage has
+    no ground truth) from 1 s after the loop closed to the end, ``evaluate``'s record (the
+    law that ran) and figures (the comparison figure of both runs, t from the first
+    sample), and what the bridge and the controller reported on
+    ``/diagnostics`` over the closed loop (:func:`piezo_sim.stage_figures.closed_loop_figures`:
+    rate, periods held, latency, faults). A fault the controller latches is reported, not a
+    failure of the leg; a run that does not complete is.
+    """
+    from piezo_force_control import params
+    from piezo_sim.runner import params_files
+    from piezo_sim.stage_figures import closed_loop_figures, KEEP_UP_HELD, KEEP_UP_RATE
+    files = params_files('nominal', [str(config_path('realtime.yaml'))])
+    default = bringup.resolved_mode(files)
+    rate = params.load_params(params.NODE_BRIDGE, files)['control_rate']
+    safe = params.load_params(params.NODE_BRIDGE, files)['safe_voltage']
+    setpoint = params.load_params(params.NODE_CONTROLLER, files)['force_setpoint']
+    folder = out / 'emulator'
     lines = ['## Through the device emulator (real time)', '',
-             f'`bringup --stage emulator --mode pi --params config/stage_200hz.yaml --duration '
-             f'{seconds:g}`: the GCS emulator, `stage_bridge` (driver `pi_gcs`, through '
-             f'pipython), observer, controller and recorder as processes; F_d = 50 mN.', '']
-    if not result.ok or not bag.exists():
-        lines += [f'**The run failed**: {result.error or result.returncodes}; faults '
-                  f'{result.faults}; logs in `emulator/logs/`.', '']
-        _say(f'      FAILED: {result.error or result.returncodes} {result.faults}')
-        return lines, False
-    fig = loop_figures(bag, settle=1.0)
-    lines += ['| rate (Hz) | missed deadlines | latency p50 / p99 (ms) | RMS error (mN) | '
-              'samples answered |', '| --- | --- | --- | --- | --- |',
-              f'| {fig.get("rate")} | {fig.get("missed_deadlines")} | '
-              f'{fig.get("latency_p50_ms")} / {fig.get("latency_p99_ms")} | '
-              f'{fig["rms_force_error_N"] * 1e3:.4g} | {fig["answered"] * 100:.1f} % |', '']
-    _say(f'      {fig.get("rate")} Hz, latency p50 {fig.get("latency_p50_ms")} ms, RMS '
-         f'{fig["rms_force_error_N"] * 1e3:.4g} mN ({result.wall_time:.0f} s wall)')
-    return lines, True
+             f'`bringup --stage emulator --duration {seconds:g}` (the default real-time law of '
+             f'`config/realtime.yaml`, `{default}`) and the same with `--mode pi`: the GCS '
+             'emulator, `stage_bridge` (driver `pi_gcs`, through pipython), observer, '
+             f'controller and recorder as processes; {rate:g} Hz, F_d = {setpoint * 1e3:g} mN, '
+             'nominal '
+             'scenario. Errors are of the measured force (a stage has no ground truth), from '
+             '1 s after the loop closed (the first command other than the safe voltage) to '
+             "the end (the figure: t from the first sample); rate, "
+             'periods held (no answer in time: the delayed command gate held the last '
+             'command), missed deadlines and faults over the closed loop, from the bridge\'s '
+             'and the controller\'s `/diagnostics` in the bag; latency: receipt minus command '
+             'stamp at the bridge. "Kept up": at least '
+             f'{KEEP_UP_RATE:.0%} of the rate with at most {KEEP_UP_HELD:.0%} of the periods '
+             'held.', '']
+    bags, runs, ok = [], [], True
+    for mode in (None, 'pi'):
+        name = mode or default
+        bag = folder / f'nominal_{name}'
+        _say(f'[emulator] {name} through stage_emulator + stage_bridge ({seconds:g} s)')
+        result = bringup.run('nominal', mode, seconds, bag=str(bag),
+                             log_dir=str(folder / 'logs' / name), stage='emulator',
+                             expect_fault=True, run_timeout=120.0)
+        if result.error or not bag.exists() or any(result.returncodes.values()):
+            lines += [f'**The run failed** ({name}): {result.error or result.returncodes}; '
+                      f'logs in `emulator/logs/{name}/`.', '']
+            _say(f'      FAILED: {result.error or result.returncodes}')
+            ok = False
+            continue
+        bags.append(str(bag))
+        fig = closed_loop_figures(bag, rate, safe)
+        trace = read_trace(bag)  # the errors from 1 s after the loop closed to the end
+        fig['window_s'] = [fig['closed_s'] + 1.0, metrics.duration(trace)]
+        fig.update(metrics.compute_metrics(trace, tuple(fig['window_s'])).as_record())
+        runs.append((name, result, fig))
+    evaluated = evaluate(bags, str(folder / 'figures')) if bags else {'records': [],
+                                                                      'figures': []}
+    records = {Path(r['bag']).name: r for r in evaluated['records']}
+    lines += ['| controller (as recorded) | force judged | achieved rate (Hz) | periods held | '
+              'missed deadlines | latency p50 / p99 / max (ms) | window (s) | RMS error (mN) | '
+              'max error (mN) | faults | kept up |',
+              '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+    for name, result, fig in runs:
+        rec = records.get(f'nominal_{name}', {})
+        rms, top = fig['rms_force_error_N'], fig['max_force_error_N']
+        finite = rms is not None and math.isfinite(rms) and math.isfinite(fig['rate_Hz'])
+        ok = ok and finite
+        faults = (f'{fig["faults"]}: ' + '; '.join(fig['fault_reasons'])
+                  if fig['faults'] else '0')
+        lines.append(
+            f'| {rec.get("controller")} | {rec.get("force_source")} | '
+            f'{fig["rate_Hz"]:.0f} of {rate:g} | {fig["held"]} of {fig["periods"]} '
+            f'({fig["held_fraction"]:.1%}) | {fig["missed_deadlines"]:.0f} | '
+            f'{_ms(fig["latency_p50_ms"])} / {_ms(fig["latency_p99_ms"])} / '
+            f'{_ms(fig["latency_max_ms"])} | {fig["window_s"][0]:.2f}-{fig["window_s"][1]:.2f} | '
+            f'{_ms(rms * 1e3 if rms is not None else None)} | '
+            f'{_ms(top * 1e3 if top is not None else None)} | {faults} | '
+            f'{"yes" if fig["kept_up"] else "**no**"} |')
+        _say(f'      {name}: {fig["rate_Hz"]:.0f} Hz of {rate:g}, {fig["held_fraction"]:.1%} '
+             f'held, RMS {_ms(rms * 1e3 if rms is not None else None)} mN (measured), '
+             f'faults {fig["faults"]} ({result.wall_time:.0f} s wall)')
+    lines.append('')
+    for path in evaluated['figures']:
+        if path.name.startswith('compare_'):
+            lines += [f'![{path.stem}]({path.relative_to(out).as_posix()})', '']
+    summary = [dict(fig, controller=records.get(f'nominal_{name}', {}).get('controller'),
+                    evaluate=records.get(f'nominal_{name}')) for name, _, fig in runs]
+    (folder / 'summary.json').write_text(json.dumps(_json_ready(summary), indent=2) + '\n',
+                                         encoding='utf-8')
+    return lines, ok
 
 
 def main(argv: list[str] | None = None) -> int:

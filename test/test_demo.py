@@ -1,8 +1,12 @@
 """A short run of the main job: ROS nodes, bags, evaluation and the report."""
 
+import json
+import math
 from pathlib import Path
 
-from piezo_sim import demo
+from piezo_force_control.resources import config_path
+from piezo_sim import bringup, demo
+from piezo_sim.runner import params_files
 import pytest
 
 pytestmark = pytest.mark.ros
@@ -23,6 +27,20 @@ def test_short_main_job_writes_a_report_with_table_and_20hz_comparison(tmp_path)
     assert len(list((out / 'bags').iterdir())) == len(demo.CONTROLLERS)
     assert '## Through the device emulator (real time)' in index   # the emulator leg ran
     assert 'The run failed' not in index
+    # The default real-time law (what config/realtime.yaml gives) and PI, each with finite
+    # figures of the measured force and the bridge's rate, and the figure of both.
+    default = bringup.resolved_mode(params_files('nominal', [str(config_path('realtime.yaml'))]))
+    section = index.split('## Through the device emulator (real time)', 1)[1]
+    assert f'| {default} | measured |' in section and '| pi | measured |' in section
+    assert 'nan' not in section
+    summary = json.loads((out / 'emulator' / 'summary.json').read_text(encoding='utf-8'))
+    assert [run['controller'] for run in summary] == [default, 'pi']
+    for run in summary:
+        assert math.isfinite(run['rate_Hz']) and math.isfinite(run['rms_force_error_N'])
+        assert run['evaluate']['force_source'] == 'measured'
+    both = out / 'emulator' / 'figures' / 'compare_nominal.png'
+    assert both.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert f'({both.relative_to(out).as_posix()})' in section
     # A second run replaces the folder cleanly.
     (out / 'stale.txt').write_text('old')
     assert demo.main(['--out', str(out), '--duration', '0.05', '--scenario', 'nominal',

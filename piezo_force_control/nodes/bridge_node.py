@@ -9,7 +9,8 @@ periods before, the last one held when it has not come (counted: ``commands_miss
 out-of-order, late and non-finite commands are ignored, and without a fresh one within
 ``command_timeout`` the safe voltage applies. The safe voltage is also commanded on start, on
 a device error and on SIGINT/SIGTERM. ``/diagnostics`` reports the achieved rate, missed
-deadlines, latency (receipt time minus command stamp, p50/p99), device errors and counters.
+deadlines, latency (receipt time minus command stamp, p50/p99/max), device errors and
+counters.
 
 Exit codes: 0 (signal or ``duration``), 2 (bad parameters or a configuration the device
 contradicts), 3 (device unreachable at start), 4 (connection lost, reconnection failed).
@@ -169,7 +170,7 @@ class StageBridgeNode(Node):
         if not self.context.ok():  # shutting down: the publisher may be gone
             return
         bridge, decision = self.bridge, self.bridge.last_decision
-        p50, p99 = self.latency.percentiles(50.0, 99.0)
+        p50, p99, top = self.latency.percentiles(50.0, 99.0, 100.0)
         faults = bridge.counters['device_errors'] + bridge.counters['reconnects']
         fresh_fault, self._faults_reported = faults > self._faults_reported, faults
         level = 2 if fresh_fault or decision.reason in ('device error', 'reconnecting') else (
@@ -180,6 +181,7 @@ class StageBridgeNode(Node):
                   'rate': f'{self.clock.rate(time.monotonic()):.1f}',
                   'missed_deadlines': str(self.clock.missed),
                   'latency_p50_ms': f'{p50 * 1e3:.3f}', 'latency_p99_ms': f'{p99 * 1e3:.3f}',
+                  'latency_max_ms': f'{top * 1e3:.3f}',
                   'last_error': bridge.last_error}
         counts = {**bridge.counters, **bridge.driver.counters(),
                   **{f'commands_{k}': v for k, v in bridge.gate.counters.items()}}
