@@ -24,7 +24,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 SCENARIO = 'disturbance_20hz'
-SECONDS = 0.4  # of wall time: a few hundred periods at 1 kHz
+SECONDS = 3.0  # of wall time: under load the recorder may miss the first second or more
 
 
 def raw_stamped(bag: Path, topic: str) -> dict[int, float]:
@@ -62,7 +62,8 @@ def test_a_real_time_bag_gives_finite_metrics_from_its_start_and_names_the_law_t
 
     # Independently: the samples are the force stamps; t counts from the first; the judged
     # force is sim/contact_force at those stamps; the run lasts to the last sample plus the
-    # first spacing; a run under 2 s is judged over its second half.
+    # first spacing; a wall-clock run of 2 s or more is judged from 1 s to its end, a shorter
+    # one over its second half.
     forces = raw_stamped(bag, '/force')
     truth = raw_stamped(bag, '/sim/contact_force')
     stamps = np.array(sorted(forces), dtype=np.int64)
@@ -71,10 +72,11 @@ def test_a_real_time_bag_gives_finite_metrics_from_its_start_and_names_the_law_t
     assert length >= 0.5 * SECONDS  # the plant runs SECONDS from its start, the recorder longer
     setpoint = float(custom['force_setpoint'])
     have = np.array([stamp in truth for stamp in stamps.tolist()])
-    inside = have & (seconds >= length / 2) & (seconds < length)
+    start = 1.0 if length >= 2.0 else length / 2
+    inside = have & (seconds >= start) & (seconds < length)
     error = np.array([truth[s] for s in stamps[inside].tolist()]) - setpoint
     assert error.size > 50
-    assert rec['steady_window_s'] == [pytest.approx(length / 2), pytest.approx(length)]
+    assert rec['steady_window_s'] == [pytest.approx(start), pytest.approx(length)]
     assert rec['rms_force_error_N'] == pytest.approx(np.sqrt(np.mean(error ** 2)), rel=1e-12)
     assert rec['max_force_error_N'] == pytest.approx(np.max(np.abs(error)), rel=1e-12)
     assert rec['mean_force_error_N'] == pytest.approx(np.mean(error), rel=1e-9, abs=1e-15)
