@@ -268,7 +268,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         elif plant.returncode == 0:
             result.sim_time = float(duration)
         if progress:
-            label = 'excite' if excite else f'{scenario} / {mode}'
+            label = 'excite' if excite else (
+                f'{scenario} / {resolved_mode(files, per_node[params.NODE_CONTROLLER])}')
             print(f'  {label}: {result.sim_time:g} s of sim time in '
                   f'{time.monotonic() - start:.1f} s', file=sys.stderr)
     except Stop as stopped:
@@ -393,7 +394,12 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_DFL)
-    label = mode or 'mode of the params files'
+    if mode is not None or args.excite:
+        label = mode or 'excite'
+    else:  # the law the params files give, as the controller resolves it
+        label = resolved_mode(params_files(args.scenario, [
+            *([str(config_path('realtime.yaml'))] if realtime else []), *args.params]),
+            overrides.get(params.NODE_CONTROLLER, []))
     what = 'sim time' if args.stage == 'sim' else f'closed loop on stage {args.stage}'
     print(f'{args.scenario} / {label}: {result.sim_time:.4f} s of {what} in '
           f'{result.wall_time:.1f} s wall; exit codes {result.returncodes}'

@@ -169,7 +169,7 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
         ended = time.time()
         result.sim_time = float(duration)
         if progress:
-            label = mode or 'the params files\' mode'
+            label = bringup.resolved_mode(files, per_node[params.NODE_CONTROLLER])
             print(f'  {stage} {scenario} / {label}: {duration:g} s closed loop in '
                   f'{time.monotonic() - start:.1f} s', file=sys.stderr)
     except _Failed as failed:
