@@ -201,6 +201,18 @@ def _end_of_run(plant_log: Path) -> float:
     return math.inf
 
 
+def resolved_mode(files: Sequence[str], overrides: Sequence[str] = ()) -> str:
+    """
+    Return the control law ``force_controller`` runs with these params files and ``-p``s.
+
+    As ROS resolves it: the controller's default, then each file in order (its ``/**`` and
+    ``force_controller`` sections), then a ``mode:=...`` among ``overrides``.
+    """
+    chosen = [item.split(':=', 1)[1] for item in overrides if item.startswith('mode:=')]
+    return str(params.load_params(params.NODE_CONTROLLER, files,
+                                  {'mode': chosen[-1]} if chosen else None)['mode'])
+
+
 def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> list[str]:
     """Return the command line that starts ``node`` with params files and ``-p`` arguments."""
     command = [sys.executable, '-m', NODES[node], '--ros-args']
@@ -294,7 +306,6 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     }
     if bag is not None:
         per_node[params.NODE_RECORDER] = [f'bag_path:={bag}', f'scenario:={scenario}',
-                                          f'controller:={mode or "pi"}',
                                           'wait_for_controller:=true']
         # Lockstep waits for the recorder at every step (flow control), real time only for it
         # to be ready: a real-time loop cannot wait, but its bag must have the first sample.
@@ -311,6 +322,9 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
             per_node[params.NODE_RECORDER] += ['scenario:=excite', 'controller:=excite']
     for node, assignments in (overrides or {}).items():
         per_node.setdefault(node, []).extend(assignments)
+    if bag is not None and not excite:  # the recorder notes the law the params files give
+        per_node[params.NODE_RECORDER].insert(2, 'controller:=' + resolved_mode(
+            files, per_node[params.NODE_CONTROLLER]))
     order = [n for n in (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,
                          params.NODE_EXCITE, params.NODE_PLANT) if n in per_node]
     result = Result(expect_fault=expect_fault)
@@ -355,7 +369,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         elif plant.returncode == 0:
             result.sim_time = float(duration)
         if progress:
-            label = 'excite' if excite else f'{scenario} / {mode}'
+            label = 'excite' if excite else (
+                f'{scenario} / {resolved_mode(files, per_node[params.NODE_CONTROLLER])}')
             print(f'  {label}: {result.sim_time:g} s of sim time in '
                   f'{time.monotonic() - start:.1f} s', file=sys.stderr)
     except Stop as stopped:
@@ -508,7 +523,12 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_DFL)
-    label = mode or 'mode of the params files'
+    if mode is not None or args.excite:
+        label = mode or 'excite'
+    else:  # the law the params files give, as the controller resolves it
+        label = resolved_mode(params_files(args.scenario, [
+            *([str(config_path('realtime.yaml'))] if realtime else []), *args.params]),
+            overrides.get(params.NODE_CONTROLLER, []))
     what = 'sim time' if args.stage == 'sim' else f'closed loop on stage {args.stage}'
     print(f'{args.scenario} / {label}: {result.sim_time:.4f} s of {what} in '
           f'{result.wall_time:.1f} s wall; exit codes {result.returncodes}'
