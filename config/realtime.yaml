@@ -46,7 +46,7 @@ force_controller:
     # hands over to PI, bumplessly, until mode is set again (DEVELOPERS.md).
     fallback:
       mode: pi
-      threshold: 0.25
+      threshold: 0.5
       window: 10
     adrc:  # the 10 kHz gains of adrc_tuned.yaml are invalid at 1 kHz (omega_c dt < 1)
       controller_bandwidth: 200.0

@@ -34,6 +34,7 @@ before their silence is judged (:meth:`ControlLoop.judging`).
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 import math
@@ -55,6 +56,10 @@ from piezo_force_control.zoh import ZohDesign
 
 SAMPLE = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""
+STALL_PERIODS = 10
+"""Real time: periods in a row the stage holds an older command before the law is restarted
+from the effort it applies (a stall, not misses: 40 % random misses give 10 in a row once in
+10^4 periods)."""
 HELD_VELOCITIES = 1000
 """Real time: how many recent samples' velocity estimates are kept for late terms."""
 _SAMPLE = frozenset(SAMPLE)
@@ -131,6 +136,9 @@ class ControlLoop:
         self.contact = ContactSupervisor(ContactConfig.from_params(values),
                                          self.controller.model)
         self.model_check = ModelCheck.from_params(values)
+        # Real time: efforts of the last transport_delay answers, and held periods in a row.
+        self._efforts: deque[float] = deque(maxlen=max(1, int(values['transport_delay'])))
+        self._holds = 0
         self.fallback = ''  # while the fallback law runs: why the model check failed
         self.book = StepBook(SAMPLE)
         self.window = Window()
@@ -374,6 +382,30 @@ class ControlLoop:
     def _step(self, stamp: int, force: float, state: tuple[float, float] | None,
               terms: EstimateTerms | None, dt: float, now: float,
               applied: float = math.nan) -> list[Answer]:
+        answers = self._step_once(stamp, force, state, terms, dt, now, applied)
+        self._efforts.append(answers[0].command.effort)
+        return answers
+
+    def _stalled(self, applied: float) -> bool:
+        """
+        Real time: return True while the stage holds an older command (a stall), per its report.
+
+        ``applied`` (N) is the effort the stage reports over the period starting with this
+        sample; it answers the sample ``transport_delay`` steps before, whose effort this loop
+        sent ``D`` answers ago. A few misses are lost impulses that the law makes up; from
+        :data:`STALL_PERIODS` in a row the stage is not following, and a law that integrated
+        on would slam the object when the stall ends (PI's integrator and the discrete law's
+        sliding surface alike): :meth:`_control` hands it over to the applied effort instead.
+        """
+        efforts = self._efforts
+        if self.lockstep or not math.isfinite(applied) or len(efforts) < efforts.maxlen:
+            return False
+        self._holds = 0 if applied == efforts[0] else self._holds + 1
+        return self._holds >= STALL_PERIODS
+
+    def _step_once(self, stamp: int, force: float, state: tuple[float, float] | None,
+                   terms: EstimateTerms | None, dt: float, now: float,
+                   applied: float = math.nan) -> list[Answer]:
         safety = self.safety
         if not safety.latched and not self.lockstep and (terms is None or not safety.armed):
             # Real-time start-up: no control before every input has arrived once.
@@ -413,6 +445,10 @@ class ControlLoop:
         contact = self.contact
         if contact.update(measurement, dt):
             self.controller.hand_over()  # contact detected: the force law takes over
+        if self._stalled(measurement.applied_effort):
+            # The law restarts from what the stage applies (bumpless), so it does not wind up.
+            self.controller.last_effort = measurement.applied_effort
+            self.controller.hand_over()
         law = contact.servo if contact.servo_active else None
         check = self.model_check
         if law is None and check.enabled and not self.fallback:

@@ -25,9 +25,11 @@ reports on ``recorder/recorded_time`` that it is at most ``recorder_window`` ste
 ``end_time`` it publishes a last ``/clock`` and stops.
 
 Real time (``lockstep: false``): once connected as above (with ``wait_for_recorder``, once the
-recorder is ready), a wall-clock timer at ``control_rate`` advances the stage one period per
-tick; samples are stamped with the system time at which they are taken, so that a sample's
-age is what the controller's clock says. With ``transport_delay`` 0 each period is
+recorder is ready), a wall-clock timer at ``control_rate`` ticks the stage, which moves for
+the whole periods since the last tick with the voltage held (one, or more when a tick comes
+late: like a real stage, and as the loops' ZOH designs take the stamps' difference); samples
+are stamped with the system time at which they are taken, so that a sample's age is what the
+controller's clock says. With ``transport_delay`` 0 each period is
 integrated with the newest command (by stamp), whenever it came; with D >= 1 the voltage held
 over the period that starts at tick n is the command answering the sample of tick n - D
 (:class:`piezo_force_control.delayed_command.DelayedCommand`; the last one is held when it has
@@ -55,7 +57,7 @@ from piezo_force_control.nodes.common import (ParameterBinding, qos, realtime_op
                                               spin_node)
 from piezo_force_control.protocol import CommandGate, Decision
 from piezo_sim import sim_topics
-from piezo_sim.plant import config_from_params, PiezoPlant, PlantSample
+from piezo_sim.plant import config_from_params, periods_between, PiezoPlant, PlantSample
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -223,12 +225,17 @@ class PlantNode(Node):
                 self.finish(3)
             return
         self._ticks.append(time.monotonic())
+        now_ns = self.get_clock().now().nanoseconds
         if self._started:
             if self._answered_stamp < self._sent_stamp:
                 self.missed += 1  # the last sample's answer did not come within the period
             if not self.delay:
                 self._decision = self.newest.decide(0.0)
-            self.plant.step(self._decision.voltage)  # over the period that ends now
+            # The stage moves for the time that passed (whole periods, as the loops' ZOH
+            # designs take a stamp difference), holding the voltage, like a real stage when
+            # a tick comes late: so a sample's stamp and the stage's state agree.
+            for _ in range(periods_between(self._sent_stamp, now_ns, self.period_ns)):
+                self.plant.step(self._decision.voltage)
         else:
             self._start_ns = self.get_clock().now().nanoseconds
         self._started = True
@@ -239,7 +246,7 @@ class PlantNode(Node):
                 self.finish(0)
             return
         # Stamped with the real sample time, on the clock the controller ages samples by.
-        self._sent_stamp = self.get_clock().now().nanoseconds
+        self._sent_stamp = now_ns
         applied = None
         if self.delay:  # the voltage of the period starting now, filed before the sample goes
             self._decision = self.newest.tick(self._sent_stamp * 1e-9, self._sent_stamp * 1e-9)

@@ -27,7 +27,7 @@ One tick n (time ``t_n``, the real-time plant's order, ``piezo_sim.plant_node``)
 3. the observer integrates the sample and sends its terms (before the stage reports efforts:
    once it has the command); the controller takes the sample (the terms of step n - 1 first,
    unless they are late) and answers;
-4. the plant holds the voltage over the period.
+4. the plant holds the voltage until the next tick (the whole periods between the stamps).
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ from piezo_force_control import params
 from piezo_force_control.delayed_command import command_gate
 from piezo_force_control.evaluation.trace import Trace
 from piezo_force_control.resources import config_path
+from piezo_sim.plant import periods_between
 from piezo_sim.runner import load_system_params, merge_overrides, System
 
 EPOCH_NS = 1_700_000_000 * 1_000_000_000
@@ -237,6 +238,7 @@ def simulate_realtime(system: System, schedule: Schedule, report: bool = True) -
     if controller.lockstep or observer.lockstep:
         raise ValueError('simulate_realtime needs lockstep false (use realtime_params)')
     delay = system.delay
+    period_ns = int(round(system.period * 1e9))
     gate = command_gate(delay, plant.voltage, math.inf)
     stamps = schedule.times
     steps = len(schedule)
@@ -325,7 +327,10 @@ def simulate_realtime(system: System, schedule: Schedule, report: bool = True) -
                    sample.contact_force, sample.position, sample.velocity, sample.disturbance,
                    math.nan if answer is None else answer.estimate,
                    decision.effort, decision.voltage)
-        plant.step(decision.voltage)
+        # The stage moves for the time to the next tick (whole periods), as plant_sim does.
+        steps_held = 1 if k + 1 == steps else periods_between(ns[k], ns[k + 1], period_ns)
+        for _ in range(steps_held):
+            plant.step(decision.voltage)
     trace = Trace(*rows.T)
     safety = controller.safety
     trace.meta.update(faults=safety.faults, fault=safety.reason, source='twin',

@@ -75,7 +75,8 @@ def test_diagnostics_show_the_task_state():
     assert loop.task_state()['contact_phase'] == 'starting'
     simulate(system, 0.33)
     assert loop.task_state() == {'contact_phase': 'approach', 'contacts': '1',
-                                 'contact_losses': '1', 'profile': 'off'}
+                                 'contact_losses': '1', 'profile': 'off',
+                                 'law': 'pi', 'fallback': 'off'}
 
 
 def test_commands_say_when_supervision_is_off():

@@ -205,6 +205,8 @@ def test_a_plant_started_with_fifo_and_gc_freeze_runs_its_real_time_loop(tmp_pat
             for stamp in stamps:
                 probe.publish('command', (-20.0, 0.0, 0.0), stamp)
                 answered += 1
+        # force and joint_states of a sample are two messages: the last force may follow.
+        Probe.wait(lambda: len(probe.stamps['force']) >= SAMPLES, TIMEOUT, 'the force samples')
     finally:
         probe.close()
         plant.terminate()

@@ -148,3 +148,22 @@ def test_the_model_check_hands_a_failed_model_over_to_pi_and_leaves_a_sound_one_
     without = run_realtime('disturbance_20hz', None, DURATION, timing, overrides=off)
     assert with_check.trace.meta['law'] == 'proposed_discrete'
     np.testing.assert_array_equal(with_check.trace.effort, without.trace.effort)
+
+
+def test_a_stall_does_not_wind_the_law_up():
+    # A 100 ms stall of the control processes before contact (the force error is F_d): the
+    # samples of ticks 5-104 are answered at tick 105, the stage holds one command. From
+    # STALL_PERIODS (10) held periods on, the controller restarts its law from the effort the
+    # stage applies, so each answer differs from it by one step's change at most: for PI
+    # (Kp + Ki dt) F_d = 8.93 * 0.05 N = 0.45 N, where integrating through the stall would
+    # add 0.45 N a period.
+    schedule = Timing().schedule(200, 1e-3, 1)
+    end = schedule.times[105]
+    handled = schedule.handled.copy()
+    handled[5:105] = end
+    schedule = replace(schedule, handled=handled, answered=handled.copy())
+    run = run_realtime('nominal', 'pi', 0.2, schedule)
+    assert run.faults == 0
+    applied = run.trace.effort
+    gap = [abs(run.commands[int(schedule.stamps[k])][1] - applied[k]) for k in range(20, 104)]
+    assert max(gap) < 0.45, max(gap)

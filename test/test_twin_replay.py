@@ -38,9 +38,11 @@ def test_a_real_time_bag_replays_to_its_commands(tmp_path):
     recorded = schedule_from_bag(bag, controller['transport_delay'],
                                  controller['safe_voltage'])
     schedule = recorded.schedule
-    # The recorder was ready before the first tick: every sample is in, and the answers of
-    # all that the controller answered (behind, it takes the newest sample: the bag's gaps).
-    assert len(schedule) == 500
+    # The recorder was ready before the first tick. A late tick moves the stage for the
+    # whole periods since the last one, so 1 s of the stage's time is at most 500 ticks;
+    # a sample lost from the bag would make the replay's stage move differently (the commands
+    # below would differ).
+    assert 250 <= len(schedule) <= 500
     answered = np.isfinite(recorded.voltage)
     assert answered.mean() > 0.5
     run = simulate_realtime(System.from_params(values), schedule)
