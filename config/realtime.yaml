@@ -40,10 +40,11 @@ force_controller:
     switching_gain: 0.0
     # The model check (piezo_force_control/fallback.py): the discrete form has no margin in a
     # delay it does not know (a sensor a period late trips the force limit; PI holds), so
-    # when its disturbance estimate changes by more than 0.25 N RMS per period over 10
-    # periods (physical disturbances stay below 0.11 N on the twin, a failed model passes
-    # 0.25 N within about 20 ms of contact, tens of ms before the force limit) the loop
-    # hands over to PI, bumplessly, until mode is set again (DEVELOPERS.md).
+    # when its disturbance estimate changes by more than 0.5 N RMS per period over 10
+    # periods the loop hands over to PI, bumplessly, until mode is set again. On the twin a
+    # sound model stays below 0.11 N in every scenario and 0.26 N in a replayed loaded run;
+    # a sensor one or two periods late passes 0.5 N about 30 ms after contact, tens of ms
+    # before the force limit (DEVELOPERS.md).
     fallback:
       mode: pi
       threshold: 0.5
