@@ -35,6 +35,8 @@ import sys
 import time
 from typing import Any
 
+import numpy as np
+
 from piezo_force_control.controllers import MODES
 from piezo_force_control.evaluation import metrics, table
 from piezo_force_control.evaluation.bag import read_trace
@@ -212,7 +214,15 @@ def emulator_leg(out: Path, seconds: float = EMULATOR_SECONDS) -> tuple[list[str
         bags.append(str(bag))
         fig = closed_loop_figures(bag, rate, safe)
         trace = read_trace(bag)  # the errors from 1 s after the loop closed to the end
-        fig['window_s'] = [fig['closed_s'] + 1.0, metrics.duration(trace)]
+        end = metrics.duration(trace)  # (from half-way there if it closed less than 2 s before)
+        closed = fig['closed_s']
+        if closed is None or not math.isfinite(closed):
+            # The bridge's diagnostics did not report it (a fault before their first window):
+            # the loop closed with the first command other than the safe voltage.
+            commanded = np.flatnonzero(np.isfinite(trace.voltage) & (trace.voltage != safe))
+            closed = fig['closed_s'] = (float(trace.time[commanded[0]] - trace.time[0])
+                                        if commanded.size else math.nan)
+        fig['window_s'] = [closed + min(1.0, 0.5 * (end - closed)), end]
         fig.update(metrics.compute_metrics(trace, tuple(fig['window_s'])).as_record())
         runs.append((name, result, fig))
     evaluated = evaluate(bags, str(folder / 'figures')) if bags else {'records': [],
