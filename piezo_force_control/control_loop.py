@@ -294,6 +294,10 @@ class ControlLoop:
         return self.lockstep or now - self._woke >= 0.5 * self._tick()
 
     def _observe(self, name: str, value: float, stamp: int, now: float) -> list[Answer]:
+        # Lockstep: a re-sent step (same stamp) is the plant's sign of life while the loop
+        # waits for one input; judged by stamp, the inputs that keep coming would count as
+        # stale instead of the one that stopped. Real time: only a newer stamp is news.
+        stamp = None if self.lockstep else stamp
         if self.safety.observe(name, value, now, stamp) is not None:
             return self._tripped(self.safety.reason)
         return []

@@ -219,9 +219,11 @@ def emulator_leg(out: Path, seconds: float = EMULATOR_SECONDS) -> tuple[list[str
         if closed is None or not math.isfinite(closed):
             # The bridge's diagnostics did not report it (a fault before their first window):
             # the loop closed with the first command other than the safe voltage.
+            # The bag may miss the first commands too (the recorder's subscription matched
+            # late): then the run is judged from its first sample.
             commanded = np.flatnonzero(np.isfinite(trace.voltage) & (trace.voltage != safe))
             closed = fig['closed_s'] = (float(trace.time[commanded[0]] - trace.time[0])
-                                        if commanded.size else math.nan)
+                                        if commanded.size else 0.0)
         fig['window_s'] = [closed + min(1.0, 0.5 * (end - closed)), end]
         fig.update(metrics.compute_metrics(trace, tuple(fig['window_s'])).as_record())
         runs.append((name, result, fig))

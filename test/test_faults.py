@@ -592,7 +592,9 @@ class TestObserverAlone:
                 assert _terms(mirror.on_force(stamp, sent['force'])) == expected
                 assert rig.wait_stamped('estimate_terms', stamp, ANSWER_TIMEOUT, 2) == [
                     expected[0][1]] * 2
-        status = rig.wait_status(f'{OBSERVER}: estimate', 1, [f'non-finite {topic}'], since)
+        # One diagnostics window may hold the previous case's input too ("non-finite effort,
+        # velocity"): the input is one of those listed.
+        status = rig.wait_status(f'{OBSERVER}: estimate', 1, ['non-finite', topic], since)
         assert 'held the estimate on' in status.message, status.message
 
 
