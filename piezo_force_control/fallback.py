@@ -53,9 +53,8 @@ class ModelCheck:
     @classmethod
     def from_params(cls, values: Mapping[str, Any]) -> ModelCheck:
         """Build from the ``force_controller`` parameter set (``fallback.*``)."""
-        return cls(str(values.get('fallback.mode', OFF)),
-                   float(values.get('fallback.threshold', 0.25)),
-                   int(values.get('fallback.window', 10)))
+        return cls(str(values['fallback.mode']), float(values['fallback.threshold']),
+                   int(values['fallback.window']))
 
     @property
     def enabled(self) -> bool:

@@ -33,7 +33,7 @@ One tick n (time ``t_n``, the real-time plant's order, ``piezo_sim.plant_node``)
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 import heapq
 import math
 import os
@@ -196,12 +196,11 @@ class Timing:
                 handled_ns[(since >= start) & (since < start + length)] = (
                     EPOCH_NS + start + length)
                 start += every
-        times, handled = stamps * ns, handled_ns * ns
+        handled = handled_ns * ns
         miss = rng.random(steps) < self.misses
         late_due = (stamps + (delay + 1) * period_ns) * ns  # after the tick of its turn
         answered = np.where(miss, np.maximum(handled, late_due), handled + self.latency)
         terms_late = rng.random(steps) < self.late_terms
-        del times
         return Schedule(stamps, handled, answered, terms_late)
 
 
@@ -361,11 +360,6 @@ def run_realtime(scenario: str, mode: str | None = None, duration: float = 2.0,
     run = simulate_realtime(system, schedule, report)
     run.trace.meta.update(scenario=scenario, controller=values[params.NODE_CONTROLLER]['mode'])
     return run
-
-
-def with_seed(timing: Timing, seed: int) -> Timing:
-    """Return ``timing`` with another seed."""
-    return replace(timing, seed=seed)
 
 
 @dataclass
