@@ -150,6 +150,7 @@ class ControlLoop:
         # real time: answered stamp -> (stamp, estimates) of the sample after it
         self._after: dict[int, tuple[int, Measurement]] = {}
         self._zoh = ZohDesign(self.controller.model, self.period)  # to continue late terms
+        self._continued: tuple[int, EstimateTerms] | None = None  # (step stamp, its terms)
         self._notify = notify or (lambda level, text: None)
         self._called: float | None = None  # real time: wall time (s) of the latest call
         self._woke = -math.inf  # real time: when this loop last resumed after its own gap
@@ -371,6 +372,11 @@ class ControlLoop:
         if newest is None or after is None:
             return newest
         terms = newest
+        continued = self._continued  # go on from the last continued step, not from j again
+        if continued is not None and continued[0] > self._newest_stamp:
+            following = self._after.get(continued[0])
+            if following is not None:
+                terms, after = continued[1], following
         zoh = self._zoh.at(self.period)
         while True:
             stamp, sample = after
@@ -381,6 +387,7 @@ class ControlLoop:
             if not (math.isfinite(terms.weight) and math.isfinite(sample.applied_effort)):
                 return EstimateTerms(estimate, 0.0, 0.0)  # cannot continue: hold d_hat
             terms = continue_terms(estimate, terms.weight, zoh, sample, sample.applied_effort)
+            self._continued = (stamp, terms)
             after = following
 
     def _step(self, stamp: int, force: float, state: tuple[float, float] | None,
