@@ -8,8 +8,6 @@ The offline twin of the real-time path (``piezo_sim.twin``) against independent 
 * The controller continues late ZOH terms with the observer's own recursion: 70 % late terms
   give the trace of a run without any (the observer's terms are the reference).
 * A sensor that answers a period late, unknown to the design, reaches the loops.
-* A real-time bag replayed through the twin gives the bag's commands (``test_twin_replay``
-  records one through the nodes).
 """
 
 from dataclasses import replace
