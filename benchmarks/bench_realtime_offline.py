@@ -17,7 +17,7 @@ mode and PI with the gains ``tune(1000, 1)`` finds) on seeded timing models:
   run 2 s with no fault; with the check, the law it ends with (the fallback, PI, where the
   model failed).
 
-With ``--out`` the tables are also written to that markdown file (the README links it).
+With ``--out`` the tables are also written to that markdown file (docs/benchmarks.md links it).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@
 # Why 1 kHz and one period: the node loop sustains about 900-960 Hz of 1 kHz on this 2-core
 # machine; at 2 kHz half the answers are later than one period, at 500 Hz the discrete form is
 # unstable offline with one period of delay. Two periods halve the misses but the discrete
-# form's 20 Hz error offline is then no better than PI's (README, "Real sensors, real rates").
+# form's 20 Hz error offline is then no better than PI's (docs/realtime.md).
 #
 # mode proposed_discrete: the discrete, delay-aware form (DEVELOPERS.md) with the ZOH observer
 # and the gains of piezo_sim.runner.discrete_overrides(1000). The PI baseline is one parameter

@@ -7,7 +7,7 @@ only. A package that brings more (the simulator: the simulated plant's parameter
 :func:`piezo_force_control.params.register_node` and :func:`piezo_force_control.topics.register`
 from a function without arguments, named by an entry point of group :data:`GROUP` in its
 ``setup.py``. :func:`load` calls every such function once, on the first use of a parameter
-table or of the topic list, so params loading, validation, the README generator and the
+table or of the topic list, so params loading, validation, the docs generator and the
 recorder cover the extension's parameters and topics without importing it by name.
 """
 

@@ -98,14 +98,14 @@ def register(*added: Topic) -> None:
 
 
 def recorded() -> tuple[Topic, ...]:
-    """Return every topic the system records by default, in the README's order."""
+    """Return every topic the system records by default, in the order of docs/topics.md."""
     from piezo_force_control import extensions
     extensions.load()
     return _OWN_RECORDED + tuple(_REGISTERED) + (CLOCK,)
 
 
 def documented() -> tuple[Topic, ...]:
-    """Return every topic of the system, for the README's table."""
+    """Return every topic of the system, for the table of docs/topics.md."""
     return recorded() + (VOLTAGE_COMMAND, RECORDED_TIME)
 
 
@@ -118,7 +118,7 @@ def by_name(name: str) -> Topic | None:
 
 
 def markdown_table() -> str:
-    """Return the README's topic table."""
+    """Return the topic table of docs/topics.md."""
     lines = ['| topic | type | unit | publisher | subscribers | QoS | meaning |',
              '| --- | --- | --- | --- | --- | --- | --- |']
     for topic in documented():

@@ -4,7 +4,7 @@ The simulator's ground-truth topics ``sim/*``, registered with the control side'
 Named by the convention of :data:`piezo_force_control.topics.GROUND_TRUTH_PREFIX` (the
 evaluation reads them by that convention without importing this module); :func:`register`
 adds them to :func:`piezo_force_control.topics.recorded`, so the recorder records them and
-the README lists them.
+docs/topics.md lists them.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ SIM_JOINT_STATES = Topic('sim/joint_states', 'sensor_msgs/msg/JointState', 'm, m
                          'stage (stamp of the step)', stamped=True)
 
 ALL = (SIM_DISTURBANCE, SIM_CONTACT_FORCE, SIM_JOINT_STATES)
-"""The ground-truth topics, in the README's order."""
+"""The ground-truth topics, in the order of docs/topics.md."""
 
 
 def register() -> None:

@@ -86,7 +86,7 @@ def section(out: Path, say: Callable[[str], None] = print,
         rows.append(_row(scenario, controller, ros))
     _plot(traces, scenarios, folder / 'tasks.png')
     agree = worst < 1e-6
-    lines = ['## Force tasks (README "Force tasks")', '',
+    lines = ['## Force tasks (docs/force_tasks.md)', '',
              f'Every task scenario (`config/scenarios/`) offline on the default realistic '
              f'sensors, {TASK_DURATION:g} s of sim time at 10 kHz, figures over '
              f'[{TASK_DURATION / 2:g}, {TASK_DURATION:g}) s where the events are; overshoot: '

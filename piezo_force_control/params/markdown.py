@@ -1,4 +1,4 @@
-"""The README's parameter table, generated from the registered tables."""
+"""The parameter table of docs/parameters.md, generated from the registered tables."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from piezo_force_control.params.registry import nodes
 
 
 def markdown_table() -> str:
-    """Return the README's parameter table (every node) as Markdown."""
+    """Return the parameter table of docs/parameters.md (every node) as Markdown."""
     lines = ['| node | parameter | default | unit | range | description |',
              '| --- | --- | --- | --- | --- | --- |']
     for node, table in nodes().items():

@@ -3,7 +3,7 @@ Which node has which parameter table: the control side's nodes, and those extens
 
 :data:`NODES` is filled on first use (:func:`nodes`): first the tables that extensions
 registered (:mod:`piezo_force_control.extensions`; the simulator's ``plant_sim``), then the
-control side's own, in the README's order.
+control side's own, in the order of docs/parameters.md.
 """
 
 from __future__ import annotations
