@@ -5,8 +5,8 @@ Publishes ``force`` (WrenchStamped) and ``joint_states`` (JointState), ground tr
 ``sim/disturbance``, ``sim/contact_force`` and ``sim/joint_states`` (while subscribed), all
 stamped with the sample time; subscribes ``command`` (the controller's stamped answer).
 
-Lockstep (parameter ``lockstep``, the default), one control period k (docs/architecture.md, "One lockstep
-period"):
+Lockstep (parameter ``lockstep``, the default), one control period k
+(docs/architecture.md, "One lockstep period"):
 
 1. plant: publishes ``/clock = t_k`` (every ``clock_decimation`` steps), ``sim/*``,
    ``joint_states`` and ``force``, all stamped t_k;

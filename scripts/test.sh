@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Sets up .venv (scripts/env.sh) and runs the test suite from the repository root:
-#     bash scripts/test.sh [pytest args...]      e.g. bash scripts/test.sh -x -k hysteresis
+#     bash scripts/test.sh [--fast] [pytest args...]   e.g. bash scripts/test.sh -x -k hysteresis
+# --fast: the inner-loop tier, the unit and physics tests and the linters, without the tests
+# marked slow (whole tunings, identification runs, long simulations), ros (rclpy nodes and
+# ROS processes) or build (colcon, pip); pytest.ini lists the markers. CI runs everything.
 # pytest.ini's testpaths=test selects test/ when no path is given; -q is added unless a
 # verbosity option is passed. The exit code is pytest's:
 # 0 all passed, 1 failures, 5 no test collected (an error here too), ...
@@ -17,6 +20,16 @@ for arg in "$@"; do
         -q* | -v* | --quiet | --verbose | --verbosity=*) quiet=() ;;
     esac
 done
+
+args=()
+for arg in "$@"; do
+    if [ "$arg" = --fast ]; then
+        args+=(-m 'not slow and not ros and not build')
+    else
+        args+=("$arg")
+    fi
+done
+set -- ${args[@]+"${args[@]}"}
 
 rc=0
 python -m pytest ${quiet[@]+"${quiet[@]}"} "$@" || rc=$?

@@ -90,6 +90,7 @@ def test_feedback_response_at_dc_has_integral_action():
     assert response[0] > 5 * response[1]
 
 
+@pytest.mark.slow
 def test_shipped_adrc_gains_are_what_the_procedure_finds():
     shipped = load_system_params('nominal', 'adrc')[params.NODE_CONTROLLER]
     best = tune()

@@ -131,6 +131,7 @@ def test_a_sliding_gain_beyond_the_delayed_limit_is_rejected_for_the_discrete_fo
     params.validate(params.NODE_CONTROLLER, dict(values, sliding_gain=900.0))
 
 
+@pytest.mark.slow
 def test_rate_sweep_writes_the_interface_records(tmp_path):
     import json
     from piezo_sim import rate_sweep

@@ -301,6 +301,7 @@ def _scenario_trace(scenario: str, mode: str, duration: float = 2.0) -> Trace:
     return run_scenario(scenario, mode, duration)
 
 
+@pytest.mark.slow
 def test_bag_of_a_run_gives_the_runs_metrics(tmp_path):
     trace = _scenario_trace('disturbance_1hz', 'proposed')
     bag = bagio.write_trace(trace, tmp_path / 'run')
@@ -348,6 +349,7 @@ def test_wrong_namespace_says_which_topics_the_bag_has(tmp_path):
         bagio.read_trace(bag)
 
 
+@pytest.mark.slow
 def test_comparison_figure_per_shared_scenario(tmp_path, capsys):
     bags = []
     for mode in ('proposed', 'pi', 'impedance'):

@@ -663,6 +663,7 @@ def run_realtime(system, steps, first=0, frozen_from=None):
     return answers, latched_at
 
 
+@pytest.mark.slow
 def test_real_time_loop_with_constant_latency_never_trips_in_60_s():
     system, values = realtime_system()
     steps = int(60 * values['control_rate'])

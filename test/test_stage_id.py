@@ -19,6 +19,8 @@ import yaml
 
 FREE = {'environment.contact_position': 1.0}  # the object out of reach: free space
 
+pytestmark = pytest.mark.slow  # identification from simulated recordings
+
 
 @pytest.fixture(scope='module')
 def bags(tmp_path_factory):

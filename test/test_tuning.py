@@ -6,6 +6,7 @@ from piezo_sim.tuning import antiwindup_gain, loop_margins, tune
 import pytest
 
 
+@pytest.mark.slow
 def test_shipped_pi_gains_are_what_the_procedure_finds():
     shipped = load_system_params('nominal', 'pi')[params.NODE_CONTROLLER]
     best = tune()

@@ -124,7 +124,7 @@ class BagRecorder(Node):
     Record topics into a rosbag2 bag and report progress on ``recorder/recorded_time``.
 
     Its ROS parameters (all read-only), with units, defaults and ranges, are declared from the
-    one table, ``piezo_force_control.params.NODE_RECORDER`` (the parameter table of docs/parameters.md).
+    one table, ``piezo_force_control.params.NODE_RECORDER`` (docs/parameters.md).
     """
 
     def __init__(self, **kwargs: Any) -> None:

@@ -3,8 +3,8 @@ The one table of every ROS parameter, with validation and params-file loading.
 
 Each node's parameters are declared from these tables (descriptor, range, unit); a parameter
 set is validated here, including cross-checks between parameters; the offline runner loads
-the same ROS params YAML files through :func:`load_params`; and the parameter table of docs/parameters.md
-is generated from it (:func:`markdown_table`). ``generate_parameter_library`` would do this
+the same ROS params YAML files through :func:`load_params`; and docs/parameters.md is
+generated from it (:func:`markdown_table`). ``generate_parameter_library`` would do this
 job on a full ROS install; it is not installable from PyPI, so this package plays its role.
 
 The control side declares its own nodes only. A node it does not know (the simulator's
