@@ -1,7 +1,7 @@
 """
 Bridge over the emulators: loop rate and latency per driver, against raw ``pipython``.
 
-Prints, measured in this run on this machine:
+Prints, measured in this run on the machine it runs on:
 
 1. the cost of one bridge step (read sample, gate, write voltage, error query) per driver as
    fast as it goes, and of the same GCS exchange with ``pipython`` alone (``POS?``, ``TAV?``,

@@ -1,5 +1,5 @@
 """
-Print the identification figures against issue 10's targets (not a test).
+Print the identification figures against the identification targets (not a test).
 
     python benchmarks/bench_ident.py
 

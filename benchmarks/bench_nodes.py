@@ -19,7 +19,7 @@ mode it sets unless ``--mode``; ``--scenario``, default nominal) for that long i
 with a monitor in this process subscribed to ``sim/contact_force`` only (the recorder's nine
 topics would load the loop), and prints the largest |F - F_d| / F_d and the RMS after the
 transient (``--settle`` s after the first contact), the plant's timing and command-gate line,
-and the faults latched. Target (issue 14): the proposed controller within 2 % of F_d for 60 s,
+and the faults latched. Target: the proposed controller within 2 % of F_d for 60 s,
 no fault latched.
 """
 

@@ -1,5 +1,5 @@
 """
-Print the figures of issue 14 (real sensors, real rates) against its targets (not a test).
+Print the figures of real sensors and real rates against their targets (not a test).
 
     python benchmarks/bench_sensors.py
 

@@ -1,7 +1,7 @@
 """
 The issue's target 2: force control through the emulator in real time against lockstep.
 
-For each controller, measured in this run on this machine:
+For each controller, measured in this run on the machine it runs on:
 
 1. ``bringup --stage emulator`` (``stage_emulator`` + ``stage_bridge`` + observer + controller
    + recorder, real time, ``config/realtime.yaml`` and the ``--params`` files) for

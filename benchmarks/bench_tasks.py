@@ -1,5 +1,5 @@
 """
-Force-task targets of issue 11, offline (``python benchmarks/bench_tasks.py``).
+Force-task targets, offline (``python benchmarks/bench_tasks.py``).
 
 Prints, from runs of the offline runner (the nodes' own loop objects):
 

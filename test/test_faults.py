@@ -371,7 +371,7 @@ class TestControllerAlone:
               f'max force {max(loop.forces):.4f} N, final {loop.forces[-1]:.4f} N')
 
     def test_duplicated_delayed_and_reordered_messages_go_to_their_own_step(self, loop):
-        # Issue 8 item 3. Each per-step message (force, joint_states, estimate_terms) is sent
+        # Each per-step message (force, joint_states, estimate_terms) is sent
         # twice, after the next message of another topic, or in a later step, in every order:
         # each command still answers its own step with the mirror's command, bit for bit; a
         # re-sent step is answered again with the same command and not integrated twice (the
