@@ -122,6 +122,7 @@ def applied(emulator):
 
 
 def test_bridge_publishes_stamped_samples_applies_commands_and_stops_safely(emulator, probe):
+    started = time.monotonic()
     bridge = start_bridge(emulator.gcs.port)
     try:
         wait(lambda: len(probe.force) >= 20 and len(probe.joints) >= 20, 30.0, 'samples')
@@ -161,7 +162,10 @@ def test_bridge_publishes_stamped_samples_applies_commands_and_stops_safely(emul
         # /diagnostics: rate, latency, missed deadlines, device
         assert float(probe.value('rate')) > 0.0
         assert math.isfinite(float(probe.value('latency_p50_ms')))
-        assert int(probe.value('missed_deadlines')) >= 0
+        # each deadline since the start is either a tick (a sample the probe may have seen)
+        # or missed, so missed + samples seen <= elapsed periods (+ the first tick)
+        missed, seen = int(probe.value('missed_deadlines')), len(probe.force)
+        assert 0 <= missed <= (time.monotonic() - started) * RATE + 1 - seen, (missed, seen)
         assert 'E-727' in probe.value('device')
 
         probe.send(probe.force[-1].header.stamp, 50.0)

@@ -5,7 +5,7 @@ from piezo_force_control import params
 from piezo_sim.runner import load_system_params, simulate, System
 import pytest
 
-F_D = 0.05
+F_D = params.defaults(params.NODE_CONTROLLER)['force_setpoint']  # N, the default setpoint
 SPEED = 2e-3  # m/s, the contact.approach_speed default
 
 

@@ -13,7 +13,7 @@ from piezo_sim.runner import ideal_sensors, load_system_params, run_scenario, si
 import pytest
 
 IDEAL = [ideal_sensors()]  # these tests pin the paper's physics: exact sensors
-F_D = 0.05
+F_D = params.defaults(params.NODE_CONTROLLER)['force_setpoint']  # N, the default setpoint
 
 
 def _exact_hysteresis() -> dict:

@@ -40,7 +40,7 @@ pytestmark = pytest.mark.ros
 
 VMIN, VMAX = -20.0, 120.0
 SAFE = -20.0
-F_D = 0.05
+F_D = params.defaults(params.NODE_CONTROLLER)['force_setpoint']  # N, the default setpoint
 CONTROLLER = params.NODE_CONTROLLER
 OBSERVER = params.NODE_OBSERVER
 LOCKSTEP_TIMEOUT = 1.0  # s wall: watchdog_lockstep_timeout of the controller under test
@@ -269,10 +269,14 @@ class Loop:
 
 
 def _settle(rig, timeout, what, publisher):
-    """Wait until the rig and the node see each other, then a little more (both sides)."""
+    """
+    Wait until the rig and the node see each other (both sides).
+
+    A first message can still be lost while the reader side accepts the match: every rig
+    sends its first step with :func:`_warm_up`, which sends it again until it is answered.
+    """
     rig.wait(lambda: all(rig.pub[n].get_subscription_count() for n in rig.pub)
              and rig.node.count_publishers(publisher), timeout, what)
-    time.sleep(0.5)
 
 
 @contextlib.contextmanager

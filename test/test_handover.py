@@ -14,7 +14,7 @@ from piezo_force_control.modes import MODES
 from piezo_sim.runner import ideal_sensors, load_system_params, simulate, System
 import pytest
 
-F_D = 0.05
+F_D = params.defaults(params.NODE_CONTROLLER)['force_setpoint']  # N, the default setpoint
 BUMPLESS = ('pi', 'adrc', 'proposed', 'proposed_discrete', 'proposed_2dof')
 """The modes whose hand-over presets their state (``ForceController.hand_over``)."""
 

@@ -190,21 +190,40 @@ def test_a_re_sent_step_is_recorded_as_sent_and_read_back_once(tmp_path):
     assert trace.contact_force[resent] == value_of(resent, NAMES.index('/sim/contact_force'))
 
 
-def test_sigkill_leaves_the_flushed_chunks(tmp_path):
+def _flushed_messages(path):
+    """Count the messages per channel in the complete chunks of a (possibly cut) MCAP file."""
     from mcap.exceptions import McapError
-    from mcap.stream_reader import StreamReader
     from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    seen = collections.Counter()
+    with open(path, 'rb') as stream:
+        try:
+            for rec in StreamReader(stream).records:
+                if isinstance(rec, Message):
+                    seen[rec.channel_id] += 1
+        except (McapError, EOFError, ValueError):
+            pass  # the file ends where the recorder stopped writing
+    return seen
+
+
+def test_sigkill_leaves_the_flushed_chunks(tmp_path):
     from rosbags.highlevel import AnyReader
 
     bag = tmp_path / 'bag'
     steps = 300
+    total = sum(expected_counts(steps, 10).values())
     process = start_recorder(bag, 'flush_period:=0.2')
     source = LockstepSource(window=40, clock_decimation=10)
     try:
         source.wait_ready(timeout=30.0)
         source.run(steps)
         source.wait_recorded(steps - 1)
-        time.sleep(0.6)  # > flush_period + the writer's batch period
+        # the event: every message of the run is in a flushed chunk (flush_period 0.2 s)
+        deadline = time.monotonic() + 30.0
+        while sum(_flushed_messages(bag / 'bag.mcap').values()) < total:
+            assert time.monotonic() < deadline, 'the recorder never flushed the last chunk'
+            time.sleep(0.05)
         process.kill()
         process.communicate(timeout=10)
     finally:
@@ -214,18 +233,11 @@ def test_sigkill_leaves_the_flushed_chunks(tmp_path):
             process.communicate()
     # What remains: an MCAP file without summary and no metadata.yaml ...
     assert not (bag / 'metadata.yaml').exists()
-    with pytest.raises(Exception):
+    with pytest.raises(FileNotFoundError, match='metadata'):
         with AnyReader([bag]):
             pass
     # ... whose flushed chunks hold every message recorded up to the last flush.
-    seen = collections.Counter()
-    with open(bag / 'bag.mcap', 'rb') as stream:
-        try:
-            for rec in StreamReader(stream).records:
-                if isinstance(rec, Message):
-                    seen[rec.channel_id] += 1
-        except McapError:
-            pass  # the file ends where the recorder was killed
+    seen = _flushed_messages(bag / 'bag.mcap')
     assert sum(seen.values()) == sum(expected_counts(steps, 10).values())
     assert bagio.salvage(bag, tmp_path / 'salvaged') == sum(seen.values())
     check_with_rosbags(tmp_path / 'salvaged', expected_counts(steps, 10))

@@ -15,7 +15,7 @@ from piezo_sim.runner import ideal_sensors, load_system_params, simulate, System
 import pytest
 
 IDEAL = [ideal_sensors()]  # the safety physics is pinned on exact sensors
-F_D = 0.05
+F_D = params.defaults(params.NODE_CONTROLLER)['force_setpoint']  # N, the default setpoint
 PERIOD = 1e-4
 
 
