@@ -45,6 +45,12 @@ force_controller:
     # sound model stays below 0.11 N in every scenario and 0.26 N in a replayed loaded run;
     # a sensor one or two periods late passes 0.5 N about 30 ms after contact, tens of ms
     # before the force limit (DEVELOPERS.md).
+    # A late answer (a miss) holds the last command: the stage lacks the change the law had
+    # made for that period. With plan_periods each answer also carries the law's own
+    # commands for the next periods (topic command_plan), which the stage plays on the
+    # misses that follow (DEVELOPERS.md, "The plan"): 4 periods cover nearly every run of
+    # random misses at a cost of one more message and four model steps per answer.
+    plan_periods: 4
     fallback:
       mode: pi
       threshold: 0.5

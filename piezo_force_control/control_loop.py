@@ -83,12 +83,16 @@ class Answer:
         Voltage (V) and applied effort (N).
     estimate : float
         Disturbance estimate d_hat (N) the step used (0 in the safe state).
+    plan : tuple of Command
+        Real time with ``plan_periods``: the law's commands for the periods after this one
+        (:meth:`~piezo_force_control.controllers.ForceController.plan`); empty otherwise.
 
     """
 
     stamp: int
     command: Command
     estimate: float
+    plan: tuple[Command, ...] = ()
 
 
 @dataclass
@@ -139,6 +143,7 @@ class ControlLoop:
         # Real time: efforts of the last transport_delay answers, and held periods in a row.
         self._efforts: deque[float] = deque(maxlen=max(1, int(values['transport_delay'])))
         self._holds = 0
+        self.plan_periods = 0 if self.lockstep else int(values['plan_periods'])
         self.fallback = ''  # while the fallback law runs: why the model check failed
         self.book = StepBook(SAMPLE)
         self.window = Window()
@@ -166,6 +171,7 @@ class ControlLoop:
             self.trip(f'parameter set could not be applied: {error}', math.nan)
             return
         self.safety.apply(config)
+        self.plan_periods = 0 if self.lockstep else int(values['plan_periods'])
         if 'mode' in changed or any(name.startswith('fallback.') for name in changed):
             self.model_check = ModelCheck.from_params(values)  # the mode set again: it leads
             self.fallback = ''
@@ -429,7 +435,8 @@ class ControlLoop:
         estimate = 0.0 if terms is None else terms.at(velocity)
         self.setpoint = self.profile_setpoint(stamp)
         command = self._control(Measurement(position, velocity, force, applied), estimate, dt)
-        return [self._send(stamp, command, estimate if command is not None else 0.0)]
+        plan = () if safety.latched else tuple(self.controller.plan(self.plan_periods))
+        return [self._send(stamp, command, estimate if command is not None else 0.0, plan)]
 
     def retract(self) -> str:
         """Back away to the start position (:mod:`.contact`); return what happens."""
@@ -486,8 +493,9 @@ class ControlLoop:
         self.contact.restart()
         return self.controller.hold(self.safety.config.safe_voltage)
 
-    def _send(self, stamp: int, command: Command, estimate: float) -> Answer:
-        answer = Answer(stamp, command, estimate)
+    def _send(self, stamp: int, command: Command, estimate: float,
+              plan: tuple[Command, ...] = ()) -> Answer:
+        answer = Answer(stamp, command, estimate, plan)
         self.last = answer
         window = self.window
         window.steps += 1

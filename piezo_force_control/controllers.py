@@ -178,6 +178,8 @@ class ForceController:
         self.compensator.reset()
         self.last_effort: float | None = None
         self._handover = False
+        self._planner: DiscreteRobustController | None = None  # the law of the last step
+        self._period = 0.0
 
     def hand_over(self) -> None:
         """
@@ -203,8 +205,16 @@ class ForceController:
         self._handover = False
         effort = law.step(measurement, setpoint, disturbance_estimate,
                           0.0 if previous is None else previous, dt)
+        command = self._compensate(self.compensator, effort, dt)
+        self.last_effort = command.effort
+        self._planner = law if hasattr(law, 'plan') else None
+        self._period = dt
+        return command
+
+    def _compensate(self, compensator: HysteresisCompensator, effort: float,
+                    dt: float) -> Command:
+        """Return the command for ``effort`` (N) through ``compensator``, slew-limited."""
         stiffness = self.model.stiffness
-        compensator = self.compensator
         limited = False
         if self.slew.enabled:
             # The limit acts on the clamped voltage; the forward state then advances with what
@@ -217,8 +227,30 @@ class ForceController:
         if not limited:
             voltage = compensator.command(effort / stiffness)  # eq. 31: v = H^-1(T / k)
         applied = stiffness * compensator.applied_displacement
-        self.last_effort = applied
         return Command(applied, voltage, compensator.clamped, limited)
+
+    def plan(self, periods: int) -> list[Command]:
+        """
+        Return the commands the law plans for the ``periods`` periods after the last step.
+
+        Each is the law's planned effort (``plan`` of :mod:`.discrete_law`) through a fork
+        of the compensator (clamp, slew limit, hysteresis state after the last command), so
+        the voltages are the ones the amplifier would get in turn and this controller's
+        state is unchanged. Empty when the law that ran has no plan (every law but
+        ``proposed_discrete``), after :meth:`hold` or before the first step.
+        """
+        law = self._planner
+        if law is None or periods <= 0 or self.last_effort is None:
+            return []
+        fork = self.compensator.fork()
+        commands: list[Command] = []
+
+        def apply(effort: float) -> float:
+            commands.append(self._compensate(fork, effort, self._period))
+            return commands[-1].effort
+
+        law.plan(periods, self.last_effort, apply)
+        return commands
 
     def hold(self, voltage: float) -> Command:
         """
@@ -243,6 +275,7 @@ class ForceController:
         for law in self.laws.values():
             law.reset()
         self._handover = False
+        self._planner = None  # the safe state plans nothing
         compensator = self.compensator
         compensator.advance(voltage)
         applied = self.model.stiffness * compensator.applied_displacement

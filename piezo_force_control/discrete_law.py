@@ -23,12 +23,17 @@ layer the surface obeys ``S[k+1] = S[k] - (eta1 + eta2 / eps) dt S[k-D] + m b2 (
 stable for ``g = (eta1 + eta2 / eps) dt < 2`` without delay and ``g < 1`` with D = 1
 (:func:`~piezo_force_control.stability.discrete_sliding_limit`). Without a sliding term the
 loop is deadbeat on the predicted velocity error and leaves the stage's own resonance alone.
+
+:meth:`DiscreteRobustController.plan` continues steps 2-4 on the model's own prediction for
+the periods after ``T_k`` (F_k, d_hat_k and S_k held): what the law would command if no new
+sample came. A real-time stage plays it when an answer is late (``plan_periods``,
+:mod:`~piezo_force_control.delayed_command`).
 """
 
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 import math
 from typing import Any
 
@@ -121,6 +126,8 @@ class DiscreteRobustController:
         self._started = False
         self.sliding_surface = 0.0
         self._take_over: float | None = None  # effort to continue from (start_from)
+        # (design, x_p, v_p, F_k, d_hat_k, F_d) of the last step: what plan() starts from
+        self._prediction: tuple | None = None
 
     def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
         """
@@ -165,4 +172,36 @@ class DiscreteRobustController:
         effort = desired - d_hat - robust_term(surface, *gains)  # eq. 34
         self._targets.append(target)
         self._commanded = effort
+        self._prediction = (self.design.at(self.design.period), x_p, v_p, force, d_hat,
+                            setpoint)
         return effort
+
+    def plan(self, periods: int, applied: float,
+             apply: Callable[[float], float] | None = None) -> list[float]:
+        """
+        Return the efforts T (N) the law plans for the ``periods`` periods after the last one.
+
+        After :meth:`step` returned ``T_k`` (applied as ``applied``, N, after the amplifier
+        clamp): steps 2-4 of the module docstring on the model's prediction, period after
+        period, each predicted state reached with the effort planned for the period before;
+        what only a sample tells is held: F_k, d_hat_k and S_k (S integrates measured
+        velocity errors). Without a robust term and with an exact model this is exactly
+        what the law commands at the next steps. ``apply`` maps a planned effort to the
+        effort really applied (the compensator's clamp, a fork of it); None applies it as
+        planned. Empty before the first step.
+        """
+        prediction = self._prediction
+        if prediction is None or periods <= 0:
+            return []
+        zoh, x_p, v_p, force, d_hat, setpoint = prediction
+        a_c = math.exp(-self.desired_damping * zoh.period / self.desired_mass)
+        robust = robust_term(self.sliding_surface, self.sliding_gain, self.switching_gain,
+                             self.boundary_layer)
+        efforts, previous = [], applied
+        for _ in range(periods):
+            x_p, v_p = zoh.predict(x_p, v_p, previous - force + d_hat)
+            target = a_c * v_p + (1.0 - a_c) * (setpoint - force) / self.desired_damping
+            effort = (target - zoh.a21 * x_p - zoh.a22 * v_p) / zoh.b2 + force - d_hat - robust
+            efforts.append(effort)
+            previous = effort if apply is None else apply(effort)
+        return efforts

@@ -21,7 +21,7 @@ Stamps are integers (ns); the lockstep grid is ``t_k = k * period``.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 import enum
 import math
@@ -177,7 +177,12 @@ class CommandGate:
 
 @dataclass(frozen=True)
 class Decision:
-    """The voltage (V) to apply and why: ``command``, ``held``, ``no command``, ``watchdog``."""
+    """
+    The voltage (V) to apply and why.
+
+    ``command``, ``held``, ``planned`` (a miss filled from the last command's plan),
+    ``no command``, ``watchdog``.
+    """
 
     voltage: float
     reason: str
@@ -186,7 +191,7 @@ class Decision:
     @property
     def safe(self) -> bool:
         """Return True when this is the safe voltage, not a command (applied or held)."""
-        return self.reason not in ('command', 'held')
+        return self.reason not in ('command', 'held', 'planned')
 
 
 class NewestCommand:
@@ -227,12 +232,13 @@ class NewestCommand:
         self.counters = {'accepted': 0, 'out_of_order': 0, 'non_finite': 0, 'watchdog': 0}
         self._expired = False
 
-    def offer(self, stamp: float, voltage: float, now: float, effort: float = math.nan) -> bool:
+    def offer(self, stamp: float, voltage: float, now: float, effort: float = math.nan,
+              plan: Sequence[tuple[float, float]] | None = None) -> bool:
         """
         Take the command ``voltage`` (V) answering sample ``stamp`` (s), received ``now``.
 
         ``effort`` (N), the effort T the command carries, comes back with it from
-        :meth:`decide`.
+        :meth:`decide`. ``plan`` is ignored: the newest command has no turn to miss.
         """
         with self._lock:
             if not (math.isfinite(voltage) and math.isfinite(stamp)):
@@ -246,6 +252,10 @@ class NewestCommand:
             self._expired = False
             self.counters['accepted'] += 1
             return True
+
+    def offer_plan(self, stamp: float, plan: Sequence[tuple[float, float]]) -> bool:
+        """Return False: without a transport delay there is no turn a plan could fill."""
+        return False
 
     def tick(self, now: float, stamp: float | None = None) -> Decision:
         """

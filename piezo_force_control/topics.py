@@ -53,6 +53,14 @@ ESTIMATE_TERMS = Topic('estimate_terms', 'geometry_msgs/msg/Vector3Stamped', 'N,
                        'the ZOH form\'s per-step weight 1 - exp(-L dt), with which the '
                        'controller continues the estimate over late terms (NaN: continuous '
                        'form)', stamped=True)
+COMMAND_PLAN = Topic('command_plan', 'trajectory_msgs/msg/JointTrajectory', 'V, N, s',
+                     'force_controller', ('plant_sim', 'stage_bridge'),
+                     'Real time with plan_periods > 0 (proposed_discrete): the commands the law '
+                     'plans for the periods after an answer; header stamp = the stamp of the '
+                     'step that answer answers; point i: positions = [voltage], effort = [T], '
+                     'time_from_start = (i + 1) periods. The stage plays them, in turn, on the '
+                     'periods whose answer is late, instead of holding the last command',
+                     stamped=True)
 VOLTAGE_COMMAND = Topic('voltage_command', 'std_msgs/msg/Float64', 'V', 'force_controller',
                         ('(amplifier)',), 'Amplifier voltage v of each command, for an '
                         'amplifier or a user (published while it has subscribers)')
@@ -106,7 +114,7 @@ def recorded() -> tuple[Topic, ...]:
 
 def documented() -> tuple[Topic, ...]:
     """Return every topic of the system, for the table of docs/topics.md."""
-    return recorded() + (VOLTAGE_COMMAND, RECORDED_TIME)
+    return recorded() + (COMMAND_PLAN, VOLTAGE_COMMAND, RECORDED_TIME)
 
 
 def by_name(name: str) -> Topic | None:

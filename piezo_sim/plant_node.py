@@ -55,6 +55,7 @@ from piezo_force_control.delayed_command import command_gate
 from piezo_force_control.hardware.loop import LatencyStats
 from piezo_force_control.nodes.common import (ParameterBinding, qos, realtime_options,
                                               spin_node)
+from piezo_force_control.nodes.plan_message import plan_of
 from piezo_force_control.protocol import CommandGate, Decision
 from piezo_sim import sim_topics
 from piezo_sim.plant import config_from_params, periods_between, PiezoPlant, PlantSample
@@ -63,6 +64,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
 
 
 def _stamp(nanoseconds: int) -> TimeMsg:
@@ -102,6 +104,9 @@ class PlantNode(Node):
         # tick (missed deadlines).
         self.delay = values['transport_delay']
         self.newest = command_gate(self.delay, values['initial_voltage'], math.inf)
+        if not values['lockstep'] and self.delay >= 1:  # a late answer plays the law's plan
+            self.create_subscription(JointTrajectory, topics.COMMAND_PLAN.name, self._on_plan,
+                                     qos(topics.COMMAND_PLAN))
         self._decision = Decision(values['initial_voltage'], 'no command')
         self.latency = LatencyStats()
         self._sent_stamp = -1
@@ -190,6 +195,9 @@ class PlantNode(Node):
         self._awaiting = False
         self.plant.step(voltage)
         self._advance()
+
+    def _on_plan(self, message: JointTrajectory) -> None:
+        self.newest.offer_plan(*plan_of(message))
 
     def _advance(self) -> None:
         """Publish the current step if the run goes on and the recorder keeps up."""

@@ -310,7 +310,8 @@ def simulate_realtime(system: System, schedule: Schedule, report: bool = True) -
             handle(queue.pop(0))
         while arrivals and arrivals[0][0] <= t:
             at, _, stamp, answer = heapq.heappop(arrivals)
-            gate.offer(stamp * 1e-9, answer.command.voltage, at, answer.command.effort)
+            gate.offer(stamp * 1e-9, answer.command.voltage, at, answer.command.effort,
+                       [(c.voltage, c.effort) for c in answer.plan])
         if not queue and k >= schedule.controller_from:
             deliver(controller.on_tick(t), t)  # the controller node's watchdog timer
         decision = gate.tick(t, t)

@@ -189,3 +189,30 @@ def test_retune_validates_the_whole_set_before_changing_anything(mode, good, bad
     assert law.gains == before  # the valid entry was not applied either
     law.retune(**good)
     assert law.gains == dict(before, **good)
+
+
+def test_a_plan_goes_through_a_fork_of_the_compensator_and_only_the_discrete_law_plans():
+    values = dict(params.load_params(params.NODE_CONTROLLER), mode='proposed_discrete',
+                  transport_delay=1, sliding_gain=500.0, switching_gain=0.0)
+    controller = ForceController.from_params(values)
+    measurement = Measurement(2e-5, 1e-4, 0.04, math.nan)
+    assert controller.plan(3) == []  # nothing before the first step
+    controller.step(measurement, 0.05, 0.1, 1e-3)
+    state, voltage = controller.compensator.state, controller.compensator.voltage
+    plan = controller.plan(3)
+    # the controller's own hysteresis state is untouched ...
+    assert np.array_equal(controller.compensator.state, state)
+    assert controller.compensator.voltage == voltage
+    # ... and each planned command is what the compensator gives for the law's planned
+    # effort, in turn, from the state after the last command
+    efforts = controller.law.plan(3, controller.last_effort)
+    fork = controller.compensator.fork()
+    stiffness = controller.model.stiffness
+    for command, effort in zip(plan, efforts):
+        assert command.voltage == pytest.approx(fork.command(effort / stiffness), rel=1e-9)
+        assert command.effort == pytest.approx(effort, rel=1e-6)
+    controller.hold(-20.0)  # the safe state plans nothing
+    assert controller.plan(3) == []
+    controller.mode = 'pi'
+    controller.step(measurement, 0.05, 0.1, 1e-3)
+    assert controller.plan(3) == []

@@ -156,3 +156,99 @@ def test_the_factory_keeps_the_newest_command_for_no_delay():
     newest = command_gate(0, SAFE, 1.0)
     newest.offer(stamp(0), 3.0, now(0))
     assert newest.tick(now(0), stamp(1)).voltage == 3.0  # applied at once, whatever the tick
+
+
+def plan_for(n: int, periods: int = 3) -> list[tuple[float, float]]:
+    """Return the plan answer n carries: (voltage, effort) for the periods after its own."""
+    return [(volts(n) + 0.1 * (i + 1), 10.0 * n + i + 1) for i in range(periods)]
+
+
+@pytest.mark.parametrize('by_topic', [False, True], ids=['with the command', 'on its own'])
+def test_misses_play_the_last_command_s_plan_in_turn_then_hold_its_end(by_topic):
+    gate = DelayedCommand(1, SAFE, 1.0)
+    got = []
+    for n in range(9):
+        decision = gate.tick(now(n), stamp(n))
+        got.append((decision.voltage, decision.reason, decision.effort))
+        if n in (3, 4, 5, 6, 7):
+            continue  # answers 3..7 are late: ticks 4..8 are misses
+        if by_topic:  # the plan comes first, on its own topic
+            assert gate.offer_plan(stamp(n), plan_for(n))
+            assert gate.offer(stamp(n), volts(n), now(n) + 0.5 * PERIOD, 10.0 * n)
+        else:
+            assert gate.offer(stamp(n), volts(n), now(n) + 0.5 * PERIOD, 10.0 * n,
+                              plan_for(n))
+    plan = plan_for(2)
+    assert got[3] == (volts(2), 'command', 20.0)
+    # the plan of answer 2, one entry per missed period, then its last entry is held
+    assert got[4:7] == [(v, 'planned', e) for v, e in plan]
+    assert got[7:9] == [(plan[-1][0], 'held', plan[-1][1])] * 2
+    assert gate.counters['planned'] == 3 and gate.counters['missed'] == 5
+
+
+def test_a_plan_starts_again_with_each_applied_command():
+    gate = DelayedCommand(1, SAFE, 1.0)
+    reasons = []
+    for n in range(8):
+        decision = gate.tick(now(n), stamp(n))
+        reasons.append((decision.voltage, decision.reason))
+        if n % 2 == 0:  # every second answer is late: one miss after each applied command
+            gate.offer(stamp(n), volts(n), now(n) + 0.5 * PERIOD, 0.0, plan_for(n))
+    for n in (0, 2, 4):  # tick n + 1 applies answer n; its plan fills the miss at n + 2
+        assert reasons[n + 1] == (volts(n), 'command')
+        assert reasons[n + 2] == (plan_for(n)[0][0], 'planned')
+
+
+def test_a_superseding_answer_drops_the_plan_and_so_does_void():
+    gate = DelayedCommand(1, SAFE, 1.0)
+    gate.tick(now(0), stamp(0))
+    gate.offer(stamp(0), volts(0), now(0), 0.0, plan_for(0))
+    gate.offer(stamp(0), SAFE, now(0))  # the safe voltage after a fault: no plan
+    assert (gate.tick(now(1), stamp(1)).voltage, gate.counters['applied']) == (SAFE, 1)
+    assert gate.tick(now(2), stamp(2)).reason == 'held'  # a miss holds the safe voltage
+    gate.offer(stamp(2), volts(2), now(2), 0.0, plan_for(2))
+    gate.tick(now(3), stamp(3))  # answer 2 applied, with its plan
+    gate.offer(stamp(2), SAFE, now(3))  # superseded while held: its plan goes
+    assert gate.tick(now(4), stamp(4)).reason == 'held'
+    gate.offer(stamp(4), volts(4), now(4), 0.0, plan_for(4))
+    gate.void(stamp(4))
+    assert gate.tick(now(5), stamp(5)).reason == 'no command'
+
+
+def test_a_plan_with_a_non_finite_entry_is_dropped_whole():
+    gate = DelayedCommand(1, SAFE, 1.0)
+    gate.tick(now(0), stamp(0))
+    bad = plan_for(0)
+    bad[1] = (math.nan, 1.0)
+    assert gate.offer_plan(stamp(0), bad) is False
+    assert gate.counters['non_finite'] == 1
+    assert gate.offer(stamp(0), volts(0), now(0), 0.0)
+    gate.tick(now(1), stamp(1))
+    assert gate.tick(now(2), stamp(2)).reason == 'held'
+
+
+def test_a_plan_that_comes_after_its_command_was_applied_still_fills_the_next_miss():
+    gate = DelayedCommand(1, SAFE, 1.0)
+    gate.tick(now(0), stamp(0))
+    gate.offer(stamp(0), volts(0), now(0), 0.0)
+    gate.tick(now(1), stamp(1))  # answer 0 applied, no plan yet
+    assert gate.offer_plan(stamp(0), plan_for(0))
+    decision = gate.tick(now(2), stamp(2))  # answer 1 is late
+    assert (decision.voltage, decision.reason) == (plan_for(0)[0][0], 'planned')
+    # a plan for a sample long gone is not filed
+    assert gate.offer_plan(stamp(0) - 5 * PERIOD, plan_for(0)) is False
+
+
+def test_a_planned_command_expires_with_the_command_it_came_with():
+    gate = DelayedCommand(1, SAFE, 2.5 * PERIOD)
+    gate.tick(now(0), stamp(0))
+    gate.offer(stamp(0), volts(0), now(0), 0.0, plan_for(0, periods=10))
+    reasons = [gate.tick(now(n), stamp(n)).reason for n in range(1, 6)]
+    # received at tick 0: applied at tick 1, planned at 2, 3 ms old at tick 3 (> 2.5 ms)
+    assert reasons == ['command', 'planned', 'watchdog', 'watchdog', 'watchdog']
+
+
+def test_the_newest_command_gate_takes_no_plan():
+    gate = command_gate(0, SAFE, 1.0)
+    assert gate.offer_plan(stamp(0), plan_for(0)) is False
+    assert gate.offer(stamp(0), volts(0), now(0), 0.0, plan_for(0))

@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+from piezo_force_control.discrete_law import DiscreteRobustController
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.observer_zoh import ZohDisturbanceObserver
@@ -145,3 +146,37 @@ def test_rate_sweep_writes_the_interface_records(tmp_path):
         mode = record['controller']
         assert mode in ('pi', 'adrc') or mode.startswith('proposed')
         assert math.isfinite(record['rms_force_error_N'])
+
+
+@pytest.mark.parametrize('delay', [1, 2])
+def test_the_plan_is_what_the_law_commands_next_when_its_model_is_exact(delay):
+    # Free space (F = 0), a constant d known exactly, the exact ZOH stage (scipy, independent
+    # of zoh.py), no robust term (the plan holds S, which a real step integrates): the
+    # samples after step k are what the law predicted, so the efforts it computes at the
+    # next steps are the ones it planned at step k.
+    dt, d, setpoint = 1e-3, 0.05, 0.05
+    a = np.array([[0.0, 1.0], [-MODEL.stiffness / MODEL.mass, -MODEL.damping / MODEL.mass]])
+    b = np.array([[0.0], [1.0 / MODEL.mass]])
+    ad, bd, *_ = cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), dt, method='zoh')
+    law = DiscreteRobustController(MODEL, dt, 0.01, 100.0, 0.0, 0.0, 1e-3, delay)
+    state, sent, planned = np.zeros(2), [], None
+    for k in range(16):
+        measurement = Measurement(state[0], state[1], 0.0)
+        effort = law.step(measurement, setpoint, d, sent[-1] if sent else 0.0, dt)
+        sent.append(effort)
+        if k == 8:
+            planned = law.plan(4, effort)
+            assert len(planned) == 4
+        if 8 < k <= 12:
+            assert effort == pytest.approx(planned[k - 9], rel=1e-9, abs=1e-9)
+        applied = sent[k - delay] if k >= delay else 0.0  # the stage held 0 before the start
+        state = ad @ state + bd[:, 0] * (applied + d)
+    # Each planned effort goes through apply in turn, and the next period starts from what
+    # apply says was applied: the first planned effort does not depend on it, the second does.
+    calls = []
+    free = law.plan(3, sent[-1], apply=lambda effort: calls.append(effort) or effort)
+    assert calls == free == law.plan(3, sent[-1])
+    clamped = law.plan(3, sent[-1], apply=lambda effort: 0.0)
+    assert clamped[0] == free[0] and clamped[1] != pytest.approx(free[1], rel=1e-3)
+    assert law.plan(0, sent[-1]) == [] and DiscreteRobustController(
+        MODEL, dt, 0.01, 100.0, 0.5 / dt, 0.0, 1e-3, delay).plan(3, 0.0) == []

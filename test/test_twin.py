@@ -165,3 +165,28 @@ def test_a_stall_does_not_wind_the_law_up():
     applied = run.trace.effort
     gap = [abs(run.commands[int(schedule.stamps[k])][1] - applied[k]) for k in range(20, 104)]
     assert max(gap) < 0.45, max(gap)
+
+
+def test_the_plan_changes_nothing_on_time_and_fills_the_misses():
+    plan = {params.NODE_CONTROLLER: {'plan_periods': 4, 'fallback.mode': 'none'}}
+    hold = {params.NODE_CONTROLLER: {'plan_periods': 0, 'fallback.mode': 'none'}}
+    # Every answer on time: a plan is never played, the runs are the same to the last digit.
+    with_plan = run_realtime('disturbance_20hz', 'proposed_discrete', DURATION, Timing(),
+                             overrides=plan)
+    without = run_realtime('disturbance_20hz', 'proposed_discrete', DURATION, Timing(),
+                           overrides=hold)
+    assert with_plan.gate['planned'] == 0
+    assert np.array_equal(with_plan.trace.contact_force, without.trace.contact_force)
+    # 40 % of the answers late: each miss plays the next command of the plan instead of
+    # holding the last one (the one the law had planned for that period), which costs the
+    # stage far less than the change it lacks when the command is held.
+    late = Timing(misses=0.4, seed=7)
+    with_plan = run_realtime('disturbance_20hz', 'proposed_discrete', 1.0, late,
+                             overrides=plan)
+    without = run_realtime('disturbance_20hz', 'proposed_discrete', 1.0, late,
+                           overrides=hold)
+    assert with_plan.faults == without.faults == 0
+    missed = with_plan.gate['missed']
+    assert missed == without.gate['missed'] and with_plan.gate['planned'] > 0.9 * missed
+    rms = [compute_metrics(run.trace).rms_force_error_N for run in (with_plan, without)]
+    assert rms[0] < 0.6 * rms[1], rms

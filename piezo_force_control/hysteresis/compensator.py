@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 from typing import NamedTuple
 
 import numpy as np
@@ -142,6 +144,17 @@ class HysteresisCompensator:
         self.voltage = self._clamp(v)
         self.applied_displacement = self._forward.step(self.voltage)
         return self.applied_displacement
+
+    def fork(self) -> HysteresisCompensator:
+        """
+        Return an independent compensator in this one's state, to try commands on.
+
+        The model and its inverse are shared (immutable); the play state is copied, so
+        commands on the fork (a plan of the coming periods) leave this one unchanged.
+        """
+        twin = copy.copy(self)
+        twin._forward = self._forward.copy()
+        return twin
 
     # -- inverse --------------------------------------------------------------------------
 

@@ -12,6 +12,8 @@ state, e.g. a simulated stage's true hysteresis) both run it.
 
 from __future__ import annotations
 
+import copy
+
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -327,6 +329,12 @@ class HysteresisState:
     def peek(self, voltage: float) -> float:
         """Return what :meth:`step` would return (m), without changing the state."""
         return self.model.step(float(voltage), list(self._z))
+
+    def copy(self) -> HysteresisState:
+        """Return an independent state equal to this one (the model is shared: immutable)."""
+        twin = copy.copy(self)
+        twin._z = list(self._z)
+        return twin
 
     def inverse_state(self) -> list[float]:
         """Return the inverse model's play states (m) at this state (unchecked list)."""

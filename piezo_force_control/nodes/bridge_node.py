@@ -39,10 +39,12 @@ from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERI
                                               DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
                                               ParameterBinding, qos, realtime_options,
                                               spin_node)
+from piezo_force_control.nodes.plan_message import plan_of
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 EXIT_UNREACHABLE = 3
 EXIT_CONNECTION_LOST = 4
@@ -85,6 +87,9 @@ class StageBridgeNode(Node):
                                                   DIAGNOSTICS_QOS)
         self.create_subscription(Vector3Stamped, topics.COMMAND.name, self._on_command,
                                  qos(topics.COMMAND))
+        if values['transport_delay'] >= 1:  # a late answer plays the law's plan
+            self.create_subscription(JointTrajectory, topics.COMMAND_PLAN.name, self._on_plan,
+                                     qos(topics.COMMAND_PLAN))
         self.create_timer(DIAGNOSTICS_PERIOD, self._report,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'{values["driver"]}: {self.limits.identification}; voltage '
@@ -98,6 +103,9 @@ class StageBridgeNode(Node):
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='stage_bridge-loop', daemon=True)
         self._thread.start()
+
+    def _on_plan(self, message: JointTrajectory) -> None:
+        self.bridge.gate.offer_plan(*plan_of(message))
 
     def _on_command(self, msg: Vector3Stamped) -> None:
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9

@@ -2,7 +2,8 @@
 ROS 2 node ``force_controller``: robust impedance, impedance-only or PI force control.
 
 Subscribes ``force``, ``joint_states``, ``estimate_terms`` and ``force_setpoint``; publishes
-``command`` (the answer to each step: voltage, effort, d_hat; stamped with the step) and
+``command`` (the answer to each step: voltage, effort, d_hat; stamped with the step),
+``command_plan`` with it when the answer carries a plan (``plan_periods``), and
 ``voltage_command`` (V) while something subscribes to it. All step logic, the safety layer
 included, is :class:`piezo_force_control.control_loop.ControlLoop`; this node converts
 messages (serialized CDR, :mod:`piezo_force_control.cdr`) and runs two wall-clock timers: the
@@ -22,12 +23,14 @@ from piezo_force_control.control_loop import Answer, ControlLoop
 from piezo_force_control.nodes.common import (
     diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
     realtime_options, SetpointSubscriptions, spin_node, subscribe_samples)
+from piezo_force_control.nodes.plan_message import plan_message
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.safety import Level, summarize, watchdog_tick
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 
 class ForceControllerNode(Node):
@@ -48,6 +51,8 @@ class ForceControllerNode(Node):
                                               qos(topics.COMMAND))
         self._voltage = self.create_publisher(Float64, topics.VOLTAGE_COMMAND.name,
                                               qos(topics.VOLTAGE_COMMAND))
+        self._plan = self.create_publisher(JointTrajectory, topics.COMMAND_PLAN.name,
+                                           qos(topics.COMMAND_PLAN))
         self._diagnostics = diagnostics_publisher(self)
         subscribe_samples(self, self._on_force, self._on_state)
         self.create_subscription(Vector3Stamped, topics.ESTIMATE_TERMS.name, self._on_terms,
@@ -94,6 +99,8 @@ class ForceControllerNode(Node):
             command = answer.command
             self._command.publish(cdr.vector3(answer.stamp, b'', command.voltage,
                                               command.effort, answer.estimate))
+            if answer.plan:
+                self._plan.publish(plan_message(answer.stamp, answer.plan, self.loop.period))
             if self._voltage.get_subscription_count():
                 self._voltage.publish(cdr.float64(command.voltage))
             window = self.loop.window

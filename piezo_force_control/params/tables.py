@@ -173,6 +173,10 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        low=0.0, low_open=True),
     _p('fallback.window', 10, 'periods', 'Model check: periods of that RMS', low=2,
        high=100000),
+    _p('plan_periods', 0, 'periods', 'Real time: each answer also carries the law\'s own '
+       'commands for this many periods after it (topic command_plan), which a stage plays '
+       'when an answer is late instead of holding the last command; only proposed_discrete '
+       'plans (0: no plan)', low=0, high=1000),
     # Approach and contact supervision (piezo_force_control/contact.py).
     _p('contact.enabled', False, '', 'Approach at a limited speed, detect contact, hand over to '
        'the force law, re-approach after a contact loss, retract on command (false: the force '
