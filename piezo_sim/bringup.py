@@ -1,15 +1,19 @@
 """
 Start the simulated system as separate processes, run it for a sim duration, stop it.
 
-``bringup`` is the package's stand-in for ``ros2 launch`` where launch is not installed (see
-``launch/force_control.launch.py`` for ROS installs). It starts ``plant_sim``,
-``disturbance_observer``, ``force_controller`` (and ``bag_recorder`` with ``--bag``) as
-their own processes with the params files of a scenario, waits until lockstep runs, follows
-``/clock`` to ``--duration`` seconds of sim time, then stops every node with SIGINT. The exit
-code is non-zero if a node died or failed to stop.
+``bringup`` is the package's stand-in for ``ros2 launch`` where launch is not installed: it
+starts the processes of :func:`piezo_sim.launch_plan.plan`, the list the launch file
+(``launch/force_control.launch.py``) starts too: ``plant_sim``, ``disturbance_observer``,
+``force_controller`` (and ``bag_recorder`` with ``--bag``), each its own process with the
+params files of a scenario. The plant ends the run: it leaves when ``end_time`` is reached
+(exit code 0; with a recorder once the recorder has every sample) or when the nodes do not
+connect within ``startup_timeout`` (exit code 3); then ``bringup`` stops every other node with
+SIGINT, the recorder last.
 
-The plant ends the run itself: with ``exit_at_end`` it leaves when ``end_time`` is reached
-(exit code 0) or when the nodes do not connect within ``startup_timeout`` (exit code 3).
+Exit code: 0 when the run reached its end, every node stopped cleanly and no fault latched;
+1 otherwise; 130 (SIGINT, Ctrl-C) or 143 (SIGTERM) when it was stopped before its end and
+everything stopped cleanly. The summary line says which, and the sim time reached (the
+plant's own figure).
 
 Processes: SIGINT or SIGTERM to ``bringup`` stop every node (SIGINT to each, SIGKILL after
 the stop timeout) before it exits; a node never outlives ``bringup``, even one killed with
@@ -39,25 +43,23 @@ import signal
 import subprocess
 import sys
 import time
+from typing import Any
 
 from piezo_force_control import params
 from piezo_force_control.control_loop import FAULT_MARK
 from piezo_force_control.controllers import MODES
 from piezo_force_control.resources import config_path
+from piezo_sim import launch_plan
+from piezo_sim.launch_plan import resolved_mode
+from piezo_sim.plant import RUN_TIME_MARK
 from piezo_sim.runner import ALL_SCENARIOS, params_files
+import yaml
 
-NODES = {
-    params.NODE_PLANT: 'piezo_sim.plant_node',
-    params.NODE_OBSERVER: 'piezo_force_control.nodes.observer_node',
-    params.NODE_CONTROLLER: 'piezo_force_control.nodes.controller_node',
-    params.NODE_RECORDER: 'piezo_force_control.nodes.recorder_node',
-    params.NODE_EXCITE: 'piezo_force_control.nodes.excite_node',
-    params.NODE_BRIDGE: 'piezo_force_control.nodes.bridge_node',
-}
+NODES = {name: module for name, module in launch_plan.MODULES.items()
+         if name != launch_plan.EMULATOR}
 """Module of each node; the console script of the same name runs the same ``main``."""
 
-STAGES = ('sim', 'emulator', 'pi_gcs')
-"""What ``--stage`` drives: the simulator, the device emulator or a PI controller."""
+STAGES = launch_plan.STAGES
 
 REALTIME_NODES = (params.NODE_PLANT, params.NODE_OBSERVER, params.NODE_CONTROLLER,
                   params.NODE_BRIDGE)
@@ -144,12 +146,21 @@ class Result:
     error: str = ''
     faults: list[str] = field(default_factory=list)
     expect_fault: bool = False
+    stopped: str = ''
+    """The signal (``SIGINT``, ``SIGTERM``) that stopped the run before its end, if one did."""
 
     @property
     def ok(self) -> bool:
-        """Return True when the run reached its end, every node stopped cleanly, no fault."""
+        """Return True when no error, every node stopped cleanly and no fault latched."""
         return (not self.error and all(code == 0 for code in self.returncodes.values())
                 and (self.expect_fault or not self.faults))
+
+    @property
+    def exit_code(self) -> int:
+        """Return ``bringup``'s exit code: 0, 1 (not ok), 128 + signal (stopped early, ok)."""
+        if not self.ok:
+            return 1
+        return 128 + signal.Signals[self.stopped] if self.stopped else 0
 
 
 _PR_SET_PDEATHSIG = 1
@@ -201,18 +212,6 @@ def _end_of_run(plant_log: Path) -> float:
     return math.inf
 
 
-def resolved_mode(files: Sequence[str], overrides: Sequence[str] = ()) -> str:
-    """
-    Return the control law ``force_controller`` runs with these params files and ``-p``s.
-
-    As ROS resolves it: the controller's default, then each file in order (its ``/**`` and
-    ``force_controller`` sections), then a ``mode:=...`` among ``overrides``.
-    """
-    chosen = [item.split(':=', 1)[1] for item in overrides if item.startswith('mode:=')]
-    return str(params.load_params(params.NODE_CONTROLLER, files,
-                                  {'mode': chosen[-1]} if chosen else None)['mode'])
-
-
 def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> list[str]:
     """Return the command line that starts ``node`` with params files and ``-p`` arguments."""
     command = [sys.executable, '-m', NODES[node], '--ros-args']
@@ -221,6 +220,26 @@ def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> 
     for assignment in extra:
         command += ['-p', assignment]
     return command
+
+
+def process_command(process: launch_plan.Process) -> list[str]:
+    """Return the command line that starts a process of :func:`launch_plan.plan`."""
+    own = process.ros_arguments() if process.ros else list(process.arguments)
+    return [sys.executable, '-m', process.module, *own]
+
+
+def typed_overrides(overrides: dict[str, Sequence[str]]) -> dict[str, dict[str, Any]]:
+    """Return ``{node: ['name:=value', ...]}`` as ``{node: {name: value}}`` (YAML, as ROS)."""
+    typed: dict[str, dict[str, Any]] = {}
+    for node, assignments in overrides.items():
+        for item in assignments:
+            name, _, text = item.partition(':=')
+            try:
+                value = yaml.safe_load(text)
+            except yaml.YAMLError:
+                value = text
+            typed.setdefault(node, {})[name] = text if value is None else value
+    return typed
 
 
 def composed_command(commands: dict[str, list[str]]) -> list[str]:
@@ -294,58 +313,30 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         return run_stage(stage, scenario, mode, duration, extra_files, bag, log_dir,
                          startup_timeout, run_timeout, progress, overrides, expect_fault,
                          host, port, emulator_args)
-    if realtime:
-        extra_files = [str(config_path('realtime.yaml')), *extra_files]
-    files = params_files(scenario, extra_files)
-    common = ['use_sim_time:=false' if realtime else 'use_sim_time:=true']
-    per_node = {
-        params.NODE_PLANT: [f'end_time:={float(duration)!r}', 'exit_at_end:=true',
-                            f'startup_timeout:={float(startup_timeout)!r}'],
-        params.NODE_OBSERVER: [],
-        params.NODE_CONTROLLER: [] if mode is None else [f'mode:={mode}'],
-    }
-    if bag is not None:
-        per_node[params.NODE_RECORDER] = [f'bag_path:={bag}', f'scenario:={scenario}',
-                                          'wait_for_controller:=true']
-        # Lockstep waits for the recorder at every step (flow control), real time only for it
-        # to be ready: a real-time loop cannot wait, but its bag must have the first sample.
-        per_node[params.NODE_PLANT] += ['startup_subscribers:=3', 'wait_for_recorder:=true']
-        if not realtime:
-            per_node[params.NODE_PLANT] += ['recorder_window:=40']
-    if excite:  # plant + excite (+ recorder): one subscriber of force each besides the recorder
-        del per_node[params.NODE_OBSERVER], per_node[params.NODE_CONTROLLER]
-        per_node[params.NODE_EXCITE] = [f'excite.command_subscribers:={1 + (bag is not None)}']
-        per_node[params.NODE_PLANT] += [f'startup_subscribers:={1 + (bag is not None)}']
-        if not contact:
-            per_node[params.NODE_PLANT] += ['environment.contact_position:=1.0']
-        if bag is not None:
-            per_node[params.NODE_RECORDER] += ['scenario:=excite', 'controller:=excite']
-    for node, assignments in (overrides or {}).items():
-        per_node.setdefault(node, []).extend(assignments)
-    if bag is not None and not excite:  # the recorder notes the law the params files give
-        per_node[params.NODE_RECORDER].insert(2, 'controller:=' + resolved_mode(
-            files, per_node[params.NODE_CONTROLLER]))
-    order = [n for n in (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,
-                         params.NODE_EXCITE, params.NODE_PLANT) if n in per_node]
+    processes = launch_plan.plan(scenario, mode, duration, realtime=realtime, bag=bag,
+                                 extra_files=extra_files, startup_timeout=startup_timeout,
+                                 excite=excite, contact=contact,
+                                 overrides=typed_overrides(overrides or {}))
+    files = list(processes[0].files)
+    controller = next((p.parameters for p in processes if p.name == params.NODE_CONTROLLER),
+                      {})
     result = Result(expect_fault=expect_fault)
     procs: dict[str, subprocess.Popen] = {}
     ended = math.inf  # system time (s) at which the plant ended the run
     logs = []
     start = time.monotonic()
     try:
-        if compose and params.NODE_OBSERVER in per_node:
-            order.remove(params.NODE_OBSERVER)
-        for node in order:
+        commands = {p.name: process_command(p) for p in processes}
+        if compose and params.NODE_OBSERVER in commands:
+            commands[params.NODE_CONTROLLER] = composed_command(
+                {n: commands[n] for n in (params.NODE_OBSERVER, params.NODE_CONTROLLER)})
+            del commands[params.NODE_OBSERVER]
+        for node, command in commands.items():
             out = None
             if log_dir is not None:
                 Path(log_dir).mkdir(parents=True, exist_ok=True)
                 out = open(Path(log_dir) / f'{node}.log', 'w', encoding='utf-8')
                 logs.append(out)
-            command = node_command(node, files, common + per_node[node])
-            if compose and node == params.NODE_CONTROLLER:
-                command = composed_command(
-                    {n: node_command(n, files, common + per_node[n])
-                     for n in (params.NODE_OBSERVER, params.NODE_CONTROLLER)})
             procs[node] = subprocess.Popen(
                 command, stdout=out,
                 stderr=subprocess.STDOUT if out else None, env=os.environ.copy(),
@@ -368,13 +359,9 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
             result.error = f'plant_sim exited with {plant.returncode}'
         elif plant.returncode == 0:
             result.sim_time = float(duration)
-        if progress:
-            label = 'excite' if excite else (
-                f'{scenario} / {resolved_mode(files, per_node[params.NODE_CONTROLLER])}')
-            print(f'  {label}: {result.sim_time:g} s of sim time in '
-                  f'{time.monotonic() - start:.1f} s', file=sys.stderr)
     except Stop as stopped:
-        result.error = f'stopped by {stopped}'
+        ended = time.time()
+        result.stopped = str(stopped)
     finally:
         result.wall_time = time.monotonic() - start
         with _signals_deferred():
@@ -382,12 +369,28 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         for out in logs:
             out.close()
     if log_dir is not None:
+        plant_log = Path(log_dir) / f'{params.NODE_PLANT}.log'
+        result.sim_time = _run_time(plant_log, result.sim_time)
         log = Path(log_dir) / f'{params.NODE_CONTROLLER}.log'
-        ended = min(ended, _end_of_run(Path(log_dir) / f'{params.NODE_PLANT}.log'))
+        ended = min(ended, _end_of_run(plant_log))
         if log.is_file():
             result.faults = latched_faults(log.read_text(encoding='utf-8', errors='replace'),
                                            ended)
+    if progress:
+        label = 'excite' if excite else f'{scenario} / {resolved_mode(files, controller)}'
+        print(f'  {label}: {result.sim_time:g} s of sim time in {result.wall_time:.1f} s',
+              file=sys.stderr)
     return result
+
+
+def _run_time(plant_log: Path, default: float) -> float:
+    """Return the sim time (s) the plant says it reached when it stopped, else ``default``."""
+    if plant_log.is_file():
+        found = re.findall(re.escape(RUN_TIME_MARK) + r' ([0-9.]+) s',
+                           plant_log.read_text(encoding='utf-8', errors='replace'))
+        if found:
+            return float(found[-1])
+    return default
 
 
 class _signals_deferred:
@@ -503,7 +506,7 @@ def main(argv: list[str] | None = None) -> int:
                          f'{", ".join(NODES)}')
         overrides.setdefault(node, []).append(assignment)
     realtime = args.realtime or args.stage != 'sim'  # a stage only runs in real time
-    mode = args.mode or (None if realtime else 'proposed')
+    mode = args.mode
     log_dir = args.log_dir
     temporary = None
     if log_dir is None:  # the controller's log tells whether a fault latched
@@ -528,17 +531,19 @@ def main(argv: list[str] | None = None) -> int:
     else:  # the law the params files give, as the controller resolves it
         label = resolved_mode(params_files(args.scenario, [
             *([str(config_path('realtime.yaml'))] if realtime else []), *args.params]),
-            overrides.get(params.NODE_CONTROLLER, []))
+            typed_overrides(overrides).get(params.NODE_CONTROLLER))
     what = 'sim time' if args.stage == 'sim' else f'closed loop on stage {args.stage}'
-    print(f'{args.scenario} / {label}: {result.sim_time:.4f} s of {what} in '
-          f'{result.wall_time:.1f} s wall; exit codes {result.returncodes}'
+    print(f'{args.scenario} / {label}: '
+          + (f'stopped by {result.stopped} after ' if result.stopped else '')
+          + f'{result.sim_time:.4f} s of {what} in {result.wall_time:.1f} s wall; '
+          f'exit codes {result.returncodes}'
           + (f'; ERROR: {result.error}' if result.error else ''), file=sys.stderr)
     for reason in result.faults:
         print(f'controller fault latched: {reason}'
               + (' (expected)' if args.expect_fault else ''), file=sys.stderr)
     if temporary is not None:
         temporary.cleanup()
-    return 0 if result.ok else 1
+    return result.exit_code
 
 
 if __name__ == '__main__':

@@ -45,6 +45,7 @@ time only (:func:`piezo_force_control.nodes.common.realtime_options`).
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 from builtin_interfaces.msg import Time as TimeMsg
@@ -54,15 +55,20 @@ from piezo_force_control import cdr, params, topics
 from piezo_force_control.delayed_command import command_gate
 from piezo_force_control.hardware.loop import LatencyStats
 from piezo_force_control.nodes.common import (ParameterBinding, qos, realtime_options,
-                                              spin_node)
+                                              spin_node, stop_spin)
 from piezo_force_control.protocol import CommandGate, Decision
 from piezo_sim import sim_topics
-from piezo_sim.plant import config_from_params, periods_between, PiezoPlant, PlantSample
+from piezo_sim.plant import (config_from_params, periods_between, PiezoPlant, PlantSample,
+                             RUN_TIME_MARK)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+
+
+RECORDER_GRACE = 10.0
+"""Wall time (s) the plant waits at the end for the recorder to report the last sample."""
 
 
 def _stamp(nanoseconds: int) -> TimeMsg:
@@ -117,6 +123,8 @@ class PlantNode(Node):
         self._born = time.monotonic()
         self._start_ns = 0
         self.exit_code = 0
+        self._leaving = False
+        self._ended_at = 0.0
         if values['wait_for_recorder']:
             self.create_subscription(Float64, topics.RECORDED_TIME.name, self._on_recorded,
                                      qos(topics.RECORDED_TIME))
@@ -151,6 +159,7 @@ class PlantNode(Node):
     def _poll(self) -> None:
         """Start, resend a step whose command is overdue, or resume after the recorder."""
         if self._finished:
+            self._end()
             return
         if not self._started:
             if self._ready():
@@ -173,7 +182,9 @@ class PlantNode(Node):
 
     def _on_recorded(self, msg: Float64) -> None:
         self._recorded_time = msg.data
-        if self.lockstep and self._started and not self._awaiting and not self._finished:
+        if self._finished:
+            self._end()
+        elif self.lockstep and self._started and not self._awaiting:
             self._advance()
 
     def _on_command(self, data: bytes) -> None:
@@ -193,13 +204,8 @@ class PlantNode(Node):
 
     def _advance(self) -> None:
         """Publish the current step if the run goes on and the recorder keeps up."""
-        end = self.parameters.values['end_time']
-        if end > 0.0 and self._time_ns() >= int(round(end * 1e9)):
-            self._finished = True
-            self.get_logger().info(f'end_time {end:g} s reached after {self.plant.steps} steps')
-            self._clock_pub.publish(ClockMsg(clock=_stamp(self._time_ns())))
-            if self.parameters.values['exit_at_end']:
-                self.finish(0)
+        if self._end_reached():
+            self._end()
             return
         if not self._recorder_ok():
             return  # _on_recorded or _poll resumes
@@ -207,14 +213,55 @@ class PlantNode(Node):
         self.gate.expect(self._time_ns())
         self._publish(self.plant.sample())
 
+    def _end_reached(self) -> bool:
+        end = self.parameters.values['end_time']
+        return end > 0.0 and self._time_ns() >= int(round(end * 1e9))
+
+    def _end(self) -> None:
+        """
+        At ``end_time``: the stage stops; with ``exit_at_end`` the process leaves.
+
+        With ``wait_for_recorder`` it leaves once the recorder reports every sample sent (so
+        the bag is complete when the recorder is stopped next), or after
+        :data:`RECORDER_GRACE` s without that report.
+        """
+        values = self.parameters.values
+        if not self._finished:
+            self._finished = True
+            self._ended_at = time.monotonic()
+            if self.lockstep:
+                self.get_logger().info(f'end_time {values["end_time"]:g} s reached after '
+                                       f'{self.plant.steps} steps')
+                self._clock_pub.publish(ClockMsg(clock=_stamp(self._time_ns())))
+            else:
+                self.get_logger().info(self.timing_report())
+        if not values['exit_at_end'] or self._leaving:
+            return
+        if values['wait_for_recorder'] and self._recorded_time < self._sent_stamp * 1e-9:
+            if time.monotonic() - self._ended_at < RECORDER_GRACE:
+                return  # _on_recorded or the timer comes back
+            self.get_logger().warning(f'the recorder did not report the last sample within '
+                                      f'{RECORDER_GRACE:g} s: leaving')
+        self.finish(0)
+
     def finish(self, code: int) -> None:
         """End the process with exit code ``code`` (after the current callback)."""
         self.exit_code = code
-        self.context.try_shutdown()
+        self._finished = self._leaving = True
+        stop_spin()
+
+    def destroy_node(self) -> None:
+        """Say how far the run got (on stderr: the context may be gone), destroy the node."""
+        print(f'[{self.get_name()}] {RUN_TIME_MARK} {self._time_ns() * 1e-9:.6f} s of sim '
+              f'time, {self.plant.steps} steps', file=sys.stderr, flush=True)
+        super().destroy_node()
 
     # -- real time -------------------------------------------------------------------------
 
     def _tick(self) -> None:
+        if self._finished:
+            self._end()
+            return
         if not self._started and not (self._ready() and (
                 self._recorded_time >= 0.0 or not self.parameters.values['wait_for_recorder'])):
             # Real time starts, like lockstep, once the nodes (and a recorder) are connected:
@@ -239,11 +286,8 @@ class PlantNode(Node):
         else:
             self._start_ns = self.get_clock().now().nanoseconds
         self._started = True
-        end = self.parameters.values['end_time']
-        if end > 0.0 and self._time_ns() >= int(round(end * 1e9)):
-            self.get_logger().info(self.timing_report())
-            if self.parameters.values['exit_at_end']:
-                self.finish(0)
+        if self._end_reached():
+            self._end()
             return
         # Stamped with the real sample time, on the clock the controller ages samples by.
         self._sent_stamp = now_ns
@@ -293,6 +337,7 @@ class PlantNode(Node):
     def _publish(self, sample: PlantSample, stamp_ns: int | None = None,
                  effort: float | None = None) -> None:
         stamp = self._time_ns() if stamp_ns is None else stamp_ns
+        self._sent_stamp = stamp
         if self.lockstep and self.plant.steps % self.clock_decimation == 0:
             self._clock_pub.publish(ClockMsg(clock=_stamp(stamp)))
         pubs = self._pubs

@@ -19,6 +19,7 @@ the controller latched before the end fail the run, as with the simulator.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 import math
 import os
 from pathlib import Path
@@ -28,27 +29,12 @@ import sys
 import tempfile
 import time
 
-from piezo_force_control import params, topics
+from piezo_force_control import params
 from piezo_force_control.hardware.loop import LOOP_CLOSED_MARK
-from piezo_force_control.resources import config_path
-from piezo_sim import bringup
-from piezo_sim.runner import params_files
+from piezo_sim import bringup, launch_plan
 
-EMULATOR = 'stage_emulator'
-EMULATOR_MODULE = 'piezo_sim.emulator.cli'
+EMULATOR = launch_plan.EMULATOR
 _READY = re.compile(r'stage_emulator ready: gcs (\S+):(\d+)')
-
-
-def bag_topics() -> list[str]:
-    """Return what the recorder records on a stage: the system's topics and diagnostics."""
-    from piezo_force_control.nodes.common import DIAGNOSTICS_TOPIC
-    own = [t.name for t in topics.recorded()  # no simulator ground truth, no /clock
-           if not t.name.startswith(topics.GROUND_TRUTH_PREFIX) and t is not topics.CLOCK]
-    return own + [f'{DIAGNOSTICS_TOPIC}:diagnostic_msgs/msg/DiagnosticArray']
-
-
-def _yaml_list(items: Sequence[str]) -> str:
-    return '[' + ', '.join(f"'{item}'" for item in items) + ']'
 
 
 def _wait_for_line(path: Path, pattern: re.Pattern[str] | str, proc: subprocess.Popen,
@@ -102,28 +88,18 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
         log_dir = temporary.name
     logs_path = Path(log_dir)
     logs_path.mkdir(parents=True, exist_ok=True)
-    files = params_files(scenario, [str(config_path('realtime.yaml')), *extra_files])
-    common = ['use_sim_time:=false']
-    per_node: dict[str, list[str]] = {
-        params.NODE_OBSERVER: [],
-        params.NODE_CONTROLLER: [] if mode is None else [f'mode:={mode}'],
-        params.NODE_BRIDGE: ['driver:=pi_gcs', f'startup_subscribers:={2 + (bag is not None)}']
-        + ([] if host is None else [f'host:={host}'])
-        + ([] if port is None else [f'port:={int(port)}']),
-    }
-    if bag is not None:
-        per_node[params.NODE_RECORDER] = [
-            f'bag_path:={bag}', f'scenario:={scenario}',
-            'wait_for_controller:=true', f'topics:={_yaml_list(bag_topics())}']
-    for node, assignments in (overrides or {}).items():
-        per_node.setdefault(node, []).extend(assignments)
-    if bag is not None:  # the label; the recorder also notes the mode the controller reports
-        per_node[params.NODE_RECORDER].insert(2, 'controller:=' + bringup.resolved_mode(
-            files, per_node[params.NODE_CONTROLLER]))
+    # duration 0: the run is timed here, from the moment the loop closes
+    processes = {p.name: p for p in launch_plan.plan(
+        scenario, mode, 0.0, stage=stage, bag=bag, extra_files=extra_files, host=host,
+        port=port, emulator_args=emulator_args,
+        overrides=bringup.typed_overrides(overrides or {}))}
+    controller = processes[params.NODE_CONTROLLER]
+    files = list(controller.files)
     result = bringup.Result(expect_fault=expect_fault)
     procs: dict[str, subprocess.Popen] = {}
     outs = []
     ended = math.inf
+    closed = None  # monotonic time (s) at which the loop closed
     start = time.monotonic()
 
     def launch(name: str, command: list[str]) -> subprocess.Popen:
@@ -136,22 +112,17 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
 
     try:
         if stage == 'emulator':
-            command = [sys.executable, '-m', EMULATOR_MODULE, '--host', '127.0.0.1',
-                       '--port', '0', '--rdt-port', '-1']
-            for path in files:
-                command += ['--params', path]
-            emulator = launch(EMULATOR, command + list(emulator_args))
+            emulator = launch(EMULATOR, bringup.process_command(processes.pop(EMULATOR)))
             ready = _wait_for_line(logs_path / f'{EMULATOR}.log', _READY, emulator,
                                    startup_timeout)
             if ready is None:
                 raise _Failed(f'{EMULATOR} did not get ready within {startup_timeout:g} s '
                               f'(exit code {emulator.poll()})')
-            per_node[params.NODE_BRIDGE] += [f'host:={ready.group(1)}',
-                                             f'port:={ready.group(2)}']
-        for node in (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,
-                     params.NODE_BRIDGE):
-            if node in per_node:
-                launch(node, bringup.node_command(node, files, common + per_node[node]))
+            bridge = processes[params.NODE_BRIDGE]
+            processes[params.NODE_BRIDGE] = replace(bridge, parameters={
+                **bridge.parameters, 'host': ready.group(1), 'port': int(ready.group(2))})
+        for name, process in processes.items():
+            launch(name, bringup.process_command(process))
         bridge = procs[params.NODE_BRIDGE]
         bridge_log = logs_path / f'{params.NODE_BRIDGE}.log'
         if _wait_for_line(bridge_log, LOOP_CLOSED_MARK, bridge, startup_timeout) is None:
@@ -169,13 +140,16 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
         ended = time.time()
         result.sim_time = float(duration)
         if progress:
-            label = bringup.resolved_mode(files, per_node[params.NODE_CONTROLLER])
+            label = bringup.resolved_mode(files, controller.parameters)
             print(f'  {stage} {scenario} / {label}: {duration:g} s closed loop in '
                   f'{time.monotonic() - start:.1f} s', file=sys.stderr)
     except _Failed as failed:
         result.error = str(failed)
     except bringup.Stop as stopped:
-        result.error = f'stopped by {stopped}'
+        ended = time.time()
+        result.stopped = str(stopped)
+        if closed is not None:
+            result.sim_time = time.monotonic() - closed
     finally:
         result.wall_time = time.monotonic() - start
         with bringup._signals_deferred():

@@ -11,6 +11,8 @@
 #   time, so the console scripts (.venv/bin/demo, ...) and the data_files (.venv/share/...)
 #   are those of the current source tree; setuptools' build/ and *.egg-info go to a
 #   temporary directory, not into the source tree;
+# - links each console script into .venv/lib/piezo_force_control/, where `ros2 run` and
+#   `ros2 launch` look for the package's executables;
 # - exports PATH (venv first), VIRTUAL_ENV, AMENT_PREFIX_PATH (venv prepended, so
 #   ament_index_python finds share/piezo_force_control), ROS_LOG_DIR (default
 #   <repo>/build/ros_log instead of ~/.ros/log), ROS_AUTOMATIC_DISCOVERY_RANGE (default
@@ -133,6 +135,18 @@ _pfc_env_setup_locked() {
         return 1
     fi
     rm -rf "$tmp"
+
+    # `ros2 run` / `ros2 launch` look for a package's executables in <prefix>/lib/<package>/
+    # (where colcon puts them, setup.cfg's script_dir); pip's wheel install ignores that and
+    # puts the console scripts in bin/ only: link each of them there too.
+    local libexec="$venv/lib/piezo_force_control" name names
+    names="$("$venv/bin/python" -c 'from importlib.metadata import distribution
+print(" ".join(sorted(e.name for e in distribution("piezo_force_control").entry_points
+                      if e.group == "console_scripts")))')" || return 1
+    rm -rf "$libexec" && mkdir -p "$libexec" || return 1
+    for name in $names; do
+        ln -s "../../bin/$name" "$libexec/$name" || return 1
+    done
     return 0
 }
 

@@ -38,7 +38,7 @@ from piezo_force_control.hardware.loop import (DeadlineClock, END_OF_RUN_MARK, L
 from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERIOD,
                                               DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
                                               ParameterBinding, qos, realtime_options,
-                                              spin_node)
+                                              spin_node, stop_spin)
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -90,8 +90,6 @@ class StageBridgeNode(Node):
         self.get_logger().info(f'{values["driver"]}: {self.limits.identification}; voltage '
                                f'[{self.limits.voltage_min:g}, {self.limits.voltage_max:g}] V; '
                                f'safe voltage {values["safe_voltage"]:g} V')
-        self._exit: int | None = None
-        self.create_timer(0.02, self._check_exit, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._loop_closed = False
         self._faults_reported = 0  # device errors and reconnections already reported ERROR
         self.clock = DeadlineClock(self.period, time.monotonic())
@@ -159,15 +157,10 @@ class StageBridgeNode(Node):
                 return
 
     def _finish(self, code: int) -> None:
-        # Shut down from an executor callback (_check_exit): a shutdown from this thread
-        # would interrupt spin_once, and spin_node would report exit code 0.
-        self._exit = code
+        # From the loop's thread: spin_node's spin ends after its current callback.
+        self.exit_code = code
         self._stop.set()
-
-    def _check_exit(self) -> None:
-        if self._exit is not None:
-            self.exit_code = self._exit
-            self.context.try_shutdown()
+        stop_spin()
 
     def _report(self) -> None:
         if not self.context.ok():  # shutting down: the publisher may be gone

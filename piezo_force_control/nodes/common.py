@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 import os
+import signal
 import sys
+import threading
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -13,12 +15,12 @@ from piezo_force_control import params, realtime, topics
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -293,22 +295,38 @@ def start_realtime(nodes: Iterable[Node]) -> realtime.Report | None:
     return report
 
 
+_STOP = threading.Event()
+
+
+def stop_spin(*_signal: object) -> None:
+    """End :func:`spin_node`'s spin after the current callback (its SIGINT/SIGTERM handler)."""
+    _STOP.set()
+
+
 def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
               args: list[str] | None = None) -> int:
     """
     Create, spin and destroy a node (or several in one executor); return an exit code.
 
-    As ros2/examples nodes do. SIGINT and SIGTERM end the spin cleanly (rclpy's signal
-    handler shuts the context down). A ``ValueError`` from bad parameters at start-up is
-    logged and gives exit code 2. A node may end the process itself by shutting its context
-    down after setting ``exit_code``: that code is returned however the spin ended (the
-    EventsExecutor may raise on the shutdown). Once the nodes are built, their
-    ``realtime_options`` are applied (:func:`start_realtime`). ``factory`` may be a list of
-    factories: the nodes share the process and its one executor (``composed``).
+    As ros2/examples nodes do, with one difference: SIGINT and SIGTERM do not shut the
+    context down from rclpy's signal thread (which raced the callbacks still running:
+    ``publisher's context is invalid``) nor raise ``KeyboardInterrupt`` (inside a callback
+    that the C++ EventsExecutor runs, that aborts the process); they call :func:`stop_spin`,
+    and the spin ends between two callbacks. Then the nodes leave the executor, are destroyed
+    (their timers and publishers first) and the context is shut down, in this order, in this
+    thread. A ``ValueError`` from bad parameters at start-up is logged and gives exit code 2.
+    A node may end the process itself: it sets ``exit_code`` and calls :func:`stop_spin`.
+    Once the nodes are built, their ``realtime_options`` are applied (:func:`start_realtime`).
+    ``factory`` may be a list of factories: the nodes share the process and its one executor
+    (``composed``).
     """
     factories = [factory] if callable(factory) else list(factory)
-    rclpy.init(args=args)
+    _STOP.clear()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop_spin)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
+    executor = None
     code = 0
     try:
         for make in factories:
@@ -317,25 +335,11 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
         for node in nodes:
             executor.add_node(node)
         start_realtime(nodes)
-        # spin_once with a timeout, not spin(): EventsExecutor.spin() does not return on
-        # SIGINT in Jazzy's rclpy 7.1, the loop below does.
-        while rclpy.ok():
+        # spin_once with a timeout, not spin(): the flag is looked at between two calls.
+        while rclpy.ok() and not _STOP.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
-        if rclpy.ok():
-            raise  # a real failure, not a publish racing the shutdown
-    except RuntimeError:
-        # rclpy 7.1's EventsExecutor sometimes raises "Unable to convert call argument '0'"
-        # from spin_once when SIGINT lands; the shutdown follows at once. A RuntimeError with
-        # the context still running a second later is a real failure.
-        import time
-        deadline = time.monotonic() + 1.0
-        while rclpy.ok() and time.monotonic() < deadline:
-            time.sleep(0.02)
-        if rclpy.ok():
-            raise
     except ValueError as error:
         print(f'[FATAL] {error}', file=sys.stderr)
         code = 2
@@ -347,6 +351,10 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
             names = ', '.join(n.get_name() for n in nodes) or '?'
             print(f'[cpu] {names}: {time.process_time():.2f} s', file=sys.stderr)
         for node in reversed(nodes):
+            if executor is not None:
+                executor.remove_node(node)
             node.destroy_node()
+        if executor is not None:
+            executor.shutdown()
         rclpy.try_shutdown()
     return code
