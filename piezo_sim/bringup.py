@@ -174,6 +174,26 @@ def _die_with_parent() -> None:
         pass  # not Linux: the signal handlers of run() still stop the nodes
 
 
+def start_node(command: Sequence[str], out=None, env: dict[str, str] | None = None
+               ) -> subprocess.Popen:
+    """
+    Start a node's process as bringup does: it dies with bringup, and a stop signal waits.
+
+    SIGINT and SIGTERM are blocked in the child until the node handles them
+    (:func:`piezo_force_control.nodes.common.accept_stop_signals`), so one sent while the
+    node still starts is taken then, not lost. ``out``: a file for stdout and stderr.
+    """
+    return subprocess.Popen(list(command), stdout=out,
+                            stderr=subprocess.STDOUT if out is not None else None,
+                            env=os.environ.copy() if env is None else env,
+                            preexec_fn=_node_child)
+
+
+def _node_child() -> None:
+    _die_with_parent()
+    signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM))
+
+
 class Stop(Exception):
     """SIGINT or SIGTERM arrived: stop the nodes and leave."""
 
@@ -337,10 +357,7 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
                 Path(log_dir).mkdir(parents=True, exist_ok=True)
                 out = open(Path(log_dir) / f'{node}.log', 'w', encoding='utf-8')
                 logs.append(out)
-            procs[node] = subprocess.Popen(
-                command, stdout=out,
-                stderr=subprocess.STDOUT if out else None, env=os.environ.copy(),
-                preexec_fn=_die_with_parent)
+            procs[node] = start_node(command, out)
         plant = procs[params.NODE_PLANT]
         while plant.poll() is None:
             time.sleep(0.05)

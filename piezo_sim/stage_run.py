@@ -102,17 +102,19 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
     closed = None  # monotonic time (s) at which the loop closed
     start = time.monotonic()
 
-    def launch(name: str, command: list[str]) -> subprocess.Popen:
-        out = open(logs_path / f'{name}.log', 'w', encoding='utf-8')
+    def launch(process: launch_plan.Process) -> subprocess.Popen:
+        out = open(logs_path / f'{process.name}.log', 'w', encoding='utf-8')
         outs.append(out)
-        procs[name] = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT,
-                                       env=dict(os.environ, PYTHONUNBUFFERED='1'),
-                                       preexec_fn=bringup._die_with_parent)
-        return procs[name]
+        command = bringup.process_command(process)
+        env = dict(os.environ, PYTHONUNBUFFERED='1')
+        procs[process.name] = (bringup.start_node(command, out, env) if process.ros else
+                               subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT,
+                                                env=env, preexec_fn=bringup._die_with_parent))
+        return procs[process.name]
 
     try:
         if stage == 'emulator':
-            emulator = launch(EMULATOR, bringup.process_command(processes.pop(EMULATOR)))
+            emulator = launch(processes.pop(EMULATOR))
             ready = _wait_for_line(logs_path / f'{EMULATOR}.log', _READY, emulator,
                                    startup_timeout)
             if ready is None:
@@ -121,8 +123,8 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
             bridge = processes[params.NODE_BRIDGE]
             processes[params.NODE_BRIDGE] = replace(bridge, parameters={
                 **bridge.parameters, 'host': ready.group(1), 'port': int(ready.group(2))})
-        for name, process in processes.items():
-            launch(name, bringup.process_command(process))
+        for process in processes.values():
+            launch(process)
         bridge = procs[params.NODE_BRIDGE]
         bridge_log = logs_path / f'{params.NODE_BRIDGE}.log'
         if _wait_for_line(bridge_log, LOOP_CLOSED_MARK, bridge, startup_timeout) is None:

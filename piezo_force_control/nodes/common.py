@@ -296,11 +296,24 @@ def start_realtime(nodes: Iterable[Node]) -> realtime.Report | None:
 
 
 _STOP = threading.Event()
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def stop_spin(*_signal: object) -> None:
     """End :func:`spin_node`'s spin after the current callback (its SIGINT/SIGTERM handler)."""
     _STOP.set()
+
+
+def accept_stop_signals() -> None:
+    """
+    Let SIGINT and SIGTERM in, now that the process handles them (a no-op if never blocked).
+
+    ``bringup`` starts the nodes with both blocked: one sent while a node still imports stays
+    pending until this call. Unblocked, Python's ``KeyboardInterrupt`` can land in an
+    import's cleanup callback, which swallows it (``Exception ignored in ...``): the node
+    then never saw the signal and spun on until it was killed.
+    """
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
 
 def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
@@ -312,9 +325,11 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
     context down from rclpy's signal thread (which raced the callbacks still running:
     ``publisher's context is invalid``) nor raise ``KeyboardInterrupt`` (inside a callback
     that the C++ EventsExecutor runs, that aborts the process); they call :func:`stop_spin`,
-    and the spin ends between two callbacks. Then the nodes leave the executor, are destroyed
-    (their timers and publishers first) and the context is shut down, in this order, in this
-    thread. A ``ValueError`` from bad parameters at start-up is logged and gives exit code 2.
+    and the spin ends between two callbacks. Then the nodes leave the executor and are
+    destroyed (timers, publishers and all), and the context is shut down last, all in this
+    thread. A signal that came before (while the process started) is taken once the handler
+    is in place (:func:`accept_stop_signals`). A ``ValueError`` from bad parameters at
+    start-up is logged and gives exit code 2.
     A node may end the process itself: it sets ``exit_code`` and calls :func:`stop_spin`.
     Once the nodes are built, their ``realtime_options`` are applied (:func:`start_realtime`).
     ``factory`` may be a list of factories: the nodes share the process and its one executor
@@ -322,8 +337,9 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
     """
     factories = [factory] if callable(factory) else list(factory)
     _STOP.clear()
-    for signum in (signal.SIGINT, signal.SIGTERM):
+    for signum in STOP_SIGNALS:
         signal.signal(signum, stop_spin)
+    accept_stop_signals()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
     executor = None

@@ -86,7 +86,7 @@ from typing import Any
 
 from piezo_force_control import params, topics
 from piezo_force_control.cdr import stamp as stamp_of
-from piezo_force_control.nodes.common import ParameterBinding
+from piezo_force_control.nodes.common import accept_stop_signals, ParameterBinding
 from piezo_force_control.nodes.common import qos as topic_qos
 from piezo_force_control.profiles import PARAMETERS as PROFILE
 from piezo_force_control.recording import qos as bag_qos
@@ -410,6 +410,7 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = BagRecorder()
+        accept_stop_signals()  # rclpy's handler is in place: a SIGINT now closes the bag
         rclpy.spin(node, executor=RecorderExecutor(node))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -1,0 +1,131 @@
+"""
+Stops: SIGINT ends every node cleanly, however often and whenever it comes; bringup says so.
+
+The nodes are started as ``bringup`` starts them (``bringup.start_node``). A run either waits
+for the plant's ``lockstep starts`` line (the loop is busy from then on: every node is inside
+its callbacks at full rate) and then sends SIGINT, once as ``bringup.stop`` does or twice as
+a Ctrl-C in a terminal does (the terminal's to the whole process group, then ``bringup``'s to
+each node), or sends it at once, while the nodes still start. A clean stop is exit code 0 within the stop timeout and
+nothing alarming in the output: no traceback, no ``FATAL`` (a callback that published after
+the context was shut down under it), no ``terminate called`` (an exception raised inside a
+callback that the C++ executor runs, which aborts the process).
+"""
+
+import ast
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import sys
+import time
+
+from piezo_force_control import params
+from piezo_sim import bringup, launch_plan
+from piezo_sim.plant import RUN_TIME_MARK
+import pytest
+
+pytest.importorskip('rclpy')
+from ros_helpers import Probe  # noqa: E402, I100
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+PROBLEMS = re.compile(r'Traceback|FATAL|terminate called|context is invalid|Aborted')
+STARTED = 'lockstep starts'
+START_TIMEOUT = 120.0  # wall time (s) for the nodes to connect on a loaded machine
+
+
+def wait_for_line(path: Path, text: str, procs, timeout: float = START_TIMEOUT) -> None:
+    """Wait until ``text`` is in the log at ``path``; fail if a process exits first."""
+    deadline = time.monotonic() + timeout
+    while text not in (path.read_text(errors='replace') if path.is_file() else ''):
+        dead = {p.args[-1]: p.returncode for p in procs if p.poll() is not None}
+        assert not dead, f'exited before {text!r}: {dead}'
+        assert time.monotonic() < deadline, f'no {text!r} in {path} within {timeout:g} s'
+        time.sleep(0.02)
+
+
+def problems(folder: Path) -> dict[str, list[str]]:
+    """Return the alarming lines of every log in ``folder``."""
+    found = {}
+    for log in sorted(folder.glob('*.log')):
+        lines = [line for line in log.read_text(errors='replace').splitlines()
+                 if PROBLEMS.search(line)]
+        if lines:
+            found[log.name] = lines
+    return found
+
+
+@pytest.mark.parametrize('cycle', range(4))
+def test_the_nodes_stop_cleanly_on_sigint_while_the_loop_runs(tmp_path, cycle):
+    processes = launch_plan.plan('nominal', 'proposed', 0.0)  # no end: only SIGINT ends it
+    procs = {}
+    try:
+        for process in processes:
+            with open(tmp_path / f'{process.name}.log', 'w', encoding='utf-8') as out:
+                procs[process.name] = bringup.start_node(bringup.process_command(process), out)
+        wait_for_line(tmp_path / f'{params.NODE_PLANT}.log', STARTED, procs.values())
+        if cycle % 2:  # a Ctrl-C: once from the terminal, then once more from bringup
+            for proc in procs.values():
+                proc.send_signal(signal.SIGINT)
+        codes = bringup.stop(procs)
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert codes == {name: 0 for name in procs}, problems(tmp_path)
+    assert problems(tmp_path) == {}
+
+
+@pytest.mark.parametrize('cycle', range(3))
+def test_a_node_stopped_while_it_starts_leaves_cleanly(tmp_path, cycle):
+    # SIGINT right after the start, while the nodes still import: bringup's stop must not be
+    # lost (a lost one left the node spinning until SIGKILL, exit code -9).
+    procs = {}
+    try:
+        for process in launch_plan.plan('nominal', 'proposed', 0.0, bag=str(tmp_path / 'bag')):
+            with open(tmp_path / f'{process.name}.log', 'w', encoding='utf-8') as out:
+                procs[process.name] = bringup.start_node(bringup.process_command(process), out)
+        codes = bringup.stop(procs)
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert codes == {name: 0 for name in procs}, problems(tmp_path)
+    assert problems(tmp_path) == {}
+
+
+def test_ctrl_c_of_bringup_exits_130_and_reports_the_sim_time_the_plant_reached(tmp_path):
+    logs = tmp_path / 'logs'
+    command = [sys.executable, '-m', 'piezo_sim.bringup', '--duration', '1000',
+               '--log-dir', str(logs), '--bag', str(tmp_path / 'bag')]
+    probe = Probe(record=('command',))
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    try:
+        # the loop has run 10 ms of sim time: the controller answered a step that late
+        probe.wait(lambda: any(stamp >= 10_000_000 for stamp, _ in probe.records('command')),
+                   START_TIMEOUT, 'a command stamped 10 ms')
+        seen = max(stamp for stamp, _ in probe.records('command')) * 1e-9
+        os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: bringup and every node get it
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        probe.close()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    assert proc.returncode == 128 + signal.SIGINT, out
+    summary = out.strip().splitlines()[-1]
+    reached = re.findall(re.escape(RUN_TIME_MARK) + r' ([0-9.]+) s',
+                         (logs / f'{params.NODE_PLANT}.log').read_text())
+    assert len(reached) == 1 and float(reached[0]) > seen  # the answered step was applied
+    assert f'stopped by SIGINT after {float(reached[0]):.4f} s of sim time' in summary
+    assert 'ERROR' not in summary
+    codes = ast.literal_eval(summary.split('exit codes ', 1)[1])
+    assert codes == {name: 0 for name in (params.NODE_RECORDER, params.NODE_OBSERVER,
+                                          params.NODE_CONTROLLER, params.NODE_PLANT)}
+    assert not PROBLEMS.search(out), out
+    assert problems(logs) == {}
+    assert (tmp_path / 'bag' / 'metadata.yaml').is_file()  # the bag survives the stop
