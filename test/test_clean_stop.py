@@ -5,10 +5,11 @@ The nodes are started as ``bringup`` starts them (``bringup.start_node``). A run
 for the plant's ``lockstep starts`` line (the loop is busy from then on: every node is inside
 its callbacks at full rate) and then sends SIGINT, once as ``bringup.stop`` does or twice as
 a Ctrl-C in a terminal does (the terminal's to the whole process group, then ``bringup``'s to
-each node), or sends it at once, while the nodes still start. A clean stop is exit code 0 within the stop timeout and
-nothing alarming in the output: no traceback, no ``FATAL`` (a callback that published after
-the context was shut down under it), no ``terminate called`` (an exception raised inside a
-callback that the C++ executor runs, which aborts the process).
+each node), or sends it at once, while the nodes still start. A clean stop is exit code 0
+within the stop timeout and nothing alarming in the output: no traceback, no ``FATAL`` (a
+callback that published after the context was shut down under it), no ``terminate called``
+(an exception raised inside a callback that the C++ executor runs, which aborts the
+process).
 """
 
 import ast

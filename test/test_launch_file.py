@@ -49,8 +49,8 @@ def actions_for(**arguments):
 @pytest.mark.parametrize('arguments, plan', [
     ({'duration': '0.3', 'record': 'true', 'bag_path': 'b'},
      {'scenario': 'nominal', 'duration': 0.3, 'bag': 'b'}),
-    ({'stage': 'emulator', 'mode': 'pi'}, {'scenario': 'nominal', 'mode': 'pi',
-                                          'stage': 'emulator', 'port': 50000}),
+    ({'stage': 'emulator', 'mode': 'pi'},
+     {'scenario': 'nominal', 'mode': 'pi', 'stage': 'emulator', 'port': 50000}),
 ])
 def test_the_launch_file_starts_the_plan_and_ends_with_the_stage_process(arguments, plan):
     from launch.actions import ExecuteProcess, RegisterEventHandler
