@@ -7,6 +7,7 @@ finds it (``scripts/env.sh`` in that venv, or a colcon overlay); skipped otherwi
 """
 
 import importlib.util
+import os
 from pathlib import Path
 import re
 import shutil
@@ -88,21 +89,24 @@ def test_ros2_launch_with_a_duration_ends_by_itself_with_a_closed_complete_bag(t
 
 
 @ros2
-def test_ctrl_c_of_ros2_launch_stops_every_node_cleanly():
-    process = subprocess.Popen(['ros2', 'launch', 'piezo_force_control',
+@pytest.mark.parametrize('options', [[], ['--noninteractive']])
+def test_ctrl_c_of_ros2_launch_stops_every_node_cleanly(options):
+    # A Ctrl-C reaches every process of the terminal's group; non-interactive, ros2 launch
+    # sends each node a SIGINT of its own on top.
+    process = subprocess.Popen(['ros2', 'launch', *options, 'piezo_force_control',
                                 'force_control.launch.py'], stdout=subprocess.PIPE,
-                               stderr=subprocess.STDOUT, text=True)
+                               stderr=subprocess.STDOUT, text=True, start_new_session=True)
     lines = []
     try:
         for line in process.stdout:  # readiness: the plant says lockstep runs
             lines.append(line)
             if 'lockstep starts' in line:
                 break
-        process.send_signal(signal.SIGINT)
+        os.killpg(process.pid, signal.SIGINT)
         rest, _ = process.communicate(timeout=60)
     finally:
         if process.poll() is None:
-            process.kill()
+            os.killpg(process.pid, signal.SIGKILL)
             process.communicate()
     out = ''.join(lines) + rest
     assert 'lockstep starts' in out

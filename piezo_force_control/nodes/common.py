@@ -316,6 +316,19 @@ def accept_stop_signals() -> None:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
 
+def ignore_stop_signals() -> None:
+    """
+    Ignore SIGINT and SIGTERM from now on: the stop is under way.
+
+    A second one is common (a Ctrl-C reaches every process of the terminal's group, then
+    ``ros2 launch --noninteractive`` or ``bringup`` sends its own). Ignored, it changes
+    nothing, also while the interpreter finalizes, which resets handled signals to SIG_DFL
+    (a second SIGINT then killed the process: exit code -2). SIGKILL still ends a hang.
+    """
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
 def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
               args: list[str] | None = None) -> int:
     """
@@ -360,6 +373,7 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
         print(f'[FATAL] {error}', file=sys.stderr)
         code = 2
     finally:
+        ignore_stop_signals()
         for node in nodes:
             code = code or int(getattr(node, 'exit_code', 0))
         if os.environ.get('PIEZO_CPU_REPORT'):

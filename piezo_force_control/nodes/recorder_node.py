@@ -86,7 +86,8 @@ from typing import Any
 
 from piezo_force_control import params, topics
 from piezo_force_control.cdr import stamp as stamp_of
-from piezo_force_control.nodes.common import accept_stop_signals, ParameterBinding
+from piezo_force_control.nodes.common import (accept_stop_signals, ignore_stop_signals,
+                                              ParameterBinding)
 from piezo_force_control.nodes.common import qos as topic_qos
 from piezo_force_control.profiles import PARAMETERS as PROFILE
 from piezo_force_control.recording import qos as bag_qos
@@ -403,7 +404,7 @@ def main(args: list[str] | None = None) -> int:
     """Run ``bag_recorder`` until SIGINT/SIGTERM; close the bag; return the exit code."""
     # rclpy's signal handler shuts the context down (the spin ends) and then calls the Python
     # handler; with this one SIGINT raises no KeyboardInterrupt that could land between taking
-    # a message and queueing it for the bag. A second SIGINT while closing is ignored too.
+    # a message and queueing it for the bag. Once the spin ends, further ones are ignored.
     signal.signal(signal.SIGINT, _no_keyboard_interrupt)
     rclpy.init(args=args)
     node = None
@@ -424,6 +425,7 @@ def main(args: list[str] | None = None) -> int:
             print(f'[FATAL] [{NODE_NAME}]: {error}', file=sys.stderr)
             code = 1
     finally:
+        ignore_stop_signals()
         if node is not None:
             try:
                 node.close()
