@@ -29,7 +29,10 @@ with a newer stamp has been received for longer than the timeout; how old a stam
 arrives does not count. In real time the loop also notes its own gaps: when two of its
 calls are more than two watchdog ticks apart (this process did not run), no input is found
 stale for half a tick after it resumes, so that the messages queued meanwhile are taken
-before their silence is judged (:meth:`ControlLoop.judging`).
+before their silence is judged (:meth:`ControlLoop.judging`). When the stage ends the run
+(:meth:`ControlLoop.end_of_run`, topic ``end_of_run``) its silence is no fault: the watchdog
+rests until a sample newer than the run's last one comes, or samples keep coming for longer
+than the watchdog timeout after the notice (a new run restarted from t = 0 in lockstep).
 """
 
 from __future__ import annotations
@@ -154,6 +157,7 @@ class ControlLoop:
         self._notify = notify or (lambda level, text: None)
         self._called: float | None = None  # real time: wall time (s) of the latest call
         self._woke = -math.inf  # real time: when this loop last resumed after its own gap
+        self._ended: tuple[int, float] | None = None  # the run's last stamp, notice time
 
     # -- parameters and setpoint ---------------------------------------------------------
 
@@ -227,9 +231,20 @@ class ControlLoop:
 
     # -- inputs --------------------------------------------------------------------------
 
+    def end_of_run(self, stamp: int, now: float) -> None:
+        """Note that the stage ended the run after its sample stamped ``stamp`` (ns)."""
+        self._ended = (stamp, now)
+
+    def _sample_came(self, stamp: int, now: float) -> None:
+        if self._ended is not None:
+            last, noticed = self._ended
+            if stamp > last or now - noticed > self.safety.config.watchdog_timeout:
+                self._ended = None  # a new run
+
     def on_force(self, stamp: int, force: float, now: float) -> list[Answer]:
         """Take the ``force`` (N) of the sample stamped ``stamp`` (ns), received at ``now``."""
         self._awake(now)
+        self._sample_came(stamp, now)
         answers = self._observe('force', force, stamp, now)
         arrival = self.book.put('force', stamp, force)
         if arrival is Arrival.ANSWERED and self.last is not None:
@@ -252,6 +267,7 @@ class ControlLoop:
         none; :meth:`piezo_force_control.zoh.EffortDelay.applies_next`).
         """
         self._awake(now)
+        self._sample_came(stamp, now)
         answers = self._observe('position', position, stamp, now)
         if self.velocity_measured:
             answers += self._observe('velocity', velocity, stamp, now)
@@ -288,10 +304,13 @@ class ControlLoop:
         """
         Return whether the watchdog judges silence at ``now`` (s).
 
-        Always in lockstep. In real time not for half a watchdog tick (s) after the loop
-        resumes from a gap of its own of more than two ticks between calls: the inputs queued
-        during it are taken first, so a stall of this process is not read as theirs.
+        Not after the stage ended the run (:meth:`end_of_run`). Otherwise always in lockstep;
+        in real time not for half a watchdog tick (s) after the loop resumes from a gap of its
+        own of more than two ticks between calls: the inputs queued during it are taken
+        first, so a stall of this process is not read as theirs.
         """
+        if self._ended is not None:
+            return False
         return self.lockstep or now - self._woke >= 0.5 * self._tick()
 
     def _observe(self, name: str, value: float, stamp: int, now: float) -> list[Answer]:

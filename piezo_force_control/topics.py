@@ -64,6 +64,11 @@ FORCE_SETPOINT = Topic('force_setpoint', 'std_msgs/msg/Float64', 'N', '(user)',
 RECORDED_TIME = Topic('recorder/recorded_time', 'std_msgs/msg/Float64', 's', 'bag_recorder',
                       ('plant_sim',), 'Flow control: every message of every step up to this '
                       'sim time is in the bag (transient local, depth 1)', latched=True)
+END_OF_RUN = Topic('end_of_run', 'builtin_interfaces/msg/Time', 's',
+                   'plant_sim (or stage_bridge)',
+                   ('force_controller',), 'The stage ended the run (end_time, duration): the '
+                   'stamp of its last sample; the silence that follows is no fault for the '
+                   "controller's watchdog", latched=True)
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', 's', 'plant_sim',
               ('disturbance_observer', 'force_controller', 'bag_recorder'),
               'Simulation time (lockstep mode only)')
@@ -106,7 +111,7 @@ def recorded() -> tuple[Topic, ...]:
 
 def documented() -> tuple[Topic, ...]:
     """Return every topic of the system, for the README's table."""
-    return recorded() + (VOLTAGE_COMMAND, RECORDED_TIME)
+    return recorded() + (VOLTAGE_COMMAND, RECORDED_TIME, END_OF_RUN)
 
 
 def by_name(name: str) -> Topic | None:

@@ -22,7 +22,9 @@ and a ``command`` publisher exists; if no command comes within ``resend_timeout`
 restarted, or discovery was late) it sends step k again, which the other nodes answer by stamp
 without integrating twice. With ``wait_for_recorder`` it also waits until ``bag_recorder``
 reports on ``recorder/recorded_time`` that it is at most ``recorder_window`` steps behind. At
-``end_time`` it publishes a last ``/clock`` and stops.
+``end_time`` it publishes a last ``/clock`` and ``end_of_run`` (the stamp of its last sample),
+and stops; with ``exit_at_end`` it then leaves (with ``wait_for_recorder`` once the recorder
+has every sample).
 
 Real time (``lockstep: false``): once connected as above (with ``wait_for_recorder``, once the
 recorder is ready), a wall-clock timer at ``control_rate`` ticks the stage, which moves for
@@ -61,6 +63,7 @@ from piezo_sim import sim_topics
 from piezo_sim.plant import (config_from_params, periods_between, PiezoPlant, PlantSample,
                              RUN_TIME_MARK)
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -91,6 +94,8 @@ class PlantNode(Node):
         self.clock_decimation = values['clock_decimation']
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK.name, qos(topics.CLOCK))
+        self._end_pub = self.create_publisher(TimeMsg, topics.END_OF_RUN.name,
+                                              qos(topics.END_OF_RUN))
         self._pubs = {topic.name: self.create_publisher(
             JointState if topic.type.startswith('sensor_msgs') else WrenchStamped,
             topic.name, qos(topic))
@@ -229,6 +234,8 @@ class PlantNode(Node):
         if not self._finished:
             self._finished = True
             self._ended_at = time.monotonic()
+            if self._sent_stamp >= 0:  # the controller's watchdog: the silence is the end
+                self._end_pub.publish(_stamp(self._sent_stamp))
             if self.lockstep:
                 self.get_logger().info(f'end_time {values["end_time"]:g} s reached after '
                                        f'{self.plant.steps} steps')
@@ -254,6 +261,7 @@ class PlantNode(Node):
         """Say how far the run got (on stderr: the context may be gone), destroy the node."""
         print(f'[{self.get_name()}] {RUN_TIME_MARK} {self._time_ns() * 1e-9:.6f} s of sim '
               f'time, {self.plant.steps} steps', file=sys.stderr, flush=True)
+        self._end_pub.wait_for_all_acked(Duration(seconds=1.0))  # end_of_run reached them
         super().destroy_node()
 
     # -- real time -------------------------------------------------------------------------

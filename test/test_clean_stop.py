@@ -22,6 +22,7 @@ import sys
 import time
 
 from piezo_force_control import params
+from piezo_force_control.safety import SafetyConfig, watchdog_tick
 from piezo_sim import bringup, launch_plan
 from piezo_sim.plant import RUN_TIME_MARK
 import pytest
@@ -130,3 +131,38 @@ def test_ctrl_c_of_bringup_exits_130_and_reports_the_sim_time_the_plant_reached(
     assert not PROBLEMS.search(out), out
     assert problems(logs) == {}
     assert (tmp_path / 'bag' / 'metadata.yaml').is_file()  # the bag survives the stop
+
+
+def test_the_silence_after_the_stage_ended_the_run_is_no_fault(tmp_path):
+    # Real time (realtime.yaml): the plant ends after 0.3 s and leaves; the controller stays
+    # up. Its periodic report that the force has been silent for longer than the watchdog
+    # timeout plus one tick proves the watchdog has judged that silence: it must not say fault.
+    processes = launch_plan.plan('nominal', None, 0.3, realtime=True)
+    values = params.load_params(params.NODE_CONTROLLER, list(processes[0].files))
+    timeout = SafetyConfig.from_params(values).watchdog_timeout
+    judged = timeout + watchdog_tick(timeout)
+    probe = Probe()
+    procs = {}
+    try:
+        for process in processes:
+            with open(tmp_path / f'{process.name}.log', 'w', encoding='utf-8') as out:
+                procs[process.name] = bringup.start_node(bringup.process_command(process), out)
+        assert procs[params.NODE_PLANT].wait(START_TIMEOUT) == 0  # it ended the run
+        name = f'{params.NODE_CONTROLLER}: safety'
+
+        def silent_long_enough():
+            return [s for s in probe.statuses(name) if float(
+                {v.key: v.value for v in s.values}.get('age_force_ms', 0)) > judged * 1e3]
+
+        probe.wait(silent_long_enough, 60.0, f'force silent for {judged:g} s')
+        report = {v.key: v.value for v in silent_long_enough()[0].values}
+        codes = bringup.stop(procs)
+    finally:
+        probe.close()
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert report['fault'] == 'false', report
+    assert codes == {name: 0 for name in procs}
+    assert problems(tmp_path) == {}

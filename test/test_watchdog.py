@@ -126,6 +126,48 @@ def test_a_plant_that_stops_for_good_is_found_by_the_wall_clock_tick():
     assert answer.command.voltage == loop.safety.config.safe_voltage  # sent by the tick
 
 
+def test_a_plant_that_ends_the_run_is_no_fault_and_a_new_run_re_arms_the_watchdog():
+    # As above, but the plant announces the end (end_of_run, its last sample's stamp) as it
+    # stops: the same silence latches nothing, however long it lasts.
+    loop = ControlLoop(realtime_values())
+    samples = [(k, sampled(k)) for k in range(1000)]
+    terms = [(k, t + HOP) for k, t in samples]
+    noticed = sampled(997)
+    run(loop, samples[:998], terms[:998], ticks(noticed))
+    loop.end_of_run(EPOCH_NS + 999 * int(PERIOD * 1e9), noticed)
+    # the last samples and terms are still in flight when the notice comes: they re-arm nothing
+    later = [t for t in ticks(BASE + 30.0) if t > noticed]
+    assert run(loop, samples[998:], terms[998:], later) == (None, '', None)
+    # sample 1000, newer than the run's last one, is a new run: its own step judges again and
+    # finds the observer's terms, last received at sampled(999) + HOP, 30 s old (> T)
+    latched, reason, _ = run(loop, [(1000, BASE + 31.0)], [],
+                             [t for t in ticks(BASE + 33.0) if t > BASE + 30.0])
+    assert latched == BASE + 31.0
+    assert stale(reason)[0] == 'disturbance'
+
+
+def test_a_lockstep_run_restarted_from_zero_re_arms_the_watchdog_after_one_timeout():
+    loop = ControlLoop(realtime_values())
+    samples = [(k, sampled(k)) for k in range(1000)]
+    noticed = sampled(999)
+    run(loop, samples, [(k, t + HOP) for k, t in samples], ticks(noticed))
+    loop.end_of_run(EPOCH_NS + 999 * int(PERIOD * 1e9), noticed)
+    # A restarted stage stamps from its own start again: older than the end. Within T of the
+    # notice such a sample may be the old run's, still in flight: nothing re-arms.
+    in_flight = [(500, noticed + 0.4 * T)]
+    assert run(loop, in_flight, [], [t for t in ticks(BASE + 5.0) if t > noticed]) == (
+        None, '', None)
+    # T after the notice it is a new run's: it re-arms the watchdog, and the next tick
+    # (BASE + 5.03) judges. Its old stamp refreshes nothing (only a newer stamp is news), so
+    # the oldest input is the force, new last at sampled(999): stale, 4.03 s old.
+    latched, reason, _ = run(loop, [(0, BASE + 5.0 + PERIOD)], [],
+                             [t for t in ticks(BASE + 6.0) if t > BASE + 5.0])
+    assert latched == pytest.approx(BASE + 5.03, abs=1e-9)
+    name, age, _ = stale(reason)
+    # (the reason gives 3 significant digits: 4.03e+03 ms)
+    assert name == 'force' and age == pytest.approx(BASE + 5.03 - sampled(999), abs=5e-3)
+
+
 # -- (b) slow but alive: no fault ------------------------------------------------------------
 
 def _every(gaps, steps):

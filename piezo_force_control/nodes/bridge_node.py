@@ -41,6 +41,7 @@ from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERI
                                               spin_node, stop_spin)
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -93,6 +94,9 @@ class StageBridgeNode(Node):
         self._loop_closed = False
         self._faults_reported = 0  # device errors and reconnections already reported ERROR
         self.clock = DeadlineClock(self.period, time.monotonic())
+        self._end = self.create_publisher(TimeMsg, topics.END_OF_RUN.name,
+                                          qos(topics.END_OF_RUN))
+        self._last_stamp: TimeMsg | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='stage_bridge-loop', daemon=True)
         self._thread.start()
@@ -117,6 +121,7 @@ class StageBridgeNode(Node):
         self._joints.effort = [effort] if math.isfinite(effort) else []
         self._pub_force.publish(self._force)
         self._pub_joints.publish(self._joints)
+        self._last_stamp = stamp
 
     def _wait_for_subscribers(self) -> None:
         """Hold the safe voltage (commanded on open) until the nodes have subscribed."""
@@ -153,6 +158,8 @@ class StageBridgeNode(Node):
                 return
             if duration and now - self.clock.start >= duration:
                 self.get_logger().info(f'{END_OF_RUN_MARK} duration {duration:g} s reached')
+                if self._last_stamp is not None:  # the silence that follows is the end
+                    self._end.publish(self._last_stamp)
                 self._finish(0)
                 return
 
@@ -191,6 +198,7 @@ class StageBridgeNode(Node):
         if self._thread is not threading.current_thread():
             self._thread.join(timeout=1.0)
         self.bridge.shutdown()
+        self._end.wait_for_all_acked(Duration(seconds=1.0))
         super().destroy_node()
 
 

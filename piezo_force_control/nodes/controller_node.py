@@ -6,8 +6,9 @@ Subscribes ``force``, ``joint_states``, ``estimate_terms`` and ``force_setpoint`
 ``voltage_command`` (V) while something subscribes to it. All step logic, the safety layer
 included, is :class:`piezo_force_control.control_loop.ControlLoop`; this node converts
 messages (serialized CDR, :mod:`piezo_force_control.cdr`) and runs two wall-clock timers: the
-watchdog and ``/diagnostics``. It offers ``~/reset_fault``, ``~/retract`` and ``~/approach``
-(std_srvs/Trigger; the last two command the contact supervision, :mod:`.contact`).
+watchdog and ``/diagnostics``; ``end_of_run`` (the stage ended the run) rests the watchdog.
+It offers ``~/reset_fault``, ``~/retract`` and ``~/approach`` (std_srvs/Trigger; the last two
+command the contact supervision, :mod:`.contact`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from piezo_force_control import cdr, params, topics
@@ -53,6 +55,8 @@ class ForceControllerNode(Node):
         self.create_subscription(Vector3Stamped, topics.ESTIMATE_TERMS.name, self._on_terms,
                                  qos(topics.ESTIMATE_TERMS), raw=True)
         SetpointSubscriptions(self, self._on_setpoint)
+        self.create_subscription(TimeMsg, topics.END_OF_RUN.name, self._on_end_of_run,
+                                 qos(topics.END_OF_RUN))
         self.create_service(Trigger, '~/reset_fault', self._on_reset)
         self.create_service(Trigger, '~/retract', self._on_retract)
         self.create_service(Trigger, '~/approach', self._on_approach)
@@ -85,6 +89,11 @@ class ForceControllerNode(Node):
         offset, gain, weight = cdr.vector3_values(data)
         self._send(self.loop.on_terms(cdr.stamp(data), EstimateTerms(offset, gain, weight),
                                       self._now()))
+
+    def _on_end_of_run(self, msg: TimeMsg) -> None:
+        self.loop.end_of_run(msg.sec * 1_000_000_000 + msg.nanosec, self._now())
+        self.get_logger().info(f'the stage ended the run (last sample stamped '
+                               f'{msg.sec + msg.nanosec * 1e-9:.6f} s): the watchdog rests')
 
     def _on_setpoint(self, value: float) -> None:
         self._send(self.loop.on_setpoint(value, self._now()))
