@@ -38,10 +38,11 @@ from piezo_force_control.hardware.loop import (DeadlineClock, END_OF_RUN_MARK, L
 from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERIOD,
                                               DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
                                               ParameterBinding, qos, realtime_options,
-                                              spin_node)
+                                              spin_node, stop_spin)
 from piezo_force_control.nodes.plan_message import plan_of
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -95,11 +96,12 @@ class StageBridgeNode(Node):
         self.get_logger().info(f'{values["driver"]}: {self.limits.identification}; voltage '
                                f'[{self.limits.voltage_min:g}, {self.limits.voltage_max:g}] V; '
                                f'safe voltage {values["safe_voltage"]:g} V')
-        self._exit: int | None = None
-        self.create_timer(0.02, self._check_exit, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._loop_closed = False
         self._faults_reported = 0  # device errors and reconnections already reported ERROR
         self.clock = DeadlineClock(self.period, time.monotonic())
+        self._end = self.create_publisher(TimeMsg, topics.END_OF_RUN.name,
+                                          qos(topics.END_OF_RUN))
+        self._last_stamp: TimeMsg | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='stage_bridge-loop', daemon=True)
         self._thread.start()
@@ -127,6 +129,7 @@ class StageBridgeNode(Node):
         self._joints.effort = [effort] if math.isfinite(effort) else []
         self._pub_force.publish(self._force)
         self._pub_joints.publish(self._joints)
+        self._last_stamp = stamp
 
     def _wait_for_subscribers(self) -> None:
         """Hold the safe voltage (commanded on open) until the nodes have subscribed."""
@@ -163,19 +166,16 @@ class StageBridgeNode(Node):
                 return
             if duration and now - self.clock.start >= duration:
                 self.get_logger().info(f'{END_OF_RUN_MARK} duration {duration:g} s reached')
+                if self._last_stamp is not None:  # the silence that follows is the end
+                    self._end.publish(self._last_stamp)
                 self._finish(0)
                 return
 
     def _finish(self, code: int) -> None:
-        # Shut down from an executor callback (_check_exit): a shutdown from this thread
-        # would interrupt spin_once, and spin_node would report exit code 0.
-        self._exit = code
+        # From the loop's thread: spin_node's spin ends after its current callback.
+        self.exit_code = code
         self._stop.set()
-
-    def _check_exit(self) -> None:
-        if self._exit is not None:
-            self.exit_code = self._exit
-            self.context.try_shutdown()
+        stop_spin()
 
     def _report(self) -> None:
         if not self.context.ok():  # shutting down: the publisher may be gone
@@ -206,6 +206,7 @@ class StageBridgeNode(Node):
         if self._thread is not threading.current_thread():
             self._thread.join(timeout=1.0)
         self.bridge.shutdown()
+        self._end.wait_for_all_acked(Duration(seconds=1.0))
         super().destroy_node()
 
 
