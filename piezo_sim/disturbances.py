@@ -169,10 +169,12 @@ class SensorFault:
 def input_disturbance(values: Mapping[str, Any]) -> InputDisturbance | None:
     """Return the extra input disturbance of a ``plant_sim`` parameter set, or None."""
     amplitudes = values['disturbance.harmonic_amplitudes']
+    if not any(values[f'disturbance.{name}'] for name in (
+            'harmonic_amplitudes', 'harmonic_frequencies', 'harmonic_phases', 'sweep',
+            'step_times', 'step_values')):
+        return None
     sweep = values['disturbance.sweep']
     steps = values['disturbance.step_times']
-    if not amplitudes and not sweep and not steps:
-        return None
     phases = values['disturbance.harmonic_phases'] or [0.0] * len(amplitudes)
     return InputDisturbance(tuple(amplitudes), tuple(values['disturbance.harmonic_frequencies']),
                             tuple(phases), tuple(sweep), tuple(steps),
@@ -181,7 +183,8 @@ def input_disturbance(values: Mapping[str, Any]) -> InputDisturbance | None:
 
 def environment_schedule(values: Mapping[str, Any]) -> EnvironmentSchedule | None:
     """Return the object's schedule of a ``plant_sim`` parameter set, or None."""
-    if not values['environment.motion_times'] and not values['environment.stiffness_times']:
+    if not any(values[f'environment.{name}'] for name in (
+            'motion_times', 'motion_offsets', 'stiffness_times', 'stiffness_values')):
         return None
     return EnvironmentSchedule(tuple(values['environment.motion_times']),
                                tuple(values['environment.motion_offsets']),

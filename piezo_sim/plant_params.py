@@ -74,21 +74,25 @@ PLANT: tuple[ParamSpec, ...] = (
        'the measured velocity is NaN (not measured)'),
     # Time-varying scenario elements (piezo_sim/disturbances.py); empty: none.
     _p('disturbance.harmonic_amplitudes', [], 'N', 'Extra input harmonics: amplitudes A_i',
-       low=0.0),
+       low=0.0, group='disturbance.harmonics'),
     _p('disturbance.harmonic_frequencies', [], 'Hz', 'Extra input harmonics: frequencies f_i',
-       low=0.0),
+       low=0.0, group='disturbance.harmonics'),
     _p('disturbance.harmonic_phases', [], 'rad', 'Extra input harmonics: phases phi_i (empty: '
-       'all 0)'),
+       'all 0)', group='disturbance.harmonics'),
     _p('disturbance.sweep', [], '', 'Linear frequency sweep added to the input: [amplitude N, '
        'f0 Hz, f1 Hz, start s, duration s] (empty: none)'),
-    _p('disturbance.step_times', [], 's', 'Input disturbance steps: from each time on ...'),
-    _p('disturbance.step_values', [], 'N', '... this value is added to the input'),
-    _p('environment.motion_times', [], 's', 'Object motion: breakpoint times'),
+    _p('disturbance.step_times', [], 's', 'Input disturbance steps: from each time on ...',
+       group='disturbance.steps'),
+    _p('disturbance.step_values', [], 'N', '... this value is added to the input',
+       group='disturbance.steps'),
+    _p('environment.motion_times', [], 's', 'Object motion: breakpoint times',
+       group='environment.motion'),
     _p('environment.motion_offsets', [], 'm', 'Object motion: contact-position offsets at '
-       'motion_times (linear between; > 0 moves the object away)'),
-    _p('environment.stiffness_times', [], 's', 'Object stiffness changes: from each time on ...'),
+       'motion_times (linear between; > 0 moves the object away)', group='environment.motion'),
+    _p('environment.stiffness_times', [], 's', 'Object stiffness changes: from each time on ...',
+       group='environment.stiffness_changes'),
     _p('environment.stiffness_values', [], 'N/m', '... the object stiffness is this', low=0.0,
-       low_open=True),
+       low_open=True, group='environment.stiffness_changes'),
     _p('sensor.fault', 'none', '', 'Force-sensor fault inside sensor.fault_window: stuck at the '
        'last reading, or an extra offset', choices=('none', 'stuck', 'offset')),
     _p('sensor.fault_window', [], 's', 'Force-sensor fault interval [start, stop]', low=0.0),
@@ -104,10 +108,29 @@ def plant_table() -> tuple[ParamSpec, ...]:
             + params.REALTIME)
 
 
+_SCHEDULED = ('disturbance.harmonics', 'disturbance.sweep', 'disturbance.step_times',
+              'environment.motion_times', 'environment.stiffness_times',
+              'environment.stiffness_values', 'sensor.fault_window')
+
+
 def check(values: Mapping[str, Any]) -> None:
-    """Cross-check of the plant: a non-empty ground-truth hysteresis must be valid."""
+    """
+    Cross-check of the plant: a non-empty ground-truth hysteresis must be valid.
+
+    And the time-varying elements (:mod:`piezo_sim.disturbances`) must build: lists of one
+    group of equal length, breakpoints that never decrease.
+    """
     if values.get('reference_hysteresis.weights'):
         params.check_hysteresis(values, 'reference_hysteresis')
+    from piezo_sim import disturbances
+    for build in (disturbances.input_disturbance, disturbances.environment_schedule,
+                  disturbances.sensor_fault):
+        try:
+            build(values)
+        except ValueError as error:
+            name = next((n for n in _SCHEDULED if n in str(error)), 'disturbance.harmonics')
+            name = 'disturbance.harmonic_amplitudes' if name == 'disturbance.harmonics' else name
+            raise params.ParameterError(name, values[name], str(error))
 
 
 def register() -> None:

@@ -187,12 +187,14 @@ def test_summary_levels_and_reasons():
 # -- parameters -------------------------------------------------------------------------------
 
 @pytest.mark.parametrize('changes, name, words', [
-    ({'force_limit': 0.05}, 'force_limit', 'must exceed force_setpoint = 0.05 N'),
-    ({'force_setpoint': 0.6}, 'force_limit', 'must exceed force_setpoint = 0.6 N'),
+    ({'force_limit': 0.05}, 'force_limit',
+     'force_limit = 0.05 N rejected: must stay above force_setpoint = 0.05 N'),
+    ({'force_setpoint': 0.6}, 'force_setpoint',
+     'force_setpoint = 0.6 N rejected: must stay below force_limit = 0.5 N'),
     ({'force_limit': -1.0}, 'force_limit', 'must be > 0'),
     ({'force_limit': math.inf}, 'force_limit', 'finite'),
     ({'safe_voltage': -21.0}, 'safe_voltage', 'amplifier range'),
-    ({'voltage_min': -10.0}, 'safe_voltage', '[-10, 120] V'),
+    ({'voltage_min': -10.0}, 'voltage_min', '[-10, 120] V'),
     ({'safe_voltage': math.nan}, 'safe_voltage', 'finite'),
     ({'watchdog_periods': 0}, 'watchdog_periods', 'must be >= 1'),
     ({'watchdog_periods': 2.5}, 'watchdog_periods', 'integer'),
@@ -203,9 +205,10 @@ def test_summary_levels_and_reasons():
     ({'slew_rate': math.nan}, 'slew_rate', 'finite'),
 ])
 def test_safety_parameters_are_checked_with_name_value_and_limit(changes, name, words):
+    """The error names the parameter just set, also where a cross-check of two fails."""
     values = dict(params.defaults(params.NODE_CONTROLLER), **changes)
     with pytest.raises(ParameterError) as info:
-        params.validate(params.NODE_CONTROLLER, values)
+        params.validate(params.NODE_CONTROLLER, values, changes)
     assert info.value.name == name and words in str(info.value), str(info.value)
 
 

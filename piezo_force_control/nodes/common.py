@@ -80,7 +80,8 @@ def descriptor(spec: params.ParamSpec) -> ParameterDescriptor:
     if spec.kind is list and spec.element is str:
         kind = ParameterType.PARAMETER_STRING_ARRAY
     desc = ParameterDescriptor(name=spec.name, type=kind,
-                               description=f'{spec.description}{unit}.{choices}',
+                               description=f'{spec.description}{unit}.{choices}'
+                               + (spec.note if spec.group else ''),
                                read_only=spec.read_only)
     if spec.low is not None or spec.high is not None:
         low = -_BIG if spec.low is None else spec.low
@@ -96,22 +97,52 @@ def descriptor(spec: params.ParamSpec) -> ParameterDescriptor:
     return desc
 
 
-def _as_double(parameter: Parameter) -> Parameter:
-    """Return an INTEGER parameter as the DOUBLE of the same value."""
-    return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+_ARRAY_TYPES = (Parameter.Type.BYTE_ARRAY, Parameter.Type.BOOL_ARRAY,
+                Parameter.Type.INTEGER_ARRAY, Parameter.Type.DOUBLE_ARRAY,
+                Parameter.Type.STRING_ARRAY)
+
+
+def _array_type(spec: params.ParamSpec) -> Parameter.Type:
+    return Parameter.Type.STRING_ARRAY if spec.element is str else Parameter.Type.DOUBLE_ARRAY
+
+
+def _coerced(spec: params.ParamSpec | None, parameter: Parameter) -> Parameter:
+    """
+    Return ``parameter`` with the type of its table entry where the value means the same.
+
+    ``ros2 param set node gain 3`` sends an INTEGER, ``[0, 1]`` an INTEGER_ARRAY and ``[]``
+    (also what ``ros2 param load`` sends for a dumped empty list) a BOOL_ARRAY: taken as the
+    DOUBLE (or typed empty array) the table declares, instead of "wrong parameter type".
+    """
+    kind = parameter.type_
+    if spec is None:
+        return parameter
+    if spec.kind is float and kind == Parameter.Type.INTEGER:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    if spec.kind is list and kind in _ARRAY_TYPES:
+        if not len(parameter.value):
+            return Parameter(parameter.name, _array_type(spec), [])
+        if spec.element is float and kind == Parameter.Type.INTEGER_ARRAY:
+            return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
+                             [float(v) for v in parameter.value])
+    return parameter
 
 
 class ParameterBinding:
     """
     Declare a node's parameters from the table and keep them validated and applied.
 
-    Every parameter of ``params.specs(node_name)`` is declared with its descriptor. A set
-    (``ros2 param set``, a parameter-service call, a params file) is checked as a whole:
-    the candidate values, current values with the change, must pass
-    :func:`piezo_force_control.params.validate` including the cross-checks, or the set is
-    rejected with the reason and nothing changes. An integer sent to a double parameter
-    (what ``ros2 param set node gain 3`` sends) is taken as that double. ``on_change`` is
-    called with the complete new value set after a successful set.
+    Every parameter of ``params.specs(node_name)`` is declared with its descriptor and a value
+    (an empty list as a typed empty array), so every one can be got and dumped. A set
+    (``ros2 param set``, ``ros2 param load``, a parameter-service call) of table parameters is
+    checked with the rest of the set by :func:`piezo_force_control.params.groups.resolve`:
+    an invalid value, or one inconsistent with the values in use, is rejected with the reason
+    and changes nothing; a member of a group (``profile.times`` / ``profile.forces``) valid on
+    its own is accepted, and its group is applied once its members agree (until then
+    :attr:`pending` says why and the old values act). Parameters the table does not have
+    (rclpy's own: ``use_sim_time``, ``qos_overrides.*``, ``start_type_description_service``)
+    are left to rclpy. Types are coerced as :func:`_coerced` says. ``on_change`` is called
+    with the complete applied set after an accepted set that changed it.
 
     Parameters
     ----------
@@ -120,7 +151,7 @@ class ParameterBinding:
     node_name : str
         Name of its parameter table in :mod:`piezo_force_control.params`.
     on_change : callable, optional
-        ``on_change(values, changed_names)`` after every accepted set.
+        ``on_change(values, changed_names)`` after every accepted set that changed ``values``.
 
     """
 
@@ -132,12 +163,25 @@ class ParameterBinding:
         self._on_change = on_change
         self._coerce_overrides()
         declared = node.declare_parameters('', [
-            (name, Parameter.Type.DOUBLE_ARRAY if spec.kind is list and not spec.default
+            (name, _array_type(spec) if spec.kind is list and not spec.default
              else spec.default, descriptor(spec))
             for name, spec in self._table.items()])
+        # rclpy takes [] for a BYTE_ARRAY, so an empty list is declared by its type, unset;
+        # GetParameters answers nothing for a request that names an unset parameter (ros2
+        # param get, dump). Set them to the typed empty array (a read-only one cannot be set:
+        # its table default is never empty).
+        node.set_parameters([Parameter(p.name, _array_type(self._table[p.name]), [])
+                             for p in declared if p.type_ == Parameter.Type.NOT_SET
+                             and not self._table[p.name].read_only])
         values = {p.name: (list(p.value or ()) if self._table[p.name].kind is list else p.value)
                   for p in declared}
         self.values: dict[str, Any] = params.validate(node_name, values)
+        """The set in use (applied), complete and valid."""
+        self.requested: dict[str, Any] = dict(self.values)
+        """What the parameters hold (differs from :attr:`values` in pending groups)."""
+        self.pending: dict[str, str] = {}
+        """Pending groups: ``{group: why its requested values are not applied}``."""
+        self._resolved: tuple[dict[str, Any], dict[str, str]] | None = None
         node.add_pre_set_parameters_callback(self._coerce)
         node.add_on_set_parameters_callback(self._check)
         node.add_post_set_parameters_callback(self._commit)
@@ -146,39 +190,49 @@ class ParameterBinding:
         # A params file with `gain: 3` for a double would make declare_parameters raise.
         overrides = getattr(self._node, '_parameter_overrides', {})
         for name, value in list(overrides.items()):
-            spec = self._table.get(name)
-            if spec is not None and spec.kind is float and value.type_ == Parameter.Type.INTEGER:
-                overrides[name] = _as_double(value)
+            if value.type_ != Parameter.Type.NOT_SET:  # `[]` in a file: NOT_SET, set later
+                overrides[name] = _coerced(self._table.get(name), value)
 
     def _coerce(self, parameters: list[Parameter]) -> list[Parameter]:
-        return [_as_double(p) if p.name in self._table and self._table[p.name].kind is float
-                and p.type_ == Parameter.Type.INTEGER else p for p in parameters]
+        return [_coerced(self._table.get(p.name), p) for p in parameters]
 
-    def _candidate(self, parameters: Iterable[Parameter]) -> dict[str, Any]:
-        candidate = dict(self.values)
-        for parameter in parameters:
-            value = parameter.value
-            candidate[parameter.name] = list(value) if isinstance(value, (list, tuple)) or (
-                self._table.get(parameter.name) is not None
-                and self._table[parameter.name].kind is list) else value
-        return candidate
+    def _own(self, parameters: Iterable[Parameter]) -> dict[str, Any]:
+        return {p.name: list(p.value) if self._table[p.name].kind is list else p.value
+                for p in parameters if p.name in self._table}
 
     def _check(self, parameters: list[Parameter]) -> SetParametersResult:
-        if not hasattr(self, 'values'):  # during declaration: checked as a whole afterwards
+        own = self._own(parameters)
+        if not own:  # rclpy's own parameters only: rclpy's business
             return SetParametersResult(successful=True)
         try:
-            params.validate(self._node_name, self._candidate(parameters))
+            self._resolved = params.groups.resolve(self._node_name, self.values,
+                                                   dict(self.requested, **own), own)
         except ValueError as error:
             self._node.get_logger().warning(f'parameter set rejected: {error}')
             return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
     def _commit(self, parameters: list[Parameter]) -> None:
-        if not hasattr(self, 'values'):
+        own = self._own(parameters)
+        if self._resolved is None or not own:
             return
-        self.values = params.validate(self._node_name, self._candidate(parameters))
-        if self._on_change is not None:
-            self._on_change(self.values, {p.name for p in parameters})
+        values, pending = self._resolved
+        self._resolved = None
+        self.requested.update(own)
+        members = params.groups.groups(self._node_name)
+        applied = {name for name in own if self._table[name].group not in pending}
+        for group in set(self.pending) - set(pending):
+            applied.update(members[group])  # held before, applied now
+        logger = self._node.get_logger()
+        for group, reason in pending.items():
+            if self.pending.get(group) != reason:
+                logger.warning(f'group {group} pending (the values in use hold): {reason}')
+        for group in set(self.pending) - set(pending):
+            logger.info(f'group {group} applied')
+        self.pending = pending
+        self.values = values
+        if applied and self._on_change is not None:
+            self._on_change(self.values, applied)
 
 
 class SetpointSubscriptions:

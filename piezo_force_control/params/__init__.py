@@ -13,9 +13,11 @@ The control side declares its own nodes only. A node it does not know (the simul
 
 Modules: :mod:`.spec` (one parameter, its check, node names), :mod:`.tables` and
 :mod:`.device_tables` (the rows), :mod:`.registry` (which node has which table),
-:mod:`.checks` (cross-checks), :mod:`.loading` (validation, YAML files), :mod:`.markdown`.
+:mod:`.checks` (cross-checks), :mod:`.loading` (validation, YAML files), :mod:`.groups`
+(grouped lists set one at a time), :mod:`.markdown`.
 """
 
+from piezo_force_control.params import groups
 from piezo_force_control.params.checks import check_hysteresis, cross_check
 from piezo_force_control.params.device_tables import BRIDGE, EXCITE
 from piezo_force_control.params.loading import load_params, read_params_file, validate
@@ -33,6 +35,6 @@ __all__ = [
     'NODE_EXCITE', 'NODE_OBSERVER', 'NODE_PLANT', 'NODE_RECORDER', 'OBSERVER', 'REALTIME',
     'SHARED',
     'ParamSpec', 'ParamValue', 'ParameterError', 'check_hysteresis', 'cross_check',
-    'defaults', 'hysteresis_specs', 'load_params', 'markdown_table', 'nodes',
+    'defaults', 'groups', 'hysteresis_specs', 'load_params', 'markdown_table', 'nodes',
     'read_params_file', 'register_node', 'specs', 'unregister_node', 'validate',
 ]

@@ -18,16 +18,38 @@ from piezo_force_control.stability import (adrc_controller_limit, discrete_slidi
                                            observer_stability_limit, sliding_stability_limit)
 
 
-def cross_check(node: str, values: Mapping[str, Any]) -> None:
-    """Raise :class:`ParameterError` if a complete value set is inconsistent."""
+def _blame(changed: frozenset[str], *names: str) -> str:
+    """Return the first of ``names`` that was just set, else the first of ``names``."""
+    return next((name for name in names if name in changed), names[0])
+
+
+def _below(values: Mapping[str, Any], changed: frozenset[str], low: str, high: str,
+           unit: str) -> None:
+    """Raise naming the parameter just set unless ``values[low] < values[high]``."""
+    if values[low] < values[high]:
+        return
+    if _blame(changed, low, high) == low:
+        raise ParameterError(low, values[low], f'must stay below {high} = {values[high]:g} '
+                             f'{unit}', unit)
+    raise ParameterError(high, values[high], f'must stay above {low} = {values[low]:g} {unit}',
+                         unit)
+
+
+def cross_check(node: str, values: Mapping[str, Any],
+                changed: frozenset[str] = frozenset()) -> None:
+    """
+    Raise :class:`ParameterError` if a complete value set is inconsistent.
+
+    Where two parameters disagree, the error names the one in ``changed`` (the one just set).
+    """
     rate = values.get('control_rate')
-    if 'voltage_min' in values and not values['voltage_min'] < values['voltage_max']:
-        raise ParameterError('voltage_min', values['voltage_min'],
-                             f'must be below voltage_max = {values["voltage_max"]} V')
+    if 'voltage_min' in values:
+        _below(values, changed, 'voltage_min', 'voltage_max', 'V')
     if node == NODE_OBSERVER and values.get('observer_form', 'continuous') == 'continuous':
         limit = observer_stability_limit(1.0 / rate)
         if not values['observer_gain'] < limit:
-            raise ParameterError('observer_gain', values['observer_gain'],
+            name = _blame(changed, 'observer_gain', 'observer_form')
+            raise ParameterError(name, values[name],
                                  f'the discrete observer diverges for L dt >= 2, L >= 2 * '
                                  f'control_rate = {limit:g} 1/s at {rate:g} Hz')
     if node == NODE_EXCITE:
@@ -42,22 +64,25 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
             raise ParameterError('excite.dynamic_offset', values['excite.dynamic_offset'],
                                  str(error))
     if node == NODE_CONTROLLER:
-        if not values['force_limit'] > values['force_setpoint']:
-            raise ParameterError('force_limit', values['force_limit'],
-                                 f'must exceed force_setpoint = {values["force_setpoint"]:g} N')
+        _below(values, changed, 'force_setpoint', 'force_limit', 'N')
         low, high = values['voltage_min'], values['voltage_max']
         if not low <= values['safe_voltage'] <= high:
-            raise ParameterError('safe_voltage', values['safe_voltage'],
-                                 f'must lie inside the amplifier range [voltage_min, '
-                                 f'voltage_max] = [{low:g}, {high:g}] V')
+            name = _blame(changed, 'safe_voltage', 'voltage_min', 'voltage_max')
+            raise ParameterError(name, values[name],
+                                 f'safe_voltage must lie inside the amplifier range '
+                                 f'[voltage_min, voltage_max] = [{low:g}, {high:g}] V', 'V')
         from piezo_force_control.profiles import check as check_profile
         reason = check_profile(values)
         if reason is not None:
-            raise ParameterError('profile.forces', values['profile.forces'], reason)
+            name = _blame(changed, 'profile.forces', 'profile.times', 'profile.sine_amplitude',
+                          'profile.sine_frequency', 'profile.max_rate', 'force_limit')
+            raise ParameterError(name, values[name], reason)
         from piezo_force_control.contact import check as check_contact
         reason = check_contact(values)
         if reason is not None:
-            raise ParameterError('contact.detect_force', values['contact.detect_force'], reason)
+            name = _blame(changed, 'contact.detect_force', 'contact.release_force',
+                          'force_setpoint', 'contact.enabled')
+            raise ParameterError(name, values[name], reason)
         linear_rate = values['sliding_gain'] + values['switching_gain'] / values['boundary_layer']
         if values['mode'] == 'proposed_discrete':  # its bound lies below the paper form's
             delay = values.get('transport_delay', 0)
@@ -67,17 +92,18 @@ def cross_check(node: str, values: Mapping[str, Any]) -> None:
             limit = sliding_stability_limit(1.0 / rate)
             bound = f'2 * control_rate = {limit:g} 1/s (rate dt < 2)'
         if not linear_rate < limit:
-            raise ParameterError('sliding_gain', values['sliding_gain'],
+            name = _blame(changed, 'sliding_gain', 'switching_gain', 'boundary_layer', 'mode')
+            raise ParameterError(name, values[name],
                                  f'sliding_gain + switching_gain / boundary_layer = '
                                  f'{linear_rate:g} 1/s must stay below {bound} or the sliding '
                                  'loop diverges')
-        _check_adrc(values, rate)
+        _check_adrc(values, rate, changed)
     if node == NODE_BRIDGE:
         low, high = values['voltage_min'], values['voltage_max']
         if not low <= values['safe_voltage'] <= high:
             raise ParameterError('safe_voltage', values['safe_voltage'],
                                  f'must lie inside [voltage_min, voltage_max] = '
-                                 f'[{low:g}, {high:g}] V')
+                                 f'[{low:g}, {high:g}] V', 'V')
         held = values['transport_delay'] / rate
         if not values['command_timeout'] > held:
             raise ParameterError('command_timeout', values['command_timeout'],
@@ -101,14 +127,11 @@ def check_hysteresis(values: Mapping[str, Any], prefix: str = 'hysteresis') -> N
         raise ParameterError(prefix + '.weights', values[prefix + '.weights'], str(error))
 
 
-def _check_adrc(values: Mapping[str, Any], rate: float) -> None:
+def _check_adrc(values: Mapping[str, Any], rate: float, changed: frozenset[str]) -> None:
     """Bandwidth separation and the discrete loop's bound ``omega_c / control_rate < 1``."""
     wc = values['adrc.controller_bandwidth']
-    wo = values['adrc.observer_bandwidth']
     limit = adrc_controller_limit(1.0 / rate)
-    if not wc < wo:
-        raise ParameterError('adrc.controller_bandwidth', wc,
-                             f'must stay below adrc.observer_bandwidth = {wo:g} rad/s')
+    _below(values, changed, 'adrc.controller_bandwidth', 'adrc.observer_bandwidth', 'rad/s')
     if not wc < limit:
         raise ParameterError('adrc.controller_bandwidth', wc,
                              f'the discrete ADRC loop diverges for omega_c * period >= 1, '

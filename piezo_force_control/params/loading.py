@@ -12,15 +12,20 @@ from piezo_force_control.params.spec import ParameterError, ParamValue
 import yaml
 
 
-def validate(node: str, values: Mapping[str, Any]) -> dict[str, ParamValue]:
-    """Check every value of a complete set and the cross-checks; return the checked set."""
+def validate(node: str, values: Mapping[str, Any],
+             changed: Iterable[str] = ()) -> dict[str, ParamValue]:
+    """
+    Check every value of a complete set and the cross-checks; return the checked set.
+
+    A cross-check between two parameters names the one in ``changed`` (the one just set).
+    """
     table = specs(node)
     unknown = set(values) - set(table)
     if unknown:
         name = sorted(unknown)[0]
         raise ParameterError(name, values[name], f'is not a parameter of {node}')
     checked = {name: table[name].check(value) for name, value in values.items()}
-    cross_check(node, checked)
+    cross_check(node, checked, frozenset(changed))
     return checked
 
 

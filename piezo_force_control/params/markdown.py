@@ -19,7 +19,6 @@ def markdown_table() -> str:
             bounds = f'{low or "(-inf"}, {high or "inf)"}' if (low or high) else ''
             if spec.choices:
                 bounds = ' \\| '.join(spec.choices)
-            flag = ' (read-only)' if spec.read_only else ''
             lines.append(f'| {node} | `{spec.name}` | {default!r} | {spec.unit} | {bounds} '
-                         f'| {spec.description}{flag} |')
+                         f'| {spec.description}{spec.note} |')
     return '\n'.join(lines)

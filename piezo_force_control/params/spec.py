@@ -25,11 +25,17 @@ NODE_EXCITE = 'excite'
 class ParameterError(ValueError):
     """A parameter value was rejected; the message names the parameter, value and limit."""
 
-    def __init__(self, name: str, value: Any, reason: str) -> None:
-        super().__init__(f'{name} = {value!r} rejected: {reason}')
+    def __init__(self, name: str, value: Any, reason: str, unit: str = '') -> None:
+        super().__init__(f'{name} = {value!r}{" " + unit if unit else ""} rejected: {reason}')
         self.name = name
         self.value = value
         self.reason = reason
+
+
+GROUP_RULE = ('a live set of one member is accepted if valid on its own; the group is '
+              'applied once its members agree, until then the old values act and '
+              '/diagnostics says pending')
+"""The rule for grouped parameters, as descriptions and the README's table state it."""
 
 
 @dataclass(frozen=True)
@@ -39,6 +45,9 @@ class ParamSpec:
 
     ``low``/``high`` are inclusive unless ``low_open`` (then the value must be > low).
     ``read_only`` marks structural values (rates, topic layout) fixed after start-up.
+    ``group`` names the parameters that only make sense together (equal-length lists): a
+    live set of one member is checked on its own and the group is applied once its members
+    agree (:func:`~.groups.resolve`, :data:`GROUP_RULE`).
     """
 
     name: str
@@ -50,6 +59,14 @@ class ParamSpec:
     low_open: bool = False
     read_only: bool = False
     choices: tuple[str, ...] = ()
+    group: str = ''
+
+    @property
+    def note(self) -> str:
+        """Return the flags the description gets (read-only, group), '' if none."""
+        if self.read_only:
+            return ' (read-only)'
+        return f' (group {self.group}: {GROUP_RULE})' if self.group else ''
 
     @property
     def kind(self) -> type:

@@ -80,9 +80,10 @@ def hysteresis_specs(role: str, prefix: str = 'hysteresis',
         defaults.update({f'{prefix}.thresholds': [], f'{prefix}.weights': []})
     return (
         _p(f'{prefix}.thresholds', defaults[f'{prefix}.thresholds'], 'V',
-           f'{role} play-operator thresholds r_i (r_0 = 0, increasing)', low=0.0),
+           f'{role} play-operator thresholds r_i (r_0 = 0, increasing)', low=0.0,
+           group=prefix),
         _p(f'{prefix}.weights', defaults[f'{prefix}.weights'], 'm/V',
-           f'{role} play-operator weights p_i (p_0 > 0, p_i >= 0)', low=0.0),
+           f'{role} play-operator weights p_i (p_0 > 0, p_i >= 0)', low=0.0, group=prefix),
         _p(f'{prefix}.offset', defaults[f'{prefix}.offset'], 'm', f'{role} output offset q'),
         _p(f'{prefix}.envelope_rate', defaults[f'{prefix}.envelope_rate'], '1/V',
            f'{role} envelope gamma(v) = c + tanh(a (v - c)) / a: rate a (0 = classical PI)'),
@@ -190,9 +191,9 @@ CONTROLLER: tuple[ParamSpec, ...] = (
     # Setpoint profile (piezo_force_control/profiles.py).
     _p('profile.times', [], 's', 'Setpoint profile breakpoint times from the first controlled '
        'step (non-decreasing; equal neighbours make a step; empty: constant force_setpoint)',
-       low=0.0),
+       low=0.0, group='profile'),
     _p('profile.forces', [], 'N', 'Setpoint profile forces at profile.times (linear between, '
-       'end values held)', low=0.0),
+       'end values held)', low=0.0, group='profile'),
     _p('profile.sine_amplitude', 0.0, 'N', 'Sine added to the profile (alone: around '
        'force_setpoint)', low=0.0),
     _p('profile.sine_frequency', 0.0, 'Hz', 'Frequency of the profile sine', low=0.0),
