@@ -14,8 +14,10 @@ law, stepped by :class:`~piezo_force_control.control_loop.ControlLoop` with ever
 * contact loss: a force below ``contact.release_force`` (below ``detect_force``: hysteresis)
   for ``contact.release_time`` goes back to ``approach`` from where the tip is, at the limited
   speed (no full-speed impact on re-contact);
-* ``retract``: on command the servo backs away at the approach speed to the position of the
-  first step (``home``), then ``retracted`` holds it until an approach command.
+* ``retract``: on command the servo backs away at the approach speed to ``home``, the first
+  position out of contact (force below ``contact.release_force``) seen since the loop
+  started, also while the supervision was off; ``retracted`` holds it until an approach
+  command. Without such a position (in contact from the first sample) retract refuses.
 
 The servo's effort is the model's static and dynamic terms along a reference motion
 ``x_r(t)``, ``v_r``, with a critically damped error response of bandwidth w (rad/s), and the
@@ -137,12 +139,16 @@ class ContactSupervisor:
         Thresholds, speed and servo bandwidth.
     model : ActuatorModel
         Identified m, c, k (for the servo).
+    home : float, optional
+        A position out of contact already seen (m), kept when the supervisor is rebuilt.
 
     """
 
-    def __init__(self, config: ContactConfig, model: ActuatorModel) -> None:
+    def __init__(self, config: ContactConfig, model: ActuatorModel,
+                 home: float | None = None) -> None:
         self.config = config
         self.servo = ApproachServo(model, config.servo_bandwidth)
+        self.home = home  # the first position out of contact seen (m), kept by restart()
         self.restart()
         self.contacts = 0
         self.losses = 0
@@ -150,7 +156,6 @@ class ContactSupervisor:
     def restart(self) -> None:
         """Decide the phase afresh at the next sample (start-up, after a fault)."""
         self.phase: str | None = None
-        self.home: float | None = None
         self._below = 0.0  # time (s) the force has stayed below release_force
         self._enter = False
 
@@ -163,6 +168,9 @@ class ContactSupervisor:
         """Back away to ``home``; return what happens."""
         if not self.config.enabled:
             return 'contact supervision is off (contact.enabled false)'
+        if self.home is None:
+            return ('no position out of contact seen since the start (force below '
+                    'contact.release_force): nowhere to retract to')
         self.phase = RETRACT
         self._below = 0.0
         self._enter = True  # the reference starts where the tip is at the next sample
@@ -187,11 +195,12 @@ class ContactSupervisor:
         """
         cfg = self.config
         servo = self.servo
+        force = measurement.force
+        if self.home is None and force < cfg.release_force:
+            self.home = measurement.position  # out of contact: where retract goes back to
         if not cfg.enabled:
             return False
-        force = measurement.force
         if self.phase is None:
-            self.home = measurement.position
             self.phase = CONTACT if force >= cfg.detect_force else APPROACH
             servo.position, servo.speed = measurement.position, cfg.approach_speed
             return False
@@ -209,8 +218,6 @@ class ContactSupervisor:
                 self.losses += 1
                 servo.position, servo.speed = measurement.position, cfg.approach_speed
         elif self.phase == RETRACT:
-            if self.home is None:
-                self.home = measurement.position
             if self._enter:
                 servo.position, servo.speed = measurement.position, -cfg.approach_speed
                 self._enter = False

@@ -178,7 +178,7 @@ class ControlLoop:
             self._zoh = ZohDesign(self.controller.model, self.period)
         if any(name.startswith(('contact.', 'model.')) for name in changed):
             self.contact = ContactSupervisor(ContactConfig.from_params(values),
-                                             self.controller.model)
+                                             self.controller.model, self.contact.home)
         if 'force_setpoint' in changed or not self.setpoint < config.force_limit:
             if 'force_setpoint' not in changed:
                 self.note(f'force_setpoint {self.setpoint:g} N is not below the new '
@@ -432,7 +432,7 @@ class ControlLoop:
         return [self._send(stamp, command, estimate if command is not None else 0.0)]
 
     def retract(self) -> str:
-        """Back away to the start position (:mod:`.contact`); return what happens."""
+        """Back away to the first position out of contact (:mod:`.contact`); say what happens."""
         return self.contact.retract()
 
     def task_state(self) -> dict[str, str]:

@@ -2,6 +2,8 @@
 
 import numpy as np
 from piezo_force_control import params
+from piezo_force_control.contact import ContactConfig, ContactSupervisor
+from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_sim.runner import load_system_params, simulate, System
 import pytest
 
@@ -92,3 +94,42 @@ def test_thresholds_without_hysteresis_are_rejected(values, words):
     merged = dict(params.defaults(params.NODE_CONTROLLER), **values)
     with pytest.raises(params.ParameterError, match=words):
         params.validate(params.NODE_CONTROLLER, merged)
+
+
+def _enable_supervision_live(system, values):
+    """Set contact.enabled true as a parameter set does (the node's ParameterBinding)."""
+    values = params.validate(params.NODE_CONTROLLER, dict(values, **{'contact.enabled': True}),
+                             {'contact.enabled'})
+    system.control_loop.apply_params(values, {'contact.enabled'})
+
+
+def test_retract_after_enabling_the_supervision_in_contact_leaves_the_object():
+    """Issue 19: home is the first position out of contact, not the first sample after enabling."""
+    values = load_system_params('approach', 'pi',
+                                overrides={params.NODE_CONTROLLER: {'contact.enabled': False}})
+    system = System.from_params(values)
+    loop = system.control_loop
+    trace = simulate(system, 0.1)
+    assert trace.contact_force[-1] == pytest.approx(F_D, rel=1e-3)  # pressing at F_d
+    _enable_supervision_live(system, values[params.NODE_CONTROLLER])
+    simulate(system, 0.001)
+    assert loop.contact.phase == 'contact'
+    assert loop.retract() == 'retracting'
+    trace = simulate(system, 0.06)  # ~20 um back at 2 mm/s: 10 ms
+    assert np.all(trace.contact_force[-100:] == 0.0)  # it pressed 29.7 mN before the fix
+    assert loop.contact.phase == 'retracted'
+    assert loop.contact.home == 0.0  # the first sample, x = H(initial_voltage) = 0
+
+
+def test_retract_refuses_without_a_position_out_of_contact():
+    """In contact from the first sample (the simulated stage cannot start so): a refusal."""
+    supervisor = ContactSupervisor(ContactConfig(enabled=True), ActuatorModel(0.02, 4.5, 1e5))
+    pressed = Measurement(1e-6, 0.0, 0.03, 0.0)  # 30 mN, above detect_force
+    for _ in range(3):
+        supervisor.update(pressed, 1e-4)
+    assert supervisor.phase == 'contact' and supervisor.home is None
+    assert 'nowhere to retract to' in supervisor.retract()
+    assert supervisor.phase == 'contact'
+    supervisor.update(Measurement(-1e-6, 0.0, 0.0, 0.0), 1e-4)  # out of contact once: a home
+    assert supervisor.retract() == 'retracting'
+    assert supervisor.home == -1e-6

@@ -182,6 +182,8 @@ class ForceControllerNode(Node):
             'late_messages': str(counts.late),
         }
         values.update(loop.task_state())
+        for group, reason in self.parameters.pending.items():
+            values[f'pending.{group}'] = reason  # ParameterBinding: the old values act
         for name, age in safety.watchdog.ages(self._now()).items():
             values[f'age_{name}_ms'] = f'{age * 1e3:.4g}'
         return diagnostic_array(self, status.level, 'safety', status.message, values)
