@@ -58,8 +58,9 @@ VOLTAGE_COMMAND = Topic('voltage_command', 'std_msgs/msg/Float64', 'V', 'force_c
                         'amplifier or a user (published while it has subscribers)')
 FORCE_SETPOINT = Topic('force_setpoint', 'std_msgs/msg/Float64', 'N', '(user)',
                        ('force_controller',), 'Desired force F_d; until one arrives the '
-                       'parameter `force_setpoint` holds. Any publisher QoS matches; the last '
-                       'value of a transient-local publisher reaches a late controller',
+                       'parameter `force_setpoint` holds. A reliable publisher of any durability '
+                       'matches without a QoS warning (`ros2 topic pub`, rqt); a latched value '
+                       'sent before the controller started does not reach it',
                        latched=True)
 RECORDED_TIME = Topic('recorder/recorded_time', 'std_msgs/msg/Float64', 's', 'bag_recorder',
                       ('plant_sim',), 'Flow control: every message of every step up to this '
@@ -125,7 +126,7 @@ def markdown_table() -> str:
         qos = ('reliable, transient local, depth 1' if topic.latched
                else f'reliable, volatile, depth {CONTROL_DEPTH}')
         if topic is FORCE_SETPOINT:
-            qos = 'reliable; transient local and volatile subscriptions (any publisher)'
+            qos = 'reliable, volatile, depth 10 (rclpy\'s default)'
         subscribers = ', '.join(topic.subscribers) or '(recorder only)'
         lines.append(f'| `{topic.name}` | `{topic.type}` | {topic.unit} | {topic.publisher} | '
                      f'{subscribers} | {qos} | {topic.description} |')

@@ -1,4 +1,9 @@
-"""``force_setpoint`` reaches the controller from any publisher QoS (ros2 topic pub, rqt)."""
+"""
+``force_setpoint`` reaches the controller from a reliable publisher of either durability.
+
+Without an ``incompatible QoS`` warning on either side: ``ros2 topic pub`` (volatile) made the
+controller's transient-local subscription and the publisher warn on every call (issue 19).
+"""
 
 from pathlib import Path
 import subprocess
@@ -16,6 +21,7 @@ pytest.importorskip('rclpy')
 import rclpy  # noqa: E402, I100
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.event_handler import PublisherEventCallbacks  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
@@ -72,38 +78,35 @@ def _controller(log):
     return proc
 
 
-def _publisher(listener, durability):
+def _publisher(listener, durability, incompatible):
     profile = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=durability)
-    return listener.node.create_publisher(Float64, topics.FORCE_SETPOINT.name, profile)
+    events = PublisherEventCallbacks(incompatible_qos=incompatible.append)
+    return listener.node.create_publisher(Float64, topics.FORCE_SETPOINT.name, profile,
+                                          event_callbacks=events)
 
 
-def test_a_volatile_publisher_like_ros2_topic_pub_sets_the_setpoint(tmp_path):
+@pytest.mark.parametrize('durability', [DurabilityPolicy.VOLATILE,
+                                        DurabilityPolicy.TRANSIENT_LOCAL])
+def test_a_publisher_like_ros2_topic_pub_sets_the_setpoint_without_a_qos_warning(
+        tmp_path, durability):
     listener = Listener()
-    proc = _controller(tmp_path / 'force_controller.log')
+    log = tmp_path / 'force_controller.log'
+    proc = _controller(log)
+    incompatible = []
     try:
         listener.wait_for_setpoint(0.05)  # the parameter, until a message arrives
-        publisher = _publisher(listener, DurabilityPolicy.VOLATILE)  # the default profile
+        publisher = _publisher(listener, durability, incompatible)  # VOLATILE: the default
         deadline = time.monotonic() + 30.0
         while publisher.get_subscription_count() < 1:  # what `ros2 topic pub` waits for
-            assert time.monotonic() < deadline, 'the controller never matched a volatile writer'
+            assert time.monotonic() < deadline, f'the controller never matched a {durability}'
             time.sleep(0.01)
         publisher.publish(Float64(data=0.03))
         listener.wait_for_setpoint(0.03)
     finally:
         listener.close()
         codes = bringup.stop({params.NODE_CONTROLLER: proc})
-    assert codes[params.NODE_CONTROLLER] == 0, Path(tmp_path / 'force_controller.log').read_text()
-
-
-def test_a_latched_setpoint_reaches_a_controller_started_later(tmp_path):
-    listener = Listener()
-    publisher = _publisher(listener, DurabilityPolicy.TRANSIENT_LOCAL)
-    publisher.publish(Float64(data=0.04))  # before any controller exists
-    proc = _controller(tmp_path / 'force_controller.log')
-    try:
-        listener.wait_for_setpoint(0.04)
-    finally:
-        listener.close()
-        codes = bringup.stop({params.NODE_CONTROLLER: proc})
-    assert codes[params.NODE_CONTROLLER] == 0, Path(tmp_path / 'force_controller.log').read_text()
+    text = Path(log).read_text()
+    assert codes[params.NODE_CONTROLLER] == 0, text
+    # Both sides find an incompatible endpoint at discovery, before the match: by now.
+    assert 'incompatible' not in text.lower() and not incompatible, text

@@ -30,7 +30,20 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.CONTROL_D
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""The setpoint: its last value reaches late joiners."""
+"""Latched topics (``recorder/recorded_time``): their last value reaches late joiners."""
+
+SETPOINT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+"""
+``force_setpoint``: rclpy's default profile, what ``ros2 topic pub`` and rqt publish with.
+
+Volatile matches a reliable publisher of either durability without a warning on either side;
+a transient-local subscription would make every volatile publisher and this node warn
+``incompatible QoS ... DURABILITY``. The price: the last value of a latched publisher started
+before the controller does not reach it (the parameter ``force_setpoint`` holds until a
+message arrives).
+"""
 
 
 DIAGNOSTICS_TOPIC = '/diagnostics'
@@ -45,6 +58,8 @@ HARDWARE_ID = 'piezo_force_control'
 
 def qos(topic: topics.Topic) -> QoSProfile:
     """Return the QoS profile of a topic of :mod:`piezo_force_control.topics`."""
+    if topic is topics.FORCE_SETPOINT:
+        return SETPOINT_QOS  # subscribed by the controller and the recorder
     return LATCHED_QOS if topic.latched else CONTROL_QOS
 
 
@@ -235,35 +250,10 @@ class ParameterBinding:
             self._on_change(self.values, applied)
 
 
-class SetpointSubscriptions:
-    """
-    ``force_setpoint`` from a publisher of any durability, each message taken once.
-
-    A transient-local subscription gets the last value a latched publisher sent before the
-    controller started, but never matches a volatile publisher (``ros2 topic pub``, rqt); a
-    volatile one matches both but gets no history. So there are both: every live message
-    arrives on the volatile one, and the transient-local one is heard only until the first
-    live message (after that it could only repeat live messages, possibly late). rclpy's
-    EventsExecutor cannot pass message info (publication time) to a callback, which would
-    otherwise tell the two copies of a message apart.
-    """
-
-    def __init__(self, node: Node, callback: Callable[[float], None]) -> None:
-        self._callback = callback
-        self.live = False  # a message arrived on the volatile subscription
-        for durability, on in ((DurabilityPolicy.TRANSIENT_LOCAL, self._on_latched),
-                               (DurabilityPolicy.VOLATILE, self._on_live)):
-            profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                                 reliability=ReliabilityPolicy.RELIABLE, durability=durability)
-            node.create_subscription(Float64, topics.FORCE_SETPOINT.name, on, profile)
-
-    def _on_latched(self, msg: Float64) -> None:
-        if not self.live:
-            self._callback(msg.data)
-
-    def _on_live(self, msg: Float64) -> None:
-        self.live = True
-        self._callback(msg.data)
+def subscribe_setpoint(node: Node, callback: Callable[[float], None]) -> None:
+    """Subscribe ``node`` to ``force_setpoint`` (:data:`SETPOINT_QOS`); ``callback(F_d)``."""
+    node.create_subscription(Float64, topics.FORCE_SETPOINT.name,
+                             lambda msg: callback(msg.data), qos(topics.FORCE_SETPOINT))
 
 
 def float_message(value: float) -> Float64:

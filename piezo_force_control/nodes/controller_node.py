@@ -21,7 +21,7 @@ from piezo_force_control import cdr, params, topics
 from piezo_force_control.control_loop import Answer, ControlLoop
 from piezo_force_control.nodes.common import (
     diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
-    realtime_options, SetpointSubscriptions, spin_node, subscribe_samples)
+    realtime_options, spin_node, subscribe_samples, subscribe_setpoint)
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.safety import Level, summarize, watchdog_tick
 from rclpy.clock import Clock, ClockType
@@ -52,7 +52,7 @@ class ForceControllerNode(Node):
         subscribe_samples(self, self._on_force, self._on_state)
         self.create_subscription(Vector3Stamped, topics.ESTIMATE_TERMS.name, self._on_terms,
                                  qos(topics.ESTIMATE_TERMS), raw=True)
-        SetpointSubscriptions(self, self._on_setpoint)
+        subscribe_setpoint(self, self._on_setpoint)
         self.create_service(Trigger, '~/reset_fault', self._on_reset)
         self.create_service(Trigger, '~/retract', self._on_retract)
         self.create_service(Trigger, '~/approach', self._on_approach)
