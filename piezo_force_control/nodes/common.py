@@ -21,6 +21,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+import yaml
 
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.CONTROL_DEPTH,
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -125,15 +126,26 @@ def _coerced(spec: params.ParamSpec | None, parameter: Parameter) -> Parameter:
     """
     Return ``parameter`` with the type of its table entry where the value means the same.
 
-    ``ros2 param set node gain 3`` sends an INTEGER, ``[0, 1]`` an INTEGER_ARRAY and ``[]``
-    (also what ``ros2 param load`` sends for a dumped empty list) a BOOL_ARRAY: taken as the
-    DOUBLE (or typed empty array) the table declares, instead of "wrong parameter type".
+    ``ros2 param set node gain 3`` sends an INTEGER, ``[0, 1]`` an INTEGER_ARRAY, ``[]``
+    (also what ``ros2 param load`` sends for a dumped empty list) a BOOL_ARRAY, and ``1e-05``
+    or ``[0.0, 1e-05]`` (also in a load of a dump) a STRING, since PyYAML reads a float
+    without a dot as a string: taken as the DOUBLE (or typed array) the table declares,
+    instead of "wrong parameter type".
     """
     kind = parameter.type_
     if spec is None:
         return parameter
     if spec.kind is float and kind == Parameter.Type.INTEGER:
         return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    if kind == Parameter.Type.STRING and spec.kind in (float, list) and spec.element is float:
+        try:
+            parsed = yaml.safe_load(parameter.value)
+            if spec.kind is float:
+                return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parsed))
+            return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
+                             [float(v) for v in parsed])
+        except (TypeError, ValueError, yaml.YAMLError):
+            return parameter  # not a number: rclpy rejects the type
     if spec.kind is list and kind in _ARRAY_TYPES:
         if not len(parameter.value):
             return Parameter(parameter.name, _array_type(spec), [])
