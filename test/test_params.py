@@ -153,3 +153,50 @@ def test_the_paper_forms_sliding_rate_is_bounded_by_forward_euler():
     with pytest.raises(ParameterError, match='sliding_gain'):
         params.validate(params.NODE_CONTROLLER, dict(values, sliding_gain=18500.0,
                                                      switching_gain=0.02, boundary_layer=1e-5))
+
+
+# -- grouped lists, set one member at a time (params.groups) ------------------------------
+
+def _set_one_at_a_time(node, changes):
+    """Apply ``changes`` in order as single sets; return (applied, requested, pending)."""
+    applied = params.validate(node, params.defaults(node))
+    requested = dict(applied)
+    pending = {}
+    for name, value in changes:
+        candidate = dict(requested, **{name: value})
+        applied, pending = params.groups.resolve(node, applied, candidate, [name])
+        requested = candidate
+    return applied, requested, pending
+
+
+def test_the_plant_harmonics_apply_once_their_lists_agree():
+    import piezo_sim  # noqa: F401  (registers plant_sim)
+    node = params.NODE_PLANT
+    applied, requested, pending = _set_one_at_a_time(
+        node, [('disturbance.harmonic_amplitudes', [0.01])])
+    assert applied['disturbance.harmonic_amplitudes'] == []  # the old (none) holds
+    assert requested['disturbance.harmonic_amplitudes'] == [0.01]
+    assert 'equal length' in pending['disturbance.harmonics']
+    applied, _, pending = _set_one_at_a_time(node, [
+        ('disturbance.harmonic_amplitudes', [0.01]), ('environment.damping', 2.0),
+        ('disturbance.harmonic_frequencies', [20.0])])
+    assert pending == {}
+    assert applied['disturbance.harmonic_amplitudes'] == [0.01]
+    assert applied['disturbance.harmonic_frequencies'] == [20.0]
+    assert applied['environment.damping'] == 2.0
+
+
+def test_a_group_member_invalid_on_its_own_and_a_bad_scalar_are_rejected():
+    node = params.NODE_CONTROLLER
+    applied = params.validate(node, params.defaults(node))
+    with pytest.raises(params.ParameterError) as info:
+        params.groups.resolve(node, applied, dict(applied, **{'profile.forces': [-0.1]}),
+                              ['profile.forces'])
+    assert info.value.name == 'profile.forces' and 'must be >= 0' in str(info.value)
+    # A profile in use that a new force_limit would cut: rejected, not made pending.
+    applied = params.validate(node, dict(applied, **{'profile.times': [0.0, 0.1],
+                                                     'profile.forces': [0.05, 0.3]}))
+    with pytest.raises(params.ParameterError,
+                       match='force_limit = 0.2 rejected: the profile reaches 0.3 N'):
+        params.groups.resolve(node, applied, dict(applied, force_limit=0.2), ['force_limit'])
+
