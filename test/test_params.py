@@ -199,4 +199,3 @@ def test_a_group_member_invalid_on_its_own_and_a_bad_scalar_are_rejected():
     with pytest.raises(params.ParameterError,
                        match='force_limit = 0.2 rejected: the profile reaches 0.3 N'):
         params.groups.resolve(node, applied, dict(applied, force_limit=0.2), ['force_limit'])
-
