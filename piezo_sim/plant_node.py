@@ -84,6 +84,9 @@ class PlantNode(Node):
         self.frame_id = values['frame_id']
         self.clock_decimation = values['clock_decimation']
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        # Real-time sample stamps: system time whatever use_sim_time says (the node clock
+        # would stand still at the last /clock, which nobody publishes in real time).
+        self._system = Clock(clock_type=ClockType.SYSTEM_TIME)
         self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK.name, qos(topics.CLOCK))
         self._pubs = {topic.name: self.create_publisher(
             JointState if topic.type.startswith('sensor_msgs') else WrenchStamped,
@@ -180,7 +183,7 @@ class PlantNode(Node):
         stamp = cdr.stamp(data)
         voltage, effort, _ = cdr.vector3_values(data)
         if not self.lockstep:
-            now = self.get_clock().now().nanoseconds
+            now = self._system.now().nanoseconds
             self.latency.add((now - stamp) * 1e-9)  # every answer, in time or late
             if self.newest.offer(stamp * 1e-9, voltage, now * 1e-9, effort):
                 self._answered_stamp = max(self._answered_stamp, stamp)
@@ -225,7 +228,7 @@ class PlantNode(Node):
                 self.finish(3)
             return
         self._ticks.append(time.monotonic())
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self._system.now().nanoseconds
         if self._started:
             if self._answered_stamp < self._sent_stamp:
                 self.missed += 1  # the last sample's answer did not come within the period
@@ -237,7 +240,7 @@ class PlantNode(Node):
             for _ in range(periods_between(self._sent_stamp, now_ns, self.period_ns)):
                 self.plant.step(self._decision.voltage)
         else:
-            self._start_ns = self.get_clock().now().nanoseconds
+            self._start_ns = self._system.now().nanoseconds
         self._started = True
         end = self.parameters.values['end_time']
         if end > 0.0 and self._time_ns() >= int(round(end * 1e9)):

@@ -32,9 +32,9 @@ class ParameterError(ValueError):
         self.reason = reason
 
 
-GROUP_RULE = ('a live set of one member is accepted if valid on its own; the group is '
-              'applied once its members agree, until then the old values act and '
-              '/diagnostics says pending')
+GROUP_RULE = ('set one at a time, a member valid on its own is accepted; the group acts once '
+              'its members agree, until then the values in use hold (pending.<group> in '
+              'force_controller\'s /diagnostics, a warning in the log)')
 """The rule for grouped parameters, as descriptions and the README's table state it."""
 
 
