@@ -24,13 +24,21 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- pipython (PI GCS, hardware bridge) is on PyPI only: pip install pipython -->
+  <!-- rosbag2 files without rosbag2_py (evaluation, recorder) -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- PI GCS controllers over TCP (the hardware bridge) -->
+  <exec_depend>python3-pipython-pip</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <!-- Without a rosdep key, installed by the README's set-up (requirements.txt, pinned):
+       mcap (reading MCAP bags in piezo_force_control/evaluation/bag_files.py) and
+       dask + distributed (robustness studies on a cluster, optional at run time). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <!-- the independent reader the recorder's bags are checked with (test_recorder.py) -->
+  <test_depend>mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
