@@ -76,6 +76,7 @@ class PlantNode(Node):
         super().__init__(params.NODE_PLANT)
         self.parameters = ParameterBinding(self, params.NODE_PLANT, self._on_parameters)
         values = self.parameters.values
+        self.plant_values = dict(values)
         self.plant = PiezoPlant(config_from_params(values))
         self.lockstep = values['lockstep']
         self.realtime_options = realtime_options(self, values, not self.lockstep)
@@ -131,9 +132,12 @@ class PlantNode(Node):
     # -- parameters ------------------------------------------------------------------------
 
     def _on_parameters(self, values: dict, changed: set[str]) -> None:
-        if changed - {'end_time', 'resend_timeout', 'recorder_window'}:
+        built = self.plant_values  # what the stage was built with (a load of a dump: all)
+        later = {name for name in changed - {'end_time', 'resend_timeout', 'recorder_window'}
+                 if values[name] != built[name]}
+        if later:
             self.get_logger().warning(
-                f'{", ".join(sorted(changed))} changed: they act when the stage is restarted '
+                f'{", ".join(sorted(later))} changed: they act when the stage is restarted '
                 '(a simulated stage is built once)')
 
     # -- lockstep --------------------------------------------------------------------------
