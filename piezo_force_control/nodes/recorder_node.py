@@ -319,7 +319,8 @@ class BagRecorder(Node):
             self.bag.set_custom_data('controller', mode.string_value, replace=False)
         if setpoint.type == ParameterType.PARAMETER_DOUBLE:
             self.bag.set_custom_data('force_setpoint', repr(setpoint.double_value))
-        # The breakpoint arrays apart: an unset (empty) array makes the whole request fail.
+        # The breakpoint arrays apart: a controller from before issue 19 left an empty array
+        # unset, and GetParameters then answers nothing for the whole request.
         self._sine = {name: value.double_value for name, value in zip(PROFILE[2:], sine)}
         self._controller_noted = False  # noted once the profile is read too
         self._controller.get_parameters(list(PROFILE[:2])).add_done_callback(self._on_profile)
