@@ -153,6 +153,15 @@ class ContactSupervisor:
         self.contacts = 0
         self.losses = 0
 
+    def configure(self, config: ContactConfig, model: ActuatorModel) -> None:
+        """Take new thresholds, speed, bandwidth or model; the phase and home go on."""
+        self.config = config
+        self.servo.model, self.servo.bandwidth = model, config.servo_bandwidth
+        if self.phase == APPROACH:
+            self.servo.speed = config.approach_speed
+        elif self.phase == RETRACT:
+            self.servo.speed = -config.approach_speed
+
     def restart(self) -> None:
         """Decide the phase afresh at the next sample (start-up, after a fault)."""
         self.phase: str | None = None

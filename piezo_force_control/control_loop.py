@@ -171,14 +171,19 @@ class ControlLoop:
             self.fallback = ''
         elif self.fallback:
             self.controller.mode = self.model_check.mode  # other parameters keep the fallback
-        if any(name.startswith('profile.') for name in changed):
-            self.profile = profile_from_params(values)  # validated: params.cross_check
-            self.profile_start = None  # restarts at the next step
+        profile = profile_from_params(values)  # validated: params.cross_check
+        if profile != self.profile:  # a new profile restarts at the next step (the same,
+            self.profile = profile   # set again as a load of a dump does, plays on)
+            self.profile_start = None
         if any(name.startswith('model.') for name in changed):
             self._zoh = ZohDesign(self.controller.model, self.period)
         if any(name.startswith(('contact.', 'model.')) for name in changed):
-            self.contact = ContactSupervisor(ContactConfig.from_params(values),
-                                             self.controller.model, self.contact.home)
+            contact = ContactConfig.from_params(values)
+            if contact.enabled == self.contact.config.enabled:
+                self.contact.configure(contact, self.controller.model)  # the phase goes on
+            else:
+                self.contact = ContactSupervisor(contact, self.controller.model,
+                                                 self.contact.home)
         if 'force_setpoint' in changed or not self.setpoint < config.force_limit:
             if 'force_setpoint' not in changed:
                 self.note(f'force_setpoint {self.setpoint:g} N is not below the new '

@@ -133,3 +133,18 @@ def test_retract_refuses_without_a_position_out_of_contact():
     supervisor.update(Measurement(-1e-6, 0.0, 0.0, 0.0), 1e-4)  # out of contact once: a home
     assert supervisor.retract() == 'retracting'
     assert supervisor.home == -1e-6
+
+
+def test_setting_every_parameter_again_keeps_a_retracted_stage_retracted():
+    """As a load of the controller's own dump does: the phase machine goes on."""
+    values = load_system_params('approach', 'pi')
+    system = System.from_params(values)
+    loop = system.control_loop
+    simulate(system, 0.06)
+    assert loop.retract() == 'retracting'
+    simulate(system, 0.03)
+    assert loop.contact.phase == 'retracted'
+    controller = values[params.NODE_CONTROLLER]
+    loop.apply_params(controller, set(controller))
+    trace = simulate(system, 0.03)  # a new approach at 2 mm/s would touch within 15 ms
+    assert loop.contact.phase == 'retracted' and np.all(trace.contact_force == 0.0)

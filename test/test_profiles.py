@@ -82,3 +82,12 @@ def test_profile_changed_live_restarts_at_the_next_step():
     loop.apply_params(params.validate(params.NODE_CONTROLLER, changed), {'profile.forces'})
     assert loop.profile_setpoint(2_000_000_000) == 0.02  # t = 0 again
     assert loop.profile_setpoint(2_500_000_000) == pytest.approx(0.03, rel=1e-12)
+
+
+def test_the_same_profile_set_again_plays_on():
+    """A load of the controller's own dump sets every parameter again: nothing restarts."""
+    values = _controller(**{'profile.times': [0.0, 1.0], 'profile.forces': [0.05, 0.07]})
+    loop = ControlLoop(values)
+    loop.profile_setpoint(0)
+    loop.apply_params(values, set(values))
+    assert loop.profile_setpoint(500_000_000) == pytest.approx(0.06, rel=1e-12)  # t = 0.5 s
