@@ -169,7 +169,7 @@ class ParameterBinding:
     :attr:`pending` says why and the old values act). Parameters the table does not have
     (rclpy's own: ``use_sim_time``, ``qos_overrides.*``, ``start_type_description_service``)
     are left to rclpy. Types are coerced as :func:`_coerced` says. ``on_change`` is called
-    with the complete applied set after an accepted set that changed it.
+    after an accepted set with the complete set in use and the names it applied.
 
     Parameters
     ----------
@@ -178,7 +178,8 @@ class ParameterBinding:
     node_name : str
         Name of its parameter table in :mod:`piezo_force_control.params`.
     on_change : callable, optional
-        ``on_change(values, changed_names)`` after every accepted set that changed ``values``.
+        ``on_change(values, names)``: the names set (apart from those of a pending group) and
+        those of a group applied now.
 
     """
 
