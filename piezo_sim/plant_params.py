@@ -94,8 +94,10 @@ PLANT: tuple[ParamSpec, ...] = (
     _p('environment.stiffness_values', [], 'N/m', '... the object stiffness is this', low=0.0,
        low_open=True, group='environment.stiffness_changes'),
     _p('sensor.fault', 'none', '', 'Force-sensor fault inside sensor.fault_window: stuck at the '
-       'last reading, or an extra offset', choices=('none', 'stuck', 'offset')),
-    _p('sensor.fault_window', [], 's', 'Force-sensor fault interval [start, stop]', low=0.0),
+       'last reading, or an extra offset', choices=('none', 'stuck', 'offset'),
+       group='sensor.fault'),
+    _p('sensor.fault_window', [], 's', 'Force-sensor fault interval [start, stop]', low=0.0,
+       group='sensor.fault'),
     _p('sensor.fault_offset', 0.0, 'N', 'Extra reading of an offset fault'),
 )
 

@@ -199,3 +199,14 @@ def test_a_group_member_invalid_on_its_own_and_a_bad_scalar_are_rejected():
     with pytest.raises(params.ParameterError,
                        match='force_limit = 0.2 rejected: the profile reaches 0.3 N'):
         params.groups.resolve(node, applied, dict(applied, force_limit=0.2), ['force_limit'])
+
+
+def test_a_sensor_fault_can_be_set_kind_first():
+    import piezo_sim  # noqa: F401  (registers plant_sim)
+    node = params.NODE_PLANT
+    applied, _, pending = _set_one_at_a_time(node, [('sensor.fault', 'stuck')])
+    assert applied['sensor.fault'] == 'none' and 'fault_window' in pending['sensor.fault']
+    applied, _, pending = _set_one_at_a_time(node, [('sensor.fault', 'stuck'),
+                                                    ('sensor.fault_window', [0.1, 0.2])])
+    assert pending == {} and (applied['sensor.fault'], applied['sensor.fault_window']) == (
+        'stuck', [0.1, 0.2])
