@@ -2,8 +2,8 @@
 Topic names, message types and units of the system: the one list every node uses.
 
 Names are relative, so the whole system can run under a namespace; ``/clock`` and
-``/diagnostics`` are global by ROS convention. ROS-free: the QoS profiles that go with
-``Topic.latched`` live in :mod:`piezo_force_control.nodes.common`.
+``/diagnostics`` are global by ROS convention. ROS-free: :func:`qos_of` says each topic's
+QoS, :mod:`piezo_force_control.nodes.common` makes the rclpy profiles of it.
 """
 
 from __future__ import annotations
@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 CONTROL_DEPTH = 100
 """History depth of the reliable, volatile per-step topics."""
+SETPOINT_DEPTH = 10
+"""History depth of ``force_setpoint`` (rclpy's default profile, see :func:`qos_of`)."""
 
 
 @dataclass(frozen=True)
@@ -118,15 +120,28 @@ def by_name(name: str) -> Topic | None:
     return None
 
 
+def qos_of(topic: Topic) -> tuple[bool, int]:
+    """
+    Return ``(transient_local, depth)`` of ``topic``; every topic is reliable, keep last.
+
+    Latched topics: transient local, depth 1; per-step ones: volatile, :data:`CONTROL_DEPTH`.
+    ``force_setpoint`` (latched for the recorder: no per-step topic) is rclpy's default
+    profile, volatile, :data:`SETPOINT_DEPTH`, which ``ros2 topic pub`` publishes with: a
+    transient-local subscription made every such publisher and the subscriber warn
+    ``incompatible QoS ... DURABILITY``, and volatile matches publishers of either durability.
+    """
+    if topic is FORCE_SETPOINT:
+        return False, SETPOINT_DEPTH
+    return (True, 1) if topic.latched else (False, CONTROL_DEPTH)
+
+
 def markdown_table() -> str:
     """Return the README's topic table."""
     lines = ['| topic | type | unit | publisher | subscribers | QoS | meaning |',
              '| --- | --- | --- | --- | --- | --- | --- |']
     for topic in documented():
-        qos = ('reliable, transient local, depth 1' if topic.latched
-               else f'reliable, volatile, depth {CONTROL_DEPTH}')
-        if topic is FORCE_SETPOINT:
-            qos = 'reliable, volatile, depth 10 (rclpy\'s default)'
+        latched, depth = qos_of(topic)
+        qos = f'reliable, {"transient local" if latched else "volatile"}, depth {depth}'
         subscribers = ', '.join(topic.subscribers) or '(recorder only)'
         lines.append(f'| `{topic.name}` | `{topic.type}` | {topic.unit} | {topic.publisher} | '
                      f'{subscribers} | {qos} | {topic.description} |')

@@ -28,24 +28,6 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topics.CONTROL_D
                          durability=DurabilityPolicy.VOLATILE)
 """Per-step control topics: reliable, so that lockstep never loses a step."""
 
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""Latched topics (``recorder/recorded_time``): their last value reaches late joiners."""
-
-SETPOINT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-"""
-``force_setpoint``: rclpy's default profile, what ``ros2 topic pub`` and rqt publish with.
-
-Volatile matches a reliable publisher of either durability without a warning on either side;
-a transient-local subscription would make every volatile publisher and this node warn
-``incompatible QoS ... DURABILITY``. The price: the last value of a latched publisher started
-before the controller does not reach it (the parameter ``force_setpoint`` holds until a
-message arrives).
-"""
-
 
 DIAGNOSTICS_TOPIC = '/diagnostics'
 DIAGNOSTICS_PERIOD = 0.1
@@ -58,10 +40,12 @@ HARDWARE_ID = 'piezo_force_control'
 
 
 def qos(topic: topics.Topic) -> QoSProfile:
-    """Return the QoS profile of a topic of :mod:`piezo_force_control.topics`."""
-    if topic is topics.FORCE_SETPOINT:
-        return SETPOINT_QOS  # subscribed by the controller and the recorder
-    return LATCHED_QOS if topic.latched else CONTROL_QOS
+    """Return the QoS profile of a topic (:func:`piezo_force_control.topics.qos_of`)."""
+    latched, depth = topics.qos_of(topic)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else DurabilityPolicy.VOLATILE))
 
 
 def subscribe_samples(node: Node, on_force: Callable[[bytes], None],
@@ -264,7 +248,14 @@ class ParameterBinding:
 
 
 def subscribe_setpoint(node: Node, callback: Callable[[float], None]) -> None:
-    """Subscribe ``node`` to ``force_setpoint`` (:data:`SETPOINT_QOS`); ``callback(F_d)``."""
+    """
+    Subscribe ``node`` to ``force_setpoint``; ``callback(F_d)`` with each value (N).
+
+    rclpy's default profile (:func:`piezo_force_control.topics.qos_of`), what ``ros2 topic
+    pub`` and rqt publish with: no ``incompatible QoS`` warning on either side. The price: the
+    last value of a latched publisher started before the node does not reach it (the
+    parameter ``force_setpoint`` holds until a message arrives).
+    """
     node.create_subscription(Float64, topics.FORCE_SETPOINT.name,
                              lambda msg: callback(msg.data), qos(topics.FORCE_SETPOINT))
 

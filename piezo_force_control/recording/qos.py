@@ -47,11 +47,11 @@ def for_topic(topic: topics.Topic) -> Qos:
     """
     Return the ``Qos`` the system's publishers offer on ``topic``.
 
-    Reliable, keep last; latched: transient local, depth 1; otherwise volatile, depth
-    :data:`~piezo_force_control.topics.CONTROL_DEPTH`. Durations infinite, liveliness
-    automatic.
+    Reliable, keep last, durability and depth of :func:`piezo_force_control.topics.qos_of`.
+    Durations infinite, liveliness automatic.
     """
-    durability = QosDurability.TRANSIENT_LOCAL if topic.latched else QosDurability.VOLATILE
-    return Qos(QosHistory.KEEP_LAST, 1 if topic.latched else topics.CONTROL_DEPTH,
+    latched, depth = topics.qos_of(topic)
+    durability = QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE
+    return Qos(QosHistory.KEEP_LAST, depth,
                QosReliability.RELIABLE, durability, INFINITE, INFINITE,
                QosLiveliness.AUTOMATIC, INFINITE, False)
