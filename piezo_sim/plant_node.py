@@ -87,6 +87,7 @@ class PlantNode(Node):
         super().__init__(params.NODE_PLANT)
         self.parameters = ParameterBinding(self, params.NODE_PLANT, self._on_parameters)
         values = self.parameters.values
+        self.plant_values = dict(values)
         self.plant = PiezoPlant(config_from_params(values))
         self.lockstep = values['lockstep']
         self.realtime_options = realtime_options(self, values, not self.lockstep)
@@ -95,6 +96,9 @@ class PlantNode(Node):
         self.frame_id = values['frame_id']
         self.clock_decimation = values['clock_decimation']
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        # Real-time sample stamps: system time whatever use_sim_time says (the node clock
+        # would stand still at the last /clock, which nobody publishes in real time).
+        self._system = Clock(clock_type=ClockType.SYSTEM_TIME)
         self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK.name, qos(topics.CLOCK))
         self._end_pub = self.create_publisher(TimeMsg, topics.END_OF_RUN.name,
                                               qos(topics.END_OF_RUN))
@@ -146,9 +150,12 @@ class PlantNode(Node):
     # -- parameters ------------------------------------------------------------------------
 
     def _on_parameters(self, values: dict, changed: set[str]) -> None:
-        if changed - {'end_time', 'resend_timeout', 'recorder_window'}:
+        built = self.plant_values  # what the stage was built with (a load of a dump: all)
+        later = {name for name in changed - {'end_time', 'resend_timeout', 'recorder_window'}
+                 if values[name] != built[name]}
+        if later:
             self.get_logger().warning(
-                f'{", ".join(sorted(changed))} changed: they act when the stage is restarted '
+                f'{", ".join(sorted(later))} changed: they act when the stage is restarted '
                 '(a simulated stage is built once)')
 
     # -- lockstep --------------------------------------------------------------------------
@@ -201,7 +208,7 @@ class PlantNode(Node):
         stamp = cdr.stamp(data)
         voltage, effort, _ = cdr.vector3_values(data)
         if not self.lockstep:
-            now = self.get_clock().now().nanoseconds
+            now = self._system.now().nanoseconds
             self.latency.add((now - stamp) * 1e-9)  # every answer, in time or late
             if self.newest.offer(stamp * 1e-9, voltage, now * 1e-9, effort):
                 self._answered_stamp = max(self._answered_stamp, stamp)
@@ -288,7 +295,7 @@ class PlantNode(Node):
                 self.finish(3)
             return
         self._ticks.append(time.monotonic())
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self._system.now().nanoseconds
         if self._started:
             if self._answered_stamp < self._sent_stamp:
                 self.missed += 1  # the last sample's answer did not come within the period
@@ -300,7 +307,7 @@ class PlantNode(Node):
             for _ in range(periods_between(self._sent_stamp, now_ns, self.period_ns)):
                 self.plant.step(self._decision.voltage)
         else:
-            self._start_ns = self.get_clock().now().nanoseconds
+            self._start_ns = self._system.now().nanoseconds
         self._started = True
         if self._end_reached():
             self._end()

@@ -24,7 +24,7 @@ from piezo_force_control import cdr, params, topics
 from piezo_force_control.control_loop import Answer, ControlLoop
 from piezo_force_control.nodes.common import (
     diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
-    realtime_options, SetpointSubscriptions, spin_node, subscribe_samples)
+    realtime_options, spin_node, subscribe_samples, subscribe_setpoint)
 from piezo_force_control.nodes.plan_message import plan_message
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.safety import Level, summarize, watchdog_tick
@@ -59,7 +59,7 @@ class ForceControllerNode(Node):
         subscribe_samples(self, self._on_force, self._on_state)
         self.create_subscription(Vector3Stamped, topics.ESTIMATE_TERMS.name, self._on_terms,
                                  qos(topics.ESTIMATE_TERMS), raw=True)
-        SetpointSubscriptions(self, self._on_setpoint)
+        subscribe_setpoint(self, self._on_setpoint)
         self.create_subscription(TimeMsg, topics.END_OF_RUN.name, self._on_end_of_run,
                                  qos(topics.END_OF_RUN))
         self.create_service(Trigger, '~/reset_fault', self._on_reset)
@@ -198,6 +198,8 @@ class ForceControllerNode(Node):
             'late_messages': str(counts.late),
         }
         values.update(loop.task_state())
+        for group, reason in self.parameters.pending.items():
+            values[f'pending.{group}'] = reason  # ParameterBinding: the old values act
         for name, age in safety.watchdog.ages(self._now()).items():
             values[f'age_{name}_ms'] = f'{age * 1e3:.4g}'
         return diagnostic_array(self, status.level, 'safety', status.message, values)
