@@ -49,7 +49,8 @@ force_controller:
     # made for that period. With plan_periods each answer also carries the law's own
     # commands for the next periods (topic command_plan), which the stage plays on the
     # misses that follow (DEVELOPERS.md, "The plan"): 4 periods cover nearly every run of
-    # random misses at a cost of one more message and four model steps per answer.
+    # random misses; the plan goes out after the command (one more message, four model
+    # steps), so it does not make answers later.
     plan_periods: 4
     fallback:
       mode: pi

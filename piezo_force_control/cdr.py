@@ -5,11 +5,11 @@ The lockstep rate is bounded by the Python work per message; converting a messag
 and from C costs more than the rest of a step. The nodes therefore publish serialized bytes
 (``Publisher.publish(bytes)``) and subscribe with ``raw=True``, and this module writes and
 reads the few types of the loop: ``geometry_msgs/WrenchStamped`` (one force component),
-``geometry_msgs/Vector3Stamped``, ``sensor_msgs/JointState`` (one joint) and
-``std_msgs/Float64``. The layout is XCDR1 little endian as rmw_fastrtps writes it: a 4-byte
-encapsulation header, then the fields with each primitive aligned to its size relative to the
-end of that header. ``test/test_cdr.py`` checks every function against
-``rclpy.serialization``.
+``geometry_msgs/Vector3Stamped``, ``sensor_msgs/JointState`` (one joint),
+``std_msgs/Float64`` and the ``command_plan`` ``trajectory_msgs/JointTrajectory``. The layout
+is XCDR1 little endian as rmw_fastrtps writes it: a 4-byte encapsulation header, then the
+fields with each primitive aligned to its size relative to the end of that header.
+``test/test_cdr.py`` checks every function against ``rclpy.serialization``.
 """
 
 from __future__ import annotations
@@ -150,3 +150,60 @@ def float64_value(data: bytes) -> float:
 def stamp_bytes(stamp_ns: int) -> bytes:
     """Return ``builtin_interfaces/Time`` of ``stamp_ns``: a ``rosgraph_msgs/Clock`` body."""
     return _I2.pack(*divmod(stamp_ns, 1_000_000_000))
+
+
+def command_plan(stamp_ns: int, plan: list[tuple[float, float]], period_ns: int) -> bytes:
+    """
+    Return a ``trajectory_msgs/JointTrajectory`` of a command plan (``command_plan``).
+
+    ``plan`` is [(voltage V, effort N), ...] for the periods after the answer to step
+    ``stamp_ns``; point i has ``positions = [voltage]``, ``effort = [T]``, empty velocities and
+    accelerations, ``time_from_start = (i + 1) period_ns``; the header's frame_id and
+    ``joint_names`` are empty.
+    """
+    body = bytearray(_header(stamp_ns, b''))
+    body += b'\x00' * _pad(len(body), 4) + _U.pack(0)  # joint_names: none
+    body += _U.pack(len(plan))
+    for i, (voltage, effort) in enumerate(plan):
+        for values in ((voltage,), (), (), (effort,)):  # positions, velocities, accel., effort
+            body += b'\x00' * _pad(len(body), 4) + _U.pack(len(values))
+            if values:
+                body += b'\x00' * _pad(len(body), 8) + _D.pack(values[0])
+        sec, nanosec = divmod((i + 1) * period_ns, 1_000_000_000)
+        body += b'\x00' * _pad(len(body), 4) + _I2.pack(sec, nanosec)
+    return HEADER + bytes(body)
+
+
+def command_plan_values(data: bytes) -> list[tuple[float, float]]:
+    """
+    Return the plan [(voltage V, effort N), ...] of a serialized ``command_plan``.
+
+    A point without exactly one position and one effort gives (NaN, NaN), so that the
+    command gate drops the plan whole.
+    """
+    offset = _after_header(data) - 4  # offsets below are relative to the payload
+    payload = memoryview(data)[4:]
+
+    def u32() -> int:
+        nonlocal offset
+        offset += _pad(offset, 4)
+        (value,) = _U.unpack_from(payload, offset)
+        offset += 4
+        return value
+
+    for _ in range(u32()):  # joint_names
+        offset += u32()
+    plan = []
+    for _ in range(u32()):
+        arrays = []
+        for _ in range(4):  # positions, velocities, accelerations, effort
+            count = u32()
+            if count:
+                offset += _pad(offset, 8)
+            arrays.append(struct.unpack_from(f'<{count}d', payload, offset))
+            offset += 8 * count
+        offset += _pad(offset, 4) + 8  # time_from_start
+        positions, _, _, effort = arrays
+        plan.append((positions[0], effort[0]) if len(positions) == len(effort) == 1
+                    else (float('nan'), float('nan')))
+    return plan

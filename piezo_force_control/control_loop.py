@@ -86,16 +86,12 @@ class Answer:
         Voltage (V) and applied effort (N).
     estimate : float
         Disturbance estimate d_hat (N) the step used (0 in the safe state).
-    plan : tuple of Command
-        Real time with ``plan_periods``: the law's commands for the periods after this one
-        (:meth:`~piezo_force_control.controllers.ForceController.plan`); empty otherwise.
 
     """
 
     stamp: int
     command: Command
     estimate: float
-    plan: tuple[Command, ...] = ()
 
 
 @dataclass
@@ -459,8 +455,20 @@ class ControlLoop:
         estimate = 0.0 if terms is None else terms.at(velocity)
         self.setpoint = self.profile_setpoint(stamp)
         command = self._control(Measurement(position, velocity, force, applied), estimate, dt)
-        plan = () if safety.latched else tuple(self.controller.plan(self.plan_periods))
-        return [self._send(stamp, command, estimate if command is not None else 0.0, plan)]
+        return [self._send(stamp, command, estimate if command is not None else 0.0)]
+
+    def plan(self) -> list[Command]:
+        """
+        Return the plan of the last answer: the law's commands for the periods after it.
+
+        Real time with ``plan_periods`` > 0, right after the answer was sent (the node sends
+        the command first, so the plan costs the answer nothing); empty in lockstep, after a
+        safe answer and for a law that does not plan
+        (:meth:`~piezo_force_control.controllers.ForceController.plan`).
+        """
+        if not self.plan_periods or self.safety.latched:
+            return []
+        return self.controller.plan(self.plan_periods)
 
     def retract(self) -> str:
         """Back away to the first position out of contact (:mod:`.contact`); say what happens."""
@@ -517,9 +525,8 @@ class ControlLoop:
         self.contact.restart()
         return self.controller.hold(self.safety.config.safe_voltage)
 
-    def _send(self, stamp: int, command: Command, estimate: float,
-              plan: tuple[Command, ...] = ()) -> Answer:
-        answer = Answer(stamp, command, estimate, plan)
+    def _send(self, stamp: int, command: Command, estimate: float) -> Answer:
+        answer = Answer(stamp, command, estimate)
         self.last = answer
         window = self.window
         window.steps += 1

@@ -58,7 +58,6 @@ from piezo_force_control.delayed_command import command_gate
 from piezo_force_control.hardware.loop import LatencyStats
 from piezo_force_control.nodes.common import (ParameterBinding, qos, realtime_options,
                                               spin_node, stop_spin)
-from piezo_force_control.nodes.plan_message import plan_of
 from piezo_force_control.protocol import CommandGate, Decision
 from piezo_sim import sim_topics
 from piezo_sim.plant import (config_from_params, periods_between, PiezoPlant, PlantSample,
@@ -121,7 +120,7 @@ class PlantNode(Node):
         self.newest = command_gate(self.delay, values['initial_voltage'], math.inf)
         if not values['lockstep'] and self.delay >= 1:  # a late answer plays the law's plan
             self.create_subscription(JointTrajectory, topics.COMMAND_PLAN.name, self._on_plan,
-                                     qos(topics.COMMAND_PLAN))
+                                     qos(topics.COMMAND_PLAN), raw=True)
         self._decision = Decision(values['initial_voltage'], 'no command')
         self.latency = LatencyStats()
         self._sent_stamp = -1
@@ -219,8 +218,8 @@ class PlantNode(Node):
         self.plant.step(voltage)
         self._advance()
 
-    def _on_plan(self, message: JointTrajectory) -> None:
-        self.newest.offer_plan(*plan_of(message))
+    def _on_plan(self, data: bytes) -> None:
+        self.newest.offer_plan(cdr.stamp(data) * 1e-9, cdr.command_plan_values(data))
 
     def _advance(self) -> None:
         """Publish the current step if the run goes on and the recorder keeps up."""

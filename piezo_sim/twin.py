@@ -244,7 +244,7 @@ def simulate_realtime(system: System, schedule: Schedule, report: bool = True) -
     ns = [int(s) for s in schedule.stamps]
     rows = np.full((steps, 10), math.nan)
     reasons: list[str] = []
-    arrivals: list[tuple[float, int, int, Any]] = []  # (time, order, stamp ns, answer) heap
+    arrivals: list[tuple[float, int, int, Any, list]] = []  # (time, order, stamp, answer, plan)
     order = 0
     queue: list[int] = []          # ticks whose sample the controller has not handled yet
     held_terms: list[tuple[int, Any]] = []  # late terms: delivered after the next sample
@@ -254,10 +254,13 @@ def simulate_realtime(system: System, schedule: Schedule, report: bool = True) -
 
     def deliver(answers: list, when: float) -> None:
         nonlocal order, last_answer
+        # the node sends the plan of the last answer after it, on its own topic
+        plan = [(c.voltage, c.effort) for c in controller.plan()] if answers else []
         for answer in answers:
             index = tick_of.get(answer.stamp)
             at = when if index is None else max(when, schedule.answered[index])
-            heapq.heappush(arrivals, (at, order, answer.stamp, answer))
+            heapq.heappush(arrivals, (at, order, answer.stamp, answer,
+                                      plan if answer is answers[-1] else []))
             order += 1
             last_answer = answer
             commands[answer.stamp] = (answer.command.voltage, answer.command.effort)
@@ -309,9 +312,8 @@ def simulate_realtime(system: System, schedule: Schedule, report: bool = True) -
         while queue and schedule.handled[queue[0]] <= t:
             handle(queue.pop(0))
         while arrivals and arrivals[0][0] <= t:
-            at, _, stamp, answer = heapq.heappop(arrivals)
-            gate.offer(stamp * 1e-9, answer.command.voltage, at, answer.command.effort,
-                       [(c.voltage, c.effort) for c in answer.plan])
+            at, _, stamp, answer, plan = heapq.heappop(arrivals)
+            gate.offer(stamp * 1e-9, answer.command.voltage, at, answer.command.effort, plan)
         if not queue and k >= schedule.controller_from:
             deliver(controller.on_tick(t), t)  # the controller node's watchdog timer
         decision = gate.tick(t, t)

@@ -9,6 +9,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
 
 STAMPS = [0, 1, 999_999_999, 1_000_000_000, 12_345_678_901_234]
 FRAMES = [b'', b'a', b'ab', b'abc', b'piezo_tip', b'frame_of_seven_']
@@ -72,3 +73,19 @@ def test_joint_state_of_a_foreign_publisher_with_several_joints_reads_the_first(
 def test_float64_round_trips_through_rclpy():
     assert deserialize_message(cdr.float64(0.05), Float64).data == 0.05
     assert cdr.float64_value(serialize_message(Float64(data=-7.5))) == -7.5
+
+
+def test_a_command_plan_round_trips_through_rclpy():
+    plan = [(1.5, 0.25), (-2.0, 0.125), (3.25, 1e-3)]
+    stamp_ns, period_ns = 1_765_881_234_000_000_123, 1_000_000
+    message = deserialize_message(cdr.command_plan(stamp_ns, plan, period_ns), JointTrajectory)
+    assert (message.header.stamp.sec, message.header.stamp.nanosec) == (1_765_881_234, 123)
+    assert [(list(p.positions), list(p.effort), list(p.velocities), list(p.accelerations),
+             p.time_from_start.nanosec) for p in message.points] == [
+        ([v], [e], [], [], (i + 1) * period_ns) for i, (v, e) in enumerate(plan)]
+    # and rclpy's bytes read back: one point with two positions cannot be played
+    message.points[1].positions = [0.0, 1.0]
+    values = cdr.command_plan_values(serialize_message(message))
+    assert values[0] == plan[0] and values[2] == plan[2]
+    assert all(math.isnan(x) for x in values[1])
+    assert cdr.stamp(serialize_message(message)) == stamp_ns

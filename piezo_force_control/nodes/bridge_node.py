@@ -29,7 +29,7 @@ import traceback
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-from piezo_force_control import params, topics
+from piezo_force_control import cdr, params, topics
 from piezo_force_control.hardware.bridge import StageBridge
 from piezo_force_control.hardware.driver import (ConnectError, ConnectionLost, DriverError,
                                                  make_driver, Sample)
@@ -39,7 +39,6 @@ from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERI
                                               DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
                                               ParameterBinding, qos, realtime_options,
                                               spin_node, stop_spin)
-from piezo_force_control.nodes.plan_message import plan_of
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -90,7 +89,7 @@ class StageBridgeNode(Node):
                                  qos(topics.COMMAND))
         if values['transport_delay'] >= 1:  # a late answer plays the law's plan
             self.create_subscription(JointTrajectory, topics.COMMAND_PLAN.name, self._on_plan,
-                                     qos(topics.COMMAND_PLAN))
+                                     qos(topics.COMMAND_PLAN), raw=True)
         self.create_timer(DIAGNOSTICS_PERIOD, self._report,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'{values["driver"]}: {self.limits.identification}; voltage '
@@ -106,8 +105,10 @@ class StageBridgeNode(Node):
         self._thread = threading.Thread(target=self._run, name='stage_bridge-loop', daemon=True)
         self._thread.start()
 
-    def _on_plan(self, message: JointTrajectory) -> None:
-        self.bridge.gate.offer_plan(*plan_of(message))
+    def _on_plan(self, data: bytes) -> None:
+        ns = cdr.stamp(data)
+        stamp = ns // 1_000_000_000 + (ns % 1_000_000_000) * 1e-9  # as _on_command reads it
+        self.bridge.gate.offer_plan(stamp, cdr.command_plan_values(data))
 
     def _on_command(self, msg: Vector3Stamped) -> None:
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9

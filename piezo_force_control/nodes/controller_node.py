@@ -3,7 +3,7 @@ ROS 2 node ``force_controller``: robust impedance, impedance-only or PI force co
 
 Subscribes ``force``, ``joint_states``, ``estimate_terms`` and ``force_setpoint``; publishes
 ``command`` (the answer to each step: voltage, effort, d_hat; stamped with the step),
-``command_plan`` with it when the answer carries a plan (``plan_periods``), and
+``command_plan`` after it when the law plans (``plan_periods``), and
 ``voltage_command`` (V) while something subscribes to it. All step logic, the safety layer
 included, is :class:`piezo_force_control.control_loop.ControlLoop`; this node converts
 messages (serialized CDR, :mod:`piezo_force_control.cdr`) and runs two wall-clock timers: the
@@ -25,7 +25,6 @@ from piezo_force_control.control_loop import Answer, ControlLoop
 from piezo_force_control.nodes.common import (
     diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
     realtime_options, spin_node, subscribe_samples, subscribe_setpoint)
-from piezo_force_control.nodes.plan_message import plan_message
 from piezo_force_control.observer import EstimateTerms
 from piezo_force_control.safety import Level, summarize, watchdog_tick
 from rclpy.clock import Clock, ClockType
@@ -55,6 +54,7 @@ class ForceControllerNode(Node):
                                               qos(topics.VOLTAGE_COMMAND))
         self._plan = self.create_publisher(JointTrajectory, topics.COMMAND_PLAN.name,
                                            qos(topics.COMMAND_PLAN))
+        self._period_ns = int(round(self.loop.period * 1e9))
         self._diagnostics = diagnostics_publisher(self)
         subscribe_samples(self, self._on_force, self._on_state)
         self.create_subscription(Vector3Stamped, topics.ESTIMATE_TERMS.name, self._on_terms,
@@ -108,14 +108,17 @@ class ForceControllerNode(Node):
             command = answer.command
             self._command.publish(cdr.vector3(answer.stamp, b'', command.voltage,
                                               command.effort, answer.estimate))
-            if answer.plan:
-                self._plan.publish(plan_message(answer.stamp, answer.plan, self.loop.period))
             if self._voltage.get_subscription_count():
                 self._voltage.publish(cdr.float64(command.voltage))
             window = self.loop.window
             if (command.clamped and window.clamped == 1) or (command.slew_limited
                                                              and window.slew_limited == 1):
                 self._report()  # the first limited step of a window: WARN at once
+        if answers:  # after the command, so that the plan costs it no time
+            plan = self.loop.plan()
+            if plan:
+                self._plan.publish(cdr.command_plan(
+                    answers[-1].stamp, [(c.voltage, c.effort) for c in plan], self._period_ns))
 
     # -- faults ----------------------------------------------------------------------------
 
