@@ -73,7 +73,8 @@ FORCE_SETPOINT = Topic('force_setpoint', 'std_msgs/msg/Float64', 'N', '(user)',
                        'sent before the controller started does not reach it',
                        latched=True)
 RECORDED_TIME = Topic('recorder/recorded_time', 'std_msgs/msg/Float64', 's', 'bag_recorder',
-                      ('plant_sim',), 'Flow control: every message of every step up to this '
+                      ('plant_sim', 'stage_bridge'),
+                      'Flow control: every message of every step up to this '
                       'sim time is in the bag (transient local, depth 1)', latched=True)
 END_OF_RUN = Topic('end_of_run', 'builtin_interfaces/msg/Time', 's',
                    'plant_sim (or stage_bridge)',

@@ -163,7 +163,7 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
         nodes[params.NODE_CONTROLLER] = {} if mode is None else {'mode': mode}
     if on_stage:
         bridge = {'driver': 'pi_gcs', 'startup_subscribers': 2 + record,
-                  'duration': float(duration)}
+                  'wait_for_recorder': bool(record), 'duration': float(duration)}
         if stage == 'emulator':
             bridge['host'] = '127.0.0.1'
         elif host is not None:

@@ -44,6 +44,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
 EXIT_UNREACHABLE = 3
@@ -101,6 +102,10 @@ class StageBridgeNode(Node):
         self._end = self.create_publisher(TimeMsg, topics.END_OF_RUN.name,
                                           qos(topics.END_OF_RUN))
         self._last_stamp: TimeMsg | None = None
+        self._recorder_ready = threading.Event()
+        if values['wait_for_recorder']:
+            self.create_subscription(Float64, topics.RECORDED_TIME.name, self._on_recorded,
+                                     qos(topics.RECORDED_TIME))
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='stage_bridge-loop', daemon=True)
         self._thread.start()
@@ -132,13 +137,21 @@ class StageBridgeNode(Node):
         self._pub_joints.publish(self._joints)
         self._last_stamp = stamp
 
+    def _on_recorded(self, msg: Float64) -> None:
+        if msg.data >= 0.0:  # the recorder's subscriptions all matched
+            self._recorder_ready.set()
+
     def _wait_for_subscribers(self) -> None:
         """Hold the safe voltage (commanded on open) until the nodes have subscribed."""
         need = self.values['startup_subscribers']
+        recorder = self.values['wait_for_recorder']
         publishers = (self._pub_force, self._pub_joints)
-        while need and not self._stop.is_set():
-            if min(p.get_subscription_count() for p in publishers) >= need:
-                self.get_logger().info(f'{need} subscriber(s) connected: the loop starts')
+        while (need or recorder) and not self._stop.is_set():
+            if (min(p.get_subscription_count() for p in publishers) >= need
+                    and (not recorder or self._recorder_ready.is_set())):
+                self.get_logger().info(f'{need} subscriber(s) connected'
+                                       f'{" and the recorder ready" if recorder else ""}: '
+                                       'the loop starts')
                 break
             self._stop.wait(0.01)
         self.clock = DeadlineClock(self.period, time.monotonic())

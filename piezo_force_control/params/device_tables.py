@@ -39,6 +39,9 @@ BRIDGE: tuple[ParamSpec, ...] = (
     _p('startup_subscribers', 0, '', 'Hold the safe voltage and publish nothing until force '
        'and joint_states have this many subscribers each (0: start at once); duration counts '
        'from then', low=0, high=100, read_only=True),
+    _p('wait_for_recorder', False, '', 'Also hold until bag_recorder reports ready on '
+       'recorder/recorded_time (every topic it records matched to its publishers), so that '
+       'the bag has every message from the first sample on', read_only=True),
     _p('reconnect_attempts', 0, '', 'Reconnections tried after a lost connection before the '
        'node exits with code 4 (0: exit at once)', low=0, high=1000, read_only=True),
     _p('reconnect_period', 0.5, 's', 'Wait before each reconnection attempt', low=0.0,
