@@ -116,6 +116,11 @@ class Probe:
         with self._lock:
             return list(zip(self.stamps[name], self.data[name]))
 
+    def records_from(self, name, start):
+        """Return [(stamp, value)] of ``name`` received from the ``start``-th one on."""
+        with self._lock:
+            return list(zip(self.stamps[name][start:], self.data[name][start:]))
+
     def answers(self, name, stamp_ns):
         """Return the values of ``name`` stamped ``stamp_ns`` received so far."""
         return [value for stamp, value in self.records(name) if stamp == stamp_ns]

@@ -637,14 +637,20 @@ def test_real_time_with_dropped_messages_then_a_dead_force_publisher(tmp_path):
         dropped = {name: 0 for name in rig.pub}
         sent = {'n': 0, 'force_stamp': 0}
 
+        applied = {'voltage': plant_values['initial_voltage'], 'newest': -1, 'read': 0}
+
         def newest_voltage():
             # As plant_sim in real time: the newest answer by stamp, and of the answers with
-            # that stamp the last (the safe one the watchdog sends repeats the stamp).
-            voltage, newest = plant_values['initial_voltage'], -1
-            for stamp, value in rig.records('command'):
-                if stamp >= newest:
-                    voltage, newest = value[0], stamp
-            return voltage
+            # that stamp the last (the safe one the watchdog sends repeats the stamp). Only
+            # the answers since the last tick are read: rereading all of them made each tick
+            # of this 1 kHz loop cost more as the run went on (O(n) per tick), so late ticks,
+            # not the dropped messages, decided the overshoot.
+            fresh = rig.records_from('command', applied['read'])
+            applied['read'] += len(fresh)
+            for stamp, value in fresh:
+                if stamp >= applied['newest']:
+                    applied['voltage'], applied['newest'] = value[0], stamp
+            return applied['voltage']
 
         def run(seconds, drop=0.1, silent=()):
             # Samples are stamped with their own instant on a regular grid: a late loop
