@@ -6,7 +6,6 @@ from collections.abc import Callable, Iterable
 import os
 import signal
 import sys
-import threading
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -343,13 +342,29 @@ def start_realtime(nodes: Iterable[Node]) -> realtime.Report | None:
     return report
 
 
-_STOP = threading.Event()
+class _StopFlag:
+    """
+    The request to end the spin: a plain attribute, safe to set from a signal handler.
+
+    Not a ``threading.Event``: its ``set`` takes a lock, and a second signal whose handler ran
+    while the first handler held that lock waited on it for ever (a double Ctrl-C left a
+    node hanging until SIGKILL).
+    """
+
+    requested = False
+
+
+_STOP = _StopFlag()
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def stop_spin(*_signal: object) -> None:
-    """End :func:`spin_node`'s spin after the current callback (its SIGINT/SIGTERM handler)."""
-    _STOP.set()
+    """
+    End :func:`spin_node`'s spin after the current callback (its SIGINT/SIGTERM handler).
+
+    Reentrant: it takes no lock, so a handler may interrupt another at any bytecode.
+    """
+    _STOP.requested = True
 
 
 def accept_stop_signals() -> None:
@@ -397,7 +412,7 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
     (``composed``).
     """
     factories = [factory] if callable(factory) else list(factory)
-    _STOP.clear()
+    _STOP.requested = False
     for signum in STOP_SIGNALS:
         signal.signal(signum, stop_spin)
     accept_stop_signals()
@@ -413,7 +428,7 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
             executor.add_node(node)
         start_realtime(nodes)
         # spin_once with a timeout, not spin(): the flag is looked at between two calls.
-        while rclpy.ok() and not _STOP.is_set():
+        while rclpy.ok() and not _STOP.requested:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
