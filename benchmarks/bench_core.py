@@ -12,12 +12,12 @@ Print the core library's figures against the core issue's targets (not a test).
 import time
 
 from piezo_force_control import params
-from piezo_force_control.controllers import ForceController
+from piezo_force_control.estimation.observer import DisturbanceObserver
+from piezo_force_control.laws.chain import ForceController
 from piezo_force_control.model import Measurement
-from piezo_force_control.observer import DisturbanceObserver
-from piezo_sim.paper_scenarios import PAPER_MODES, run_all
-from piezo_sim.plant import config_from_params, PiezoPlant
-from piezo_sim.runner import ideal_sensors, load_system_params, SCENARIOS
+from piezo_sim.offline.paper_scenarios import PAPER_MODES, run_all
+from piezo_sim.offline.runner import ideal_sensors, load_system_params, SCENARIOS
+from piezo_sim.plant.simulator import config_from_params, PiezoPlant
 
 
 def _per_call(fn, n=20000):

@@ -19,8 +19,8 @@ from piezo_force_control.evaluation.bag import write_trace
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.model import ActuatorModel
 from piezo_force_control.stage_id.cli import main as identify
-from piezo_sim.excite_run import excite_values, simulate_excitation
-from piezo_sim.runner import run_scenario
+from piezo_sim.bringup.excite_run import excite_values, simulate_excitation
+from piezo_sim.offline.runner import run_scenario
 
 
 def main() -> None:

@@ -37,7 +37,7 @@ import statistics
 import tempfile
 
 from piezo_force_control import params
-from piezo_sim import bringup
+from piezo_sim.bringup import cli as bringup
 
 PLANT, OBS, CTRL, BRIDGE = (params.NODE_PLANT, params.NODE_OBSERVER, params.NODE_CONTROLLER,
                             params.NODE_BRIDGE)
@@ -113,7 +113,7 @@ def run_sim(name, seconds, folder):
 
 def run_emulator(name, seconds, files, folder):
     """Run one configuration once through the emulator; return the bridge's figures."""
-    from piezo_sim.stage_figures import loop_figures
+    from piezo_sim.reports.stage_figures import loop_figures
     overrides, _ = CONFIGS[name]
     logs = folder / name
     bag = folder / f'{name}_bag'

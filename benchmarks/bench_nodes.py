@@ -34,7 +34,8 @@ import threading
 import time
 
 import numpy as np
-from piezo_sim import bringup, sim_topics
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.plant import topics as sim_topics
 
 ECHO = '''
 import rclpy
@@ -109,7 +110,7 @@ class ContactMonitor:
 
     def __init__(self) -> None:
         import rclpy
-        from piezo_force_control import cdr
+        from piezo_force_control.messages import cdr
         from piezo_force_control.nodes.common import qos
         from rclpy.context import Context
         from rclpy.experimental import EventsExecutor
@@ -149,7 +150,7 @@ def realtime_hold(duration: float, mode: str | None, files: list[str], settle: f
     """Run real time for ``duration`` s of wall time; print how well F_d was held."""
     from piezo_force_control import params
     from piezo_force_control.resources import config_path
-    from piezo_sim.runner import params_files
+    from piezo_sim.offline.runner import params_files
     setpoint = params.load_params(params.NODE_CONTROLLER, params_files(
         scenario, [str(config_path('realtime.yaml')), *files]))['force_setpoint']
     with tempfile.TemporaryDirectory() as temporary:

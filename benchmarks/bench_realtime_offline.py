@@ -3,7 +3,7 @@ Print how real-time imperfections cost each controller, on the offline twin (not
 
     python benchmarks/bench_realtime_offline.py [--duration 2] [--out docs/realtime_twin.md]
 
-The twin (``piezo_sim.twin``) runs the nodes' own objects (command gate, effort report,
+The twin (``piezo_sim.offline.twin``) runs the nodes' own objects (command gate, effort report,
 real-time loops) with ``config/realtime.yaml`` (1 kHz, ``transport_delay`` 1, the default
 mode and PI with the gains ``tune(1000, 1)`` finds) on seeded timing models:
 
@@ -28,8 +28,8 @@ import sys
 
 import numpy as np
 from piezo_force_control.evaluation.metrics import compute_metrics
-from piezo_sim.runner import SCENARIOS
-from piezo_sim.twin import run_realtime, Timing
+from piezo_sim.offline.runner import SCENARIOS
+from piezo_sim.offline.twin import run_realtime, Timing
 
 CONDITIONS = (
     ('nominal', Timing(), 0),

@@ -5,7 +5,7 @@ A lockstep-like source in this process publishes, per step k, the eight per-step
 system in the loop's order (``/clock`` = t_k, ``sim/disturbance``, ``sim/contact_force``,
 ``sim/joint_states``, ``joint_states``, ``force``, then the controller's ``command`` and the
 observer's ``estimate_terms``), every one stamped t_k and serialized CDR as the nodes publish
-them (``piezo_force_control.cdr``), and,
+them (``piezo_force_control.messages.cdr``), and,
 like ``plant_sim`` with ``wait_for_recorder``, starts step k only when
 ``recorder/recorded_time`` >= t_{k-W}. The recorder runs in its own process. The rate is
 steps (and messages) per second of wall time from the first step until the recorder reports
@@ -42,8 +42,8 @@ REPO = Path(__file__).resolve().parent.parent
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from piezo_force_control import topics  # noqa: E402
-from piezo_sim import sim_topics  # noqa: E402
+from piezo_force_control.messages import topics  # noqa: E402
+from piezo_sim.plant import topics as sim_topics  # noqa: E402
 
 RECORDED_TIME = 'recorder/recorded_time'
 SOURCE_TOPICS = (topics.CLOCK, sim_topics.SIM_DISTURBANCE, sim_topics.SIM_CONTACT_FORCE,
@@ -72,7 +72,7 @@ def value_of(step: int, topic_index: int) -> float:
 
 def message_bytes(topic: topics.Topic, stamp_ns: int, value: float) -> bytes:
     """Return the serialized message of ``topic`` stamped ``stamp_ns`` carrying ``value``."""
-    from piezo_force_control import cdr
+    from piezo_force_control.messages import cdr
     if topic is topics.CLOCK:
         return cdr.HEADER + cdr.stamp_bytes(stamp_ns)
     if topic.type == 'geometry_msgs/msg/WrenchStamped':

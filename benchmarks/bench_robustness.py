@@ -18,10 +18,10 @@ import argparse
 import os
 import time
 
-from piezo_force_control.controllers import MODES
-from piezo_sim.robustness.execute import execute
-from piezo_sim.robustness.study import DEFAULT_STUDY, Study
-from piezo_sim.runner import run_scenario
+from piezo_force_control.laws.chain import MODES
+from piezo_sim.offline.runner import run_scenario
+from piezo_sim.studies.robustness.execute import execute
+from piezo_sim.studies.robustness.study import DEFAULT_STUDY, Study
 
 
 def main() -> None:

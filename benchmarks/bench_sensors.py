@@ -15,9 +15,9 @@ import re
 
 from piezo_force_control.evaluation import table
 from piezo_force_control.evaluation.metrics import compute_metrics
-from piezo_sim.paper_scenarios import run_all
-from piezo_sim.rate_sweep import mode_overrides, pi_overrides
-from piezo_sim.runner import ideal_sensors, run_scenario, SCENARIOS
+from piezo_sim.offline.paper_scenarios import run_all
+from piezo_sim.offline.runner import ideal_sensors, run_scenario, SCENARIOS
+from piezo_sim.studies.rate_sweep import mode_overrides, pi_overrides
 
 F_D = 0.05
 PAPER_MODES = ('proposed', 'impedance', 'pi')

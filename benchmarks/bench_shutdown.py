@@ -18,8 +18,8 @@ import tempfile
 import time
 
 from piezo_force_control import params
-from piezo_sim import bringup
-from piezo_sim.runner import params_files
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.offline.runner import params_files
 
 
 def _burn() -> None:

@@ -24,8 +24,8 @@ from pathlib import Path
 import tempfile
 
 from piezo_force_control.resources import config_path
-from piezo_sim import bringup
-from piezo_sim.stage_figures import loop_figures
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.reports.stage_figures import loop_figures
 
 LOCKSTEP = '/**:\n  ros__parameters:\n    lockstep: true\n    transport_delay: 0\n'
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import sys
 
 from piezo_force_control.evaluation.task_metrics import task_metrics
-from piezo_sim.runner import default_duration, run_scenario
+from piezo_sim.offline.runner import default_duration, run_scenario
 
 F_D = 0.05
 

@@ -1,4 +1,4 @@
-# Written by `identify_hysteresis` (piezo_sim/identify.py) from a simulated decaying-sine
+# Written by `identify_hysteresis` (piezo_sim/studies/identify.py) from a simulated decaying-sine
 # sweep of the stage; do not edit by hand. Fit on the sweep: RMS 0.058 %,
 # max 0.227 % of the 438.2 um stroke, 8 operators.
 # plant_sim gets the same model only to compute its ground-truth disturbance.

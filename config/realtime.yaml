@@ -3,7 +3,7 @@
 #
 # transport_delay 1: the plant (and stage_bridge, which has the same parameter) applies over
 # each period the command answering the sample read one period before, found by its stamp
-# (piezo_force_control/delayed_command.py); an answer that is not in by then is a miss: the
+# (piezo_force_control/loop/delayed_command.py); an answer that is not in by then is a miss: the
 # last command is held, counted, and the plant reports in joint_states' effort what it applies,
 # so the estimator, the observer and the law know a held command. The delay the offline runner
 # models (`transport_delay`) is then what the nodes do, except for the misses.
@@ -14,9 +14,9 @@
 # form's 20 Hz error offline is then no better than PI's (docs/realtime.md).
 #
 # mode proposed_discrete: the discrete, delay-aware form (DEVELOPERS.md) with the ZOH observer
-# and the gains of piezo_sim.runner.discrete_overrides(1000). The PI baseline is one parameter
+# and the gains of piezo_sim.offline.runner.discrete_overrides(1000). The PI baseline is one parameter
 # away (`mode: pi`, or `bringup --realtime --mode pi`): its gains below are what
-# `tune(rate=1000, delay=1)` (piezo_sim/tuning.py) finds.
+# `tune(rate=1000, delay=1)` (piezo_sim/studies/tuning.py) finds.
 /**:
   ros__parameters:
     control_rate: 1000.0
@@ -38,7 +38,7 @@ force_controller:
     desired_damping: 100.0
     sliding_gain: 900.0
     switching_gain: 0.0
-    # The model check (piezo_force_control/fallback.py): the discrete form has no margin in a
+    # The model check (piezo_force_control/supervision/fallback.py): the discrete form has no margin in a
     # delay it does not know (a sensor a period late trips the force limit; PI holds), so
     # when its disturbance estimate changes by more than 0.5 N RMS per period over 10
     # periods the loop hands over to PI, bumplessly, until mode is set again. On the twin a

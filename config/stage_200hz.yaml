@@ -2,10 +2,10 @@
 # by the tests and the main job's emulator leg: `bringup --stage emulator --params
 # config/stage_200hz.yaml`). On 2 shared cores the bridge does not sustain 1 kHz through the
 # emulator (a GCS exchange per period, five Python processes; docs/stage.md).
-# PI gains: `tune(rate=200, delay=4)` (piezo_sim/tuning.py; four periods = 20 ms of latency
+# PI gains: `tune(rate=200, delay=4)` (piezo_sim/studies/tuning.py; four periods = 20 ms of latency
 # budget), antiwindup `antiwindup_gain(kp, ki, 200)`. Watchdogs: one second in the controller
 # (200 periods) and 0.5 s in the bridge, so a scheduling stall of the machine does not latch.
-# The discrete form's gains are piezo_sim.runner.discrete_overrides(200).
+# The discrete form's gains are piezo_sim.offline.runner.discrete_overrides(200).
 /**:
   ros__parameters:
     control_rate: 200.0

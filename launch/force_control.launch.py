@@ -5,9 +5,9 @@ Launch the stage (simulated or real), the disturbance observer and the force con
     ros2 launch piezo_force_control force_control.launch.py duration:=0.3 record:=true
     ros2 launch piezo_force_control force_control.launch.py stage:=pi_gcs host:=192.168.0.10
 
-The processes, their params files and parameters are :func:`piezo_sim.launch_plan.plan`'s,
-the list ``bringup`` starts too (``ros2 launch ... --show-args`` lists the arguments). How a
-run ends: with ``duration`` > 0 the stage process (``plant_sim``, or ``stage_bridge`` on a
+The processes, their params files and parameters are
+:func:`piezo_sim.bringup.launch_plan.plan`'s, the list ``bringup`` starts too (``ros2 launch
+... --show-args`` lists the arguments). How a run ends: with ``duration`` > 0 the stage process (``plant_sim``, or ``stage_bridge`` on a
 stage) leaves by itself after that much sim time (on a stage wall time), and its exit shuts
 the launch down: the other nodes get SIGINT, ``bag_recorder`` closes its bag, and ``ros2
 launch`` exits with 0 (1 when the stage process failed, e.g. exit code 3: the nodes did not
@@ -21,7 +21,7 @@ from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.substitutions import ExecutableInPackage
-from piezo_sim import launch_plan
+from piezo_sim.bringup import launch_plan
 
 PACKAGE = 'piezo_force_control'
 

@@ -1,7 +1,7 @@
 """
 Keep the generated reference pages true: ``python -m piezo_force_control.readme``.
 
-The topic and parameter tables come from :mod:`piezo_force_control.topics` and
+The topic and parameter tables come from :mod:`piezo_force_control.messages.topics` and
 :mod:`piezo_force_control.params`, between ``<!-- BEGIN name -->`` and ``<!-- END name -->``
 markers in ``docs/topics.md`` and ``docs/parameters.md``; ``test/test_readme.py`` fails when
 a page drifts from them.
@@ -13,7 +13,8 @@ from pathlib import Path
 import re
 import sys
 
-from piezo_force_control import params, topics
+from piezo_force_control import params
+from piezo_force_control.messages import topics
 
 BLOCKS = {'topics': topics.markdown_table, 'parameters': params.markdown_table}
 PAGES = {'docs/topics.md': ('topics',), 'docs/parameters.md': ('parameters',)}

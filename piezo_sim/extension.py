@@ -10,6 +10,6 @@ from __future__ import annotations
 
 def register() -> None:
     """Register the plant's parameter table and the ground-truth topics."""
-    from piezo_sim import plant_params, sim_topics
+    from piezo_sim.plant import params as plant_params, topics as sim_topics
     plant_params.register()
     sim_topics.register()

@@ -5,7 +5,8 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-from piezo_force_control import cdr, params, topics
+from piezo_force_control import params
+from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.common import CONTROL_QOS, DIAGNOSTICS_QOS
 from piezo_force_control.nodes.recorder_node import RECORDED_TIME_QOS
 import rclpy
@@ -50,8 +51,8 @@ class Probe:
     """
     A node in the test process: publishes what it plays, records what the system sends.
 
-    Everything goes as serialized CDR (:mod:`piezo_force_control.cdr`), as the nodes send it.
-    ``record`` topics are kept decoded in ``data`` (``force``: the z force; ``joint_states``:
+    Everything goes as serialized CDR (:mod:`piezo_force_control.messages.cdr`), as the nodes send
+    it. ``record`` topics are kept decoded in ``data`` (``force``: the z force; ``joint_states``:
     (position, velocity); ``command``: (voltage, effort, d_hat); ``estimate_terms``: (offset,
     gain); Float64: the value) with header stamps (ns, None if unstamped) in ``stamps`` and
     arrival times. ``sensors_subscribed`` adds subscriptions to ``force`` and ``joint_states``

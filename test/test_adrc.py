@@ -4,12 +4,12 @@ import math
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.adrc import ActiveDisturbanceRejectionController, observer_gains
-from piezo_force_control.controllers import ForceController
+from piezo_force_control.laws.adrc import ActiveDisturbanceRejectionController, observer_gains
+from piezo_force_control.laws.chain import ForceController
+from piezo_force_control.laws.stability import adrc_controller_limit as controller_stability_limit
 from piezo_force_control.model import Measurement
-from piezo_force_control.stability import adrc_controller_limit as controller_stability_limit
-from piezo_sim.runner import load_system_params, run_scenario
-from piezo_sim.tuning_adrc import adrc_margins, feedback_response, tune
+from piezo_sim.offline.runner import load_system_params, run_scenario
+from piezo_sim.studies.tuning_adrc import adrc_margins, feedback_response, tune
 import pytest
 
 

@@ -11,7 +11,7 @@ from piezo_force_control.hardware.driver import (ConnectError, ConnectionLost, D
                                                  DeviceLimits, make_driver, Sample, StageDriver)
 from piezo_force_control.hardware.loop import DeadlineClock, LatencyStats
 from piezo_force_control.hardware.netft import StaleForce
-from piezo_force_control.protocol import NewestCommand
+from piezo_force_control.loop.protocol import NewestCommand
 import pytest
 
 

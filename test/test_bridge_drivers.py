@@ -19,7 +19,7 @@ from piezo_force_control.hardware.driver import (ConfigMismatch, ConnectError, C
 from piezo_force_control.hardware.netft import StaleForce
 from piezo_sim.emulator.gcs_server import GcsDevice
 from piezo_sim.emulator.stage import Emulator
-from piezo_sim.runner import ideal_sensors
+from piezo_sim.offline.runner import ideal_sensors
 from pipython import GCSError
 import pytest
 

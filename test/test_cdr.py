@@ -4,7 +4,7 @@ import math
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-from piezo_force_control import cdr
+from piezo_force_control.messages import cdr
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState

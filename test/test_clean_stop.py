@@ -22,9 +22,9 @@ import sys
 import time
 
 from piezo_force_control import params
-from piezo_force_control.safety import SafetyConfig, watchdog_tick
-from piezo_sim import bringup, launch_plan
-from piezo_sim.plant import RUN_TIME_MARK
+from piezo_force_control.supervision.safety import SafetyConfig, watchdog_tick
+from piezo_sim.bringup import cli as bringup, launch_plan
+from piezo_sim.plant.simulator import RUN_TIME_MARK
 import pytest
 
 pytest.importorskip('rclpy')

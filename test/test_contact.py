@@ -2,9 +2,9 @@
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.contact import ContactConfig, ContactSupervisor
 from piezo_force_control.model import ActuatorModel, Measurement
-from piezo_sim.runner import load_system_params, simulate, System
+from piezo_force_control.supervision.contact import ContactConfig, ContactSupervisor
+from piezo_sim.offline.runner import load_system_params, simulate, System
 import pytest
 
 F_D = params.defaults(params.NODE_CONTROLLER)['force_setpoint']  # N, the default setpoint

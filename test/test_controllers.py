@@ -4,12 +4,13 @@ import math
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.controllers import (ForceController, ImpedanceLaw, PIForceController,
-                                             RobustImpedanceController, sat)
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.hysteresis import representative_model, to_params
+from piezo_force_control.laws.chain import (ForceController, ImpedanceLaw, PIForceController,
+                                            RobustImpedanceController, sat)
 from piezo_force_control.model import ActuatorModel, Measurement
-from piezo_sim.runner import ideal_sensors, load_system_params, run_scenario, simulate, System
+from piezo_sim.offline.runner import (ideal_sensors, load_system_params, run_scenario, simulate,
+                                      System)
 import pytest
 
 IDEAL = [ideal_sensors()]  # these tests pin the paper's physics: exact sensors

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import math
 
-from piezo_force_control.delayed_command import command_gate, DelayedCommand
-from piezo_force_control.protocol import NewestCommand
+from piezo_force_control.loop.delayed_command import command_gate, DelayedCommand
+from piezo_force_control.loop.protocol import NewestCommand
 import pytest
 
 PERIOD = 1e-3  # s

@@ -5,8 +5,9 @@ import math
 from pathlib import Path
 
 from piezo_force_control.resources import config_path
-from piezo_sim import bringup, demo
-from piezo_sim.runner import params_files
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.offline.runner import params_files
+from piezo_sim.reports import demo
 import pytest
 
 pytestmark = pytest.mark.ros

@@ -3,13 +3,13 @@
 import math
 
 import numpy as np
-from piezo_force_control.discrete_law import DiscreteRobustController
+from piezo_force_control.estimation.observer_zoh import ZohDisturbanceObserver
 from piezo_force_control.evaluation.metrics import compute_metrics
+from piezo_force_control.laws.discrete_law import DiscreteRobustController
+from piezo_force_control.laws.stability import discrete_sliding_limit
 from piezo_force_control.model import ActuatorModel, Measurement
-from piezo_force_control.observer_zoh import ZohDisturbanceObserver
-from piezo_force_control.stability import discrete_sliding_limit
-from piezo_sim.runner import (delay_overrides, discrete_overrides, ideal_sensors,
-                              merge_overrides, rate_overrides, run_scenario, SCENARIOS)
+from piezo_sim.offline.runner import (delay_overrides, discrete_overrides, ideal_sensors,
+                                      merge_overrides, rate_overrides, run_scenario, SCENARIOS)
 import pytest
 from scipy.signal import cont2discrete
 
@@ -135,7 +135,7 @@ def test_a_sliding_gain_beyond_the_delayed_limit_is_rejected_for_the_discrete_fo
 @pytest.mark.slow
 def test_rate_sweep_writes_the_interface_records(tmp_path):
     import json
-    from piezo_sim import rate_sweep
+    from piezo_sim.studies import rate_sweep
     path = tmp_path / 'sweep.json'
     assert rate_sweep.main(['--rate', '1000', '--duration', '0.4', '--delay', '1',
                             '--json', str(path)]) == 0

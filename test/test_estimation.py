@@ -1,10 +1,10 @@
-"""State estimation from the measured position (piezo_force_control/estimation.py)."""
+"""State estimation from the measured position (piezo_force_control/estimation/state.py)."""
 
 import math
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.estimation import kalman_design, StateEstimator
+from piezo_force_control.estimation.state import kalman_design, StateEstimator
 from piezo_force_control.model import ActuatorModel
 from piezo_force_control.zoh import EffortDelay, zoh_model
 import pytest

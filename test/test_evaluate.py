@@ -6,13 +6,13 @@ import os
 from pathlib import Path
 
 import numpy as np
-from piezo_force_control import topics
 from piezo_force_control.evaluation import bag as bagio
 from piezo_force_control.evaluation import cli
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.evaluation.table import record
 from piezo_force_control.evaluation.trace import Trace
-from piezo_sim import sim_topics
+from piezo_force_control.messages import topics
+from piezo_sim.plant import topics as sim_topics
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
@@ -297,7 +297,7 @@ def test_resent_step_is_kept_once(tmp_path):
 
 
 def _scenario_trace(scenario: str, mode: str, duration: float = 2.0) -> Trace:
-    from piezo_sim.runner import run_scenario
+    from piezo_sim.offline.runner import run_scenario
     return run_scenario(scenario, mode, duration)
 
 

@@ -15,8 +15,8 @@ from piezo_force_control import params
 from piezo_force_control.evaluation import cli
 from piezo_force_control.evaluation.bag import custom_data
 from piezo_force_control.resources import config_path
-from piezo_sim import bringup
-from piezo_sim.runner import params_files
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.offline.runner import params_files
 import pytest
 from rosbags.typesys import get_typestore, Stores
 

@@ -3,9 +3,9 @@
 import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.bag import read_trace
-from piezo_sim import bringup
-from piezo_sim.excite_run import excite_values, simulate_excitation
-from piezo_sim.runner import params_files
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup.excite_run import excite_values, simulate_excitation
+from piezo_sim.offline.runner import params_files
 import pytest
 
 pytest.importorskip('rclpy')

@@ -3,9 +3,9 @@
 import math
 
 from piezo_force_control import params
-from piezo_force_control.control_loop import ControlLoop
-from piezo_force_control.fallback import ModelCheck
-from piezo_sim.twin import realtime_params
+from piezo_force_control.loop.control_loop import ControlLoop
+from piezo_force_control.supervision.fallback import ModelCheck
+from piezo_sim.offline.twin import realtime_params
 import pytest
 
 

@@ -23,13 +23,13 @@ import time
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.control_loop import ControlLoop
-from piezo_force_control.observer import EstimateTerms
-from piezo_force_control.observer_loop import ObserverLoop
+from piezo_force_control.estimation.observer import EstimateTerms
+from piezo_force_control.loop.control_loop import ControlLoop
+from piezo_force_control.loop.observer_loop import ObserverLoop
 from piezo_force_control.resources import config_path
-from piezo_sim import bringup
-from piezo_sim.plant import config_from_params, PiezoPlant
-from piezo_sim.runner import ideal_sensors, params_files, run_scenario
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.offline.runner import ideal_sensors, params_files, run_scenario
+from piezo_sim.plant.simulator import config_from_params, PiezoPlant
 import pytest
 
 pytest.importorskip('rclpy')

@@ -8,10 +8,10 @@ unchanged, leaving the twin difference ``(m_new - m_old)(x'_k - x'_{k-1})``.
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.controllers import ForceController
+from piezo_force_control.laws.chain import ForceController
+from piezo_force_control.laws.registry import MODES
 from piezo_force_control.model import Measurement
-from piezo_force_control.modes import MODES
-from piezo_sim.runner import ideal_sensors, load_system_params, simulate, System
+from piezo_sim.offline.runner import ideal_sensors, load_system_params, simulate, System
 import pytest
 
 F_D = params.defaults(params.NODE_CONTROLLER)['force_setpoint']  # N, the default setpoint

@@ -15,7 +15,7 @@ import signal
 import subprocess
 
 from piezo_force_control.evaluation.bag import bag_topics, is_closed_bag
-from piezo_sim import launch_plan
+from piezo_sim.bringup import launch_plan
 import pytest
 
 launch = pytest.importorskip('launch')

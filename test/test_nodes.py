@@ -3,8 +3,8 @@
 import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.bag import read_trace
-from piezo_sim import bringup
-from piezo_sim.runner import ideal_sensors, run_scenario
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.offline.runner import ideal_sensors, run_scenario
 import pytest
 
 pytest.importorskip('rclpy')

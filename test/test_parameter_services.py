@@ -15,7 +15,7 @@ import threading
 import time
 
 from piezo_force_control import params
-from piezo_sim import bringup
+from piezo_sim.bringup import cli as bringup
 import pytest
 import yaml
 

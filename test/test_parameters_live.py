@@ -4,8 +4,8 @@ import threading
 
 import numpy as np
 from piezo_force_control import params
-from piezo_sim import bringup
-from piezo_sim.runner import ideal_sensors
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.offline.runner import ideal_sensors
 import pytest
 
 pytest.importorskip('rclpy')

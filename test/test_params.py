@@ -126,8 +126,8 @@ def test_an_extension_node_is_loaded_validated_and_documented():
 
 
 def test_the_simulator_registers_its_table_and_ground_truth_topics():
-    from piezo_force_control import topics
-    from piezo_sim import plant_params, sim_topics
+    from piezo_force_control.messages import topics
+    from piezo_sim.plant import params as plant_params, topics as sim_topics
     assert set(params.specs(params.NODE_PLANT)) >= {spec.name for spec in plant_params.PLANT}
     assert all(topic in topics.recorded() for topic in sim_topics.ALL)
     recorded = params.defaults(params.NODE_RECORDER)['topics']

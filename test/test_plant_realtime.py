@@ -14,10 +14,11 @@ import math
 import subprocess
 import time
 
-from piezo_force_control import cdr, params, topics
+from piezo_force_control import params
+from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.common import CONTROL_QOS
-from piezo_sim import bringup
-from piezo_sim.runner import ideal_sensors, params_files
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.offline.runner import ideal_sensors, params_files
 import pytest
 
 pytest.importorskip('rclpy')

@@ -3,9 +3,10 @@
 import math
 
 import numpy as np
-from piezo_force_control import params, profiles
-from piezo_force_control.control_loop import ControlLoop
-from piezo_sim.runner import load_system_params, simulate, System
+from piezo_force_control import params
+from piezo_force_control.loop import profiles
+from piezo_force_control.loop.control_loop import ControlLoop
+from piezo_sim.offline.runner import load_system_params, simulate, System
 import pytest
 
 

@@ -4,7 +4,7 @@ The stamped step protocol, offline: StepBook, CommandGate, ControlLoop and Obser
 No ROS and no real time: a fake network delivers the messages of the loop one by one to the
 nodes' own step objects, with a fake clock. Whatever it does to them (duplicates, late
 copies, reordering, lost commands and the plant's re-sends), the commands must be those of an
-undisturbed twin run (``piezo_sim.runner.simulate`` on the same scenario), bit for bit.
+undisturbed twin run (``piezo_sim.offline.runner.simulate`` on the same scenario), bit for bit.
 """
 
 from __future__ import annotations
@@ -14,13 +14,13 @@ import math
 import random
 
 import numpy as np
-from piezo_force_control.control_loop import ControlLoop
+from piezo_force_control.estimation.observer import EstimateTerms
+from piezo_force_control.loop.control_loop import ControlLoop
+from piezo_force_control.loop.observer_loop import MAX_BRIDGED_PERIODS, ObserverLoop
+from piezo_force_control.loop.protocol import Arrival, CommandGate, StepBook
 from piezo_force_control.model import Measurement
-from piezo_force_control.observer import EstimateTerms
-from piezo_force_control.observer_loop import MAX_BRIDGED_PERIODS, ObserverLoop
-from piezo_force_control.protocol import Arrival, CommandGate, StepBook
 from piezo_force_control.resources import config_path
-from piezo_sim.runner import ideal_sensors, load_system_params, simulate, System
+from piezo_sim.offline.runner import ideal_sensors, load_system_params, simulate, System
 import pytest
 
 IDEAL = [ideal_sensors()]

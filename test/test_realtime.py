@@ -1,5 +1,5 @@
 """
-Real-time scheduling of the loop's nodes (``piezo_force_control/realtime.py``).
+Real-time scheduling of the loop's nodes (``piezo_force_control/loop/realtime.py``).
 
 The OS calls are injected where a refusal is the case under test (this machine runs the tests
 as root, where they succeed); the node tests start real processes with the options and wait
@@ -11,9 +11,10 @@ import gc
 import os
 import subprocess
 
-from piezo_force_control import params, realtime
-from piezo_sim import bringup
-from piezo_sim.runner import ideal_sensors, params_files
+from piezo_force_control import params
+from piezo_force_control.loop import realtime
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.offline.runner import ideal_sensors, params_files
 import pytest
 
 

@@ -20,8 +20,8 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 101))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 from benchmarks.bench_recorder import LockstepSource, PERIOD_NS, SOURCE_TOPICS, value_of  # noqa
-from piezo_force_control import topics  # noqa: E402
 from piezo_force_control.evaluation import bag as bagio  # noqa: E402
+from piezo_force_control.messages import topics  # noqa: E402
 import pytest  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -263,7 +263,7 @@ def test_bad_parameters_exit_2_with_a_reason(tmp_path, assignments, reason):
 
 
 def test_topic_entries_resolve():
-    from piezo_force_control.cdr import stamp as stamp_of
+    from piezo_force_control.messages.cdr import stamp as stamp_of
     from piezo_force_control.recording.selection import topic_spec
     assert topic_spec('force') == ('force', topics.FORCE.type, topics.FORCE)
     assert topic_spec('clock')[0] == '/clock' and topic_spec('/force')[0] == '/force'

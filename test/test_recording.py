@@ -11,8 +11,8 @@ import random
 import sqlite3
 import time
 
-from piezo_force_control import cdr, topics
 from piezo_force_control.evaluation import bag as bagio
+from piezo_force_control.messages import cdr, topics
 from piezo_force_control.recording import qos, stamping
 from piezo_force_control.recording.selection import RecordedTopic, select, topic_spec
 from piezo_force_control.recording.storage import BagStorage

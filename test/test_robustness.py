@@ -5,11 +5,11 @@ import os
 
 from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
-from piezo_sim.robustness.cli import main
-from piezo_sim.robustness.execute import Checkpoint, execute, run_one, Task
-from piezo_sim.robustness.study import DEFAULT_STUDY, HYSTERESIS_ERROR, Study, StudyError
-from piezo_sim.robustness.summary import best_shares, save_worst_cases
-from piezo_sim.runner import load_system_params, simulate, System
+from piezo_sim.offline.runner import load_system_params, simulate, System
+from piezo_sim.studies.robustness.cli import main
+from piezo_sim.studies.robustness.execute import Checkpoint, execute, run_one, Task
+from piezo_sim.studies.robustness.study import DEFAULT_STUDY, HYSTERESIS_ERROR, Study, StudyError
+from piezo_sim.studies.robustness.summary import best_shares, save_worst_cases
 import pytest
 import yaml
 

@@ -5,13 +5,13 @@ import math
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.controllers import PIForceController, RobustImpedanceController
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
+from piezo_force_control.laws.chain import PIForceController, RobustImpedanceController
 from piezo_force_control.model import Measurement
 from piezo_force_control.params import ParameterError
-from piezo_force_control.safety import (Level, SafetyConfig, SafetySupervisor, SlewLimiter,
-                                        summarize, Watchdog, WATCHED)
-from piezo_sim.runner import ideal_sensors, load_system_params, simulate, System
+from piezo_force_control.supervision.safety import (Level, SafetyConfig, SafetySupervisor,
+                                                    SlewLimiter, summarize, Watchdog, WATCHED)
+from piezo_sim.offline.runner import ideal_sensors, load_system_params, simulate, System
 import pytest
 
 IDEAL = [ideal_sensors()]  # the safety physics is pinned on exact sensors

@@ -1,4 +1,4 @@
-"""Sensor model of the simulated stage (piezo_sim/plant.py) and the sensors params files."""
+"""Sensor model of the simulated stage (piezo_sim/plant/sensors.py) and the sensors files."""
 
 import math
 
@@ -7,8 +7,9 @@ from piezo_force_control import params
 from piezo_force_control.hysteresis import representative_model
 from piezo_force_control.model import ActuatorModel
 from piezo_force_control.resources import config_path
-from piezo_sim.plant import Environment, PiezoPlant, PlantConfig
-from piezo_sim.runner import ideal_sensors, load_system_params, run_scenario, simulate, System
+from piezo_sim.offline.runner import (ideal_sensors, load_system_params, run_scenario, simulate,
+                                      System)
+from piezo_sim.plant.simulator import Environment, PiezoPlant, PlantConfig
 import pytest
 
 MODEL = ActuatorModel(0.02, 2.0 * 0.05 * math.sqrt(0.02 * 1e5), 1e5)

@@ -11,10 +11,11 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from piezo_force_control import params, topics
+from piezo_force_control import params
+from piezo_force_control.messages import topics
 from piezo_force_control.nodes.common import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC
-from piezo_sim import bringup
-from piezo_sim.runner import params_files
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.offline.runner import params_files
 import pytest
 
 pytest.importorskip('rclpy')

@@ -3,7 +3,7 @@
 from pathlib import Path
 
 import numpy as np
-from piezo_sim.stage_figures import closed_loop_figures
+from piezo_sim.reports.stage_figures import closed_loop_figures
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores

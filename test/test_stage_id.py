@@ -7,12 +7,12 @@ import math
 import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.bag import write_trace
-from piezo_force_control.excitation import Excitation, ExciteLoop
 from piezo_force_control.hysteresis import identify
 from piezo_force_control.model import ActuatorModel
 from piezo_force_control.stage_id.cli import main
+from piezo_force_control.stage_id.excitation import Excitation, ExciteLoop
 from piezo_force_control.stage_id.fit import suggest_impedance
-from piezo_sim.excite_run import excite_values, simulate_excitation
+from piezo_sim.bringup.excite_run import excite_values, simulate_excitation
 import pytest
 from scipy import signal
 import yaml
@@ -107,7 +107,7 @@ def _run(args, tmp_path, capsys):
 
 def test_a_bag_without_the_command_topic_is_refused(bags, tmp_path, capsys):
     _, free, _ = bags
-    from piezo_force_control import topics
+    from piezo_force_control.messages import topics
     write_trace(free, tmp_path / 'bag', topics_to_write=[topics.FORCE, topics.JOINT_STATES])
     code, written, err = _run([tmp_path / 'bag'], tmp_path, capsys)
     assert (code, written) == (1, False)

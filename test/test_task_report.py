@@ -1,8 +1,8 @@
 """The main job's force-task section, on two scenarios (one also through the nodes)."""
 
 from piezo_force_control.evaluation.task_metrics import task_metrics
-from piezo_sim import task_report
-from piezo_sim.runner import run_scenario, TASK_CONTROLLERS, TASK_DURATION
+from piezo_sim.offline.runner import run_scenario, TASK_CONTROLLERS, TASK_DURATION
+from piezo_sim.reports import task_report
 import pytest
 
 pytestmark = pytest.mark.ros

@@ -1,8 +1,8 @@
 """The PI baseline's tuning is reproducible and its result is what config/ ships."""
 
 from piezo_force_control import params
-from piezo_sim.runner import load_system_params, rate_overrides
-from piezo_sim.tuning import antiwindup_gain, loop_margins, tune
+from piezo_sim.offline.runner import load_system_params, rate_overrides
+from piezo_sim.studies.tuning import antiwindup_gain, loop_margins, tune
 import pytest
 
 

@@ -1,5 +1,5 @@
 """
-The offline twin of the real-time path (``piezo_sim.twin``) against independent references.
+The offline twin of the real-time path (``piezo_sim.offline.twin``) against independent references.
 
 * With every answer in time, one period of delay and no other imperfection, the twin (the
   nodes' command gate, the effort report, real-time loops) runs the same closed loop as the
@@ -16,8 +16,8 @@ import math
 import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
-from piezo_sim.runner import simulate, System
-from piezo_sim.twin import realtime_params, run_realtime, simulate_realtime, Timing
+from piezo_sim.offline.runner import simulate, System
+from piezo_sim.offline.twin import realtime_params, run_realtime, simulate_realtime, Timing
 import pytest
 
 DURATION = 0.4  # s of a run: 400 periods at 1 kHz, through contact into the disturbance
@@ -110,7 +110,7 @@ def test_continued_terms_are_the_observers_own():
     # The observer's terms after each sample are the oracle: continuing the first ones with
     # the same samples and reported efforts gives them bit for bit.
     from piezo_force_control.model import ActuatorModel, Measurement
-    from piezo_force_control.observer_zoh import continue_terms, ZohDisturbanceObserver
+    from piezo_force_control.estimation.observer_zoh import continue_terms, ZohDisturbanceObserver
     from piezo_force_control.zoh import ZohDesign
 
     model, period = ActuatorModel(0.02, 4.47, 1e5), 1e-3

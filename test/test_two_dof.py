@@ -4,11 +4,13 @@ import math
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.controllers import ForceController, MODES
 from piezo_force_control.evaluation.task_metrics import task_metrics
+from piezo_force_control.laws.chain import ForceController, MODES
+from piezo_force_control.laws.two_dof import (impedance_for, ReferenceImpedanceLaw,
+                                              StiffnessEstimator)
 from piezo_force_control.model import ActuatorModel, Measurement
-from piezo_force_control.two_dof import impedance_for, ReferenceImpedanceLaw, StiffnessEstimator
-from piezo_sim.runner import ideal_sensors, load_system_params, run_scenario, simulate, System
+from piezo_sim.offline.runner import (ideal_sensors, load_system_params, run_scenario, simulate,
+                                      System)
 import pytest
 
 

@@ -4,8 +4,8 @@ import json
 from pathlib import Path
 import xml.etree.ElementTree as ElementTree
 
-from piezo_force_control import topics
 from piezo_force_control.evaluation.bag import typestore
+from piezo_force_control.messages import topics
 import pytest
 
 VIEWERS = Path(__file__).resolve().parents[1] / 'config' / 'viewers'
@@ -29,7 +29,7 @@ def _split(series, separator):
     for topic in sorted(TYPES, key=len, reverse=True):
         if series.startswith(topic + separator):
             return topic, series[len(topic) + 1:].split(separator)
-    raise AssertionError(f'{series}: not on a topic of piezo_force_control.topics')
+    raise AssertionError(f'{series}: not on a topic of piezo_force_control.messages.topics')
 
 
 def _check(series, separator):

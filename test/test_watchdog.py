@@ -15,10 +15,10 @@ import re
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.control_loop import ControlLoop
-from piezo_force_control.observer import EstimateTerms
+from piezo_force_control.estimation.observer import EstimateTerms
+from piezo_force_control.loop.control_loop import ControlLoop
 from piezo_force_control.resources import config_path
-from piezo_force_control.safety import SafetyConfig, SafetySupervisor, Watchdog
+from piezo_force_control.supervision.safety import SafetyConfig, SafetySupervisor, Watchdog
 import pytest
 
 T = 0.5  # s: max(100 periods / 1000 Hz, 0.5 s)

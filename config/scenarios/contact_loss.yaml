@@ -1,6 +1,6 @@
 # Task scenario (0.6 s run): the object is knocked away 100 um in 0.5 ms at 0.32 s (200 mm/s,
 # faster than the tip follows: contact is lost) and pushed back over [0.45, 0.55] s
-# (piezo_sim/disturbances.py). Contact supervision on: the loss is detected and the tip
+# (piezo_sim/plant/disturbances.py). Contact supervision on: the loss is detected and the tip
 # re-approaches at contact.approach_speed instead of hitting the object at full speed.
 plant_sim:
   ros__parameters:

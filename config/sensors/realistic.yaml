@@ -1,6 +1,6 @@
 # A realistic P-615-class stage behind a digital controller: position from a capacitive
 # sensor (noise, 20-bit resolution over the stroke), force from a 0.5 N strain-gauge sensor
-# sampled at 10 kHz, no velocity sensor. These are the defaults of piezo_sim/plant_params.py
+# sampled at 10 kHz, no velocity sensor. These are the defaults of piezo_sim/plant/params.py
 # written out (test_sensors.py checks that they agree); the estimator reconstructs the velocity.
 /**:
   ros__parameters:

@@ -6,7 +6,7 @@ typestore, so this works on a machine without ROS.
 
 * :func:`read_trace`: a bag of the system's topics (``bag_recorder``, ``ros2 bag record``) as a
   Trace. The time base is the ``force`` header stamps; every per-step message carries the
-  stamp of its step (``piezo_force_control.protocol``), so each signal is matched to its
+  stamp of its step (``piezo_force_control.loop.protocol``), so each signal is matched to its
   sample by stamp, in lockstep and in real time alike. Position and velocity are the
   simulator's ground truth (``sim/joint_states``) where the bag has it, else what the
   stage measured (``joint_states``), as the offline runner's trace holds them. A step the
@@ -32,10 +32,11 @@ from typing import Any
 
 import numpy as np
 
-from piezo_force_control import cdr, profiles, topics
 from piezo_force_control.evaluation.bag_files import (bag_topics, BagError, custom_data,
                                                       is_closed_bag, salvage, typestore)
 from piezo_force_control.evaluation.trace import Trace
+from piezo_force_control.loop import profiles
+from piezo_force_control.messages import cdr, topics
 
 AXES = ('x', 'y', 'z')
 
@@ -94,7 +95,7 @@ def topic_name(topic: topics.Topic, namespace: str = '') -> str:
 
 def _known_names() -> tuple[tuple[str, ...], tuple[str, ...]]:
     """Return (scenario names, controller names) that a bag's folder name may carry."""
-    from piezo_force_control.controllers import MODES
+    from piezo_force_control.laws.chain import MODES
     from piezo_force_control.resources import config_path
     folder = config_path('scenarios')
     scenarios = tuple(sorted((p.stem for p in folder.glob('*.yaml')), key=len, reverse=True)

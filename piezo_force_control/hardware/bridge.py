@@ -19,11 +19,11 @@ from collections.abc import Callable, Mapping
 import time
 from typing import Any
 
-from piezo_force_control.delayed_command import command_gate
 from piezo_force_control.hardware.driver import (ConnectError, ConnectionLost, DeviceError,
                                                  DriverError, Sample, StageDriver)
 from piezo_force_control.hardware.netft import StaleForce
-from piezo_force_control.protocol import Decision
+from piezo_force_control.loop.delayed_command import command_gate
+from piezo_force_control.loop.protocol import Decision
 
 
 class StageBridge:
@@ -36,7 +36,7 @@ class StageBridge:
         An opened driver.
     values : Mapping
         ``safe_voltage`` (V), ``command_timeout`` (s), ``transport_delay`` (periods: the
-        command gate, :func:`~piezo_force_control.delayed_command.command_gate`),
+        command gate, :func:`~piezo_force_control.loop.delayed_command.command_gate`),
         ``reconnect_attempts``, ``reconnect_period`` (s), ``voltage_min`` / ``voltage_max``
         (V).
     clock : callable, optional

@@ -4,7 +4,7 @@ The bridge loop's pure logic: deadline clock and latency statistics.
 ROS-free and clock-free (every method takes the time it acts at), so each rule is
 unit-tested without sockets or sleeps; :class:`piezo_force_control.hardware.bridge.StageBridge`
 combines them with a driver and the real-time command gate
-(:class:`piezo_force_control.protocol.NewestCommand`), and the ``stage_bridge`` node adds the
+(:class:`piezo_force_control.loop.protocol.NewestCommand`), and the ``stage_bridge`` node adds the
 topics.
 """
 

@@ -29,12 +29,13 @@ import traceback
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-from piezo_force_control import cdr, params, topics
+from piezo_force_control import params
 from piezo_force_control.hardware.bridge import StageBridge
 from piezo_force_control.hardware.driver import (ConnectError, ConnectionLost, DriverError,
                                                  make_driver, Sample)
 from piezo_force_control.hardware.loop import (DeadlineClock, END_OF_RUN_MARK, LatencyStats,
                                                LOOP_CLOSED_MARK)
+from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERIOD,
                                               DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
                                               ParameterBinding, qos, realtime_options,

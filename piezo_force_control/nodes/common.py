@@ -10,7 +10,9 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
-from piezo_force_control import params, realtime, topics
+from piezo_force_control import params
+from piezo_force_control.loop import realtime
+from piezo_force_control.messages import topics
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 import rclpy
@@ -41,7 +43,7 @@ HARDWARE_ID = 'piezo_force_control'
 
 
 def qos(topic: topics.Topic) -> QoSProfile:
-    """Return the QoS profile of a topic (:func:`piezo_force_control.topics.qos_of`)."""
+    """Return the QoS profile of a topic (:func:`piezo_force_control.messages.topics.qos_of`)."""
     latched, depth = topics.qos_of(topic)
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
@@ -252,7 +254,7 @@ def subscribe_setpoint(node: Node, callback: Callable[[float], None]) -> None:
     """
     Subscribe ``node`` to ``force_setpoint``; ``callback(F_d)`` with each value (N).
 
-    rclpy's default profile (:func:`piezo_force_control.topics.qos_of`), what ``ros2 topic
+    rclpy's default profile (:func:`piezo_force_control.messages.topics.qos_of`), what ``ros2 topic
     pub`` and rqt publish with: no ``incompatible QoS`` warning on either side. The price: the
     last value of a latched publisher started before the node does not reach it (the
     parameter ``force_setpoint`` holds until a message arrives).
@@ -272,8 +274,8 @@ def diagnostic_array(node: Node, level: int, name: str, message: str,
     Return a ``diagnostic_msgs/DiagnosticArray`` with one status of ``node``.
 
     The status is named ``'<node name>: <name>'`` with :data:`HARDWARE_ID`; ``level`` is a
-    :class:`piezo_force_control.safety.Level` (0 OK, 1 WARN, 2 ERROR), ``values`` its key-value
-    pairs. The header is stamped with the node's clock.
+    :class:`piezo_force_control.supervision.safety.Level` (0 OK, 1 WARN, 2 ERROR), ``values`` its
+    key-value pairs. The header is stamped with the node's clock.
     """
     array = DiagnosticArray()
     array.header.stamp = node.get_clock().now().to_msg()
@@ -303,7 +305,7 @@ def make_executor() -> Executor:
 
 def realtime_options(node: Node, values: dict[str, Any], real_time: bool) -> realtime.Options:
     """
-    Return the :class:`piezo_force_control.realtime.Options` a node's parameters ask for.
+    Return the :class:`piezo_force_control.loop.realtime.Options` a node's parameters ask for.
 
     ``real_time`` False (lockstep) returns no options, with a warning if any was set:
     lockstep keeps the processes busy as fast as the round trips go, and ``SCHED_FIFO``

@@ -5,9 +5,9 @@ Subscribes ``force``, ``joint_states``, ``estimate_terms`` and ``force_setpoint`
 ``command`` (the answer to each step: voltage, effort, d_hat; stamped with the step),
 ``command_plan`` after it when the law plans (``plan_periods``), and
 ``voltage_command`` (V) while something subscribes to it. All step logic, the safety layer
-included, is :class:`piezo_force_control.control_loop.ControlLoop`; this node converts
-messages (serialized CDR, :mod:`piezo_force_control.cdr`) and runs two wall-clock timers: the
-watchdog and ``/diagnostics``; ``end_of_run`` (the stage ended the run) rests the watchdog.
+included, is :class:`piezo_force_control.loop.control_loop.ControlLoop`; this node converts
+messages (serialized CDR, :mod:`piezo_force_control.messages.cdr`) and runs two wall-clock timers:
+the watchdog and ``/diagnostics``; ``end_of_run`` (the stage ended the run) rests the watchdog.
 It offers ``~/reset_fault``, ``~/retract`` and ``~/approach`` (std_srvs/Trigger; the last two
 command the contact supervision, :mod:`.contact`).
 """
@@ -20,13 +20,15 @@ from typing import Any
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from piezo_force_control import cdr, params, topics
-from piezo_force_control.control_loop import Answer, ControlLoop
-from piezo_force_control.nodes.common import (
-    diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
-    realtime_options, spin_node, subscribe_samples, subscribe_setpoint)
-from piezo_force_control.observer import EstimateTerms
-from piezo_force_control.safety import Level, summarize, watchdog_tick
+from piezo_force_control import params
+from piezo_force_control.estimation.observer import EstimateTerms
+from piezo_force_control.loop.control_loop import Answer, ControlLoop
+from piezo_force_control.messages import cdr, topics
+from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERIOD,
+                                              diagnostics_publisher, ParameterBinding, qos,
+                                              realtime_options, spin_node, subscribe_samples,
+                                              subscribe_setpoint)
+from piezo_force_control.supervision.safety import Level, summarize, watchdog_tick
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64

@@ -6,16 +6,17 @@ answers (vector.x = the excitation voltage, vector.y = vector.z = 0: no effort, 
 and ``voltage_command`` (V) while something subscribes to it. It answers like a controller,
 so it runs in lockstep against ``plant_sim`` and in real time against a hardware bridge
 unchanged. The signal and its force-limit latch are
-:class:`piezo_force_control.excitation.ExciteLoop`; ``bag_recorder`` records the run for
+:class:`piezo_force_control.stage_id.excitation.ExciteLoop`; ``bag_recorder`` records the run for
 ``identify``.
 """
 
 from __future__ import annotations
 
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-from piezo_force_control import cdr, params, topics
-from piezo_force_control.excitation import ExciteAnswer, ExciteLoop
+from piezo_force_control import params
+from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.common import ParameterBinding, qos, spin_node
+from piezo_force_control.stage_id.excitation import ExciteAnswer, ExciteLoop
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64

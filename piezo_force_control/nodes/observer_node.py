@@ -4,8 +4,8 @@ ROS 2 node ``disturbance_observer``: the acceleration-free observer (paper eq. 3
 Subscribes ``force``, ``joint_states`` and ``command``; publishes ``estimate_terms``: from
 sample k and the effort T_k that answered it, the terms of ``d_hat[k+1]``, stamped t_k, before
 sample k+1 exists (off the loop's critical path). All step logic (matching, holding, gap
-bridging, re-answers) is :class:`piezo_force_control.observer_loop.ObserverLoop`; this node
-converts messages (serialized CDR, :mod:`piezo_force_control.cdr`). It reports on
+bridging, re-answers) is :class:`piezo_force_control.loop.observer_loop.ObserverLoop`; this node
+converts messages (serialized CDR, :mod:`piezo_force_control.messages.cdr`). It reports on
 ``/diagnostics``: OK, WARN while it held the estimate (with the inputs and the count), ERROR if
 its own estimate was not finite (it then restarts from 0 N). Nothing non-finite is published.
 """
@@ -15,13 +15,14 @@ from __future__ import annotations
 from typing import Any
 
 from geometry_msgs.msg import Vector3Stamped
-from piezo_force_control import cdr, params, topics
+from piezo_force_control import params
+from piezo_force_control.estimation.observer import EstimateTerms
+from piezo_force_control.loop.observer_loop import Health, ObserverLoop
+from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.common import (
     diagnostic_array, DIAGNOSTICS_PERIOD, diagnostics_publisher, ParameterBinding, qos,
     realtime_options, spin_node, subscribe_samples)
-from piezo_force_control.observer import EstimateTerms
-from piezo_force_control.observer_loop import Health, ObserverLoop
-from piezo_force_control.safety import Level
+from piezo_force_control.supervision.safety import Level
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 

@@ -1,13 +1,13 @@
 """
 ROS 2 node ``bag_recorder``: lossless rosbag2 recording of the lockstep control loop.
 
-Writes the system's topics (default: every topic of :mod:`piezo_force_control.topics`) into a
-rosbag2 bag with ``rosbags`` (MCAP by default, sqlite3 selectable), with message definitions
+Writes the system's topics (default: every topic of :mod:`piezo_force_control.messages.topics`)
+into a rosbag2 bag with ``rosbags`` (MCAP by default, sqlite3 selectable), with message definitions
 and rihs01 hashes of the ROS 2 Jazzy typestore and the publishers' offered QoS, so that
 ``ros2 bag info`` / ``ros2 bag play`` on Jazzy and Foxglove open it. Messages are taken as
 serialized CDR (``raw=True``) and written as they are; only the 8-byte stamp at the start of
 ``/clock`` and of the stamped topics' headers is read
-(:func:`piezo_force_control.cdr.stamp`).
+(:func:`piezo_force_control.messages.cdr.stamp`).
 
 Throughput
     :class:`~piezo_force_control.recording.executor.RecorderExecutor` (passed to
@@ -26,7 +26,7 @@ Timestamps (parameter ``stamp``)
 
     * ``force`` and every other stamped system topic (``joint_states``, ``command``,
       ``estimate_terms``, ``sim/*``): its header stamp, which is the stamp of its step
-      (``piezo_force_control.protocol``); ``/clock``: its value;
+      (``piezo_force_control.loop.protocol``); ``/clock``: its value;
     * everything else (``voltage_command``, ``force_setpoint``, topics given as
       ``name:type``): the stamp of the newest ``force`` published before it (they are
       computed from it).
@@ -84,12 +84,13 @@ import sys
 import time
 from typing import Any
 
-from piezo_force_control import params, topics
-from piezo_force_control.cdr import stamp as stamp_of
+from piezo_force_control import params
+from piezo_force_control.loop.profiles import PARAMETERS as PROFILE
+from piezo_force_control.messages import topics
+from piezo_force_control.messages.cdr import stamp as stamp_of
 from piezo_force_control.nodes.common import (accept_stop_signals, ignore_stop_signals,
                                               ParameterBinding)
 from piezo_force_control.nodes.common import qos as topic_qos
-from piezo_force_control.profiles import PARAMETERS as PROFILE
 from piezo_force_control.recording import qos as bag_qos
 from piezo_force_control.recording.executor import RecorderExecutor, taker
 from piezo_force_control.recording.selection import message_class, RecordedTopic, select

@@ -1,7 +1,7 @@
 """
 Cross-checks between the parameters of one node's complete value set.
 
-The stability limits come from :mod:`piezo_force_control.stability` (the one place of each);
+The stability limits come from :mod:`piezo_force_control.laws.stability` (the one place of each);
 a node registered by an extension adds its own check (:func:`.registry.register_node`).
 """
 
@@ -11,11 +11,11 @@ from collections.abc import Mapping
 import math
 from typing import Any
 
+from piezo_force_control.laws.stability import (adrc_controller_limit, discrete_sliding_limit,
+                                                observer_stability_limit, sliding_stability_limit)
 from piezo_force_control.params import registry
 from piezo_force_control.params.spec import (NODE_BRIDGE, NODE_CONTROLLER, NODE_EXCITE,
                                              NODE_OBSERVER, ParameterError)
-from piezo_force_control.stability import (adrc_controller_limit, discrete_sliding_limit,
-                                           observer_stability_limit, sliding_stability_limit)
 
 
 def _blame(changed: frozenset[str], *names: str) -> str:
@@ -53,7 +53,7 @@ def cross_check(node: str, values: Mapping[str, Any],
                                  f'the discrete observer diverges for L dt >= 2, L >= 2 * '
                                  f'control_rate = {limit:g} 1/s at {rate:g} Hz')
     if node == NODE_EXCITE:
-        from piezo_force_control.excitation import Excitation
+        from piezo_force_control.stage_id.excitation import Excitation
         nyquist = 0.5 * rate
         if not values['excite.chirp_stop'] < nyquist:
             raise ParameterError('excite.chirp_stop', values['excite.chirp_stop'],
@@ -71,13 +71,13 @@ def cross_check(node: str, values: Mapping[str, Any],
             raise ParameterError(name, values[name],
                                  f'safe_voltage must lie inside the amplifier range '
                                  f'[voltage_min, voltage_max] = [{low:g}, {high:g}] V', 'V')
-        from piezo_force_control.profiles import check as check_profile
+        from piezo_force_control.loop.profiles import check as check_profile
         reason = check_profile(values)
         if reason is not None:
             name = _blame(changed, 'profile.forces', 'profile.times', 'profile.sine_amplitude',
                           'profile.sine_frequency', 'profile.max_rate', 'force_limit')
             raise ParameterError(name, values[name], reason)
-        from piezo_force_control.contact import check as check_contact
+        from piezo_force_control.supervision.contact import check as check_contact
         reason = check_contact(values)
         if reason is not None:
             name = _blame(changed, 'contact.detect_force', 'contact.release_force',

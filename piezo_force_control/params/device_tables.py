@@ -112,14 +112,14 @@ EXCITE: tuple[ParamSpec, ...] = (
 
 def recorder_specs() -> tuple[ParamSpec, ...]:
     """Return the recorder's table (its ``topics`` default: every recorded topic, extensions')."""
-    from piezo_force_control import topics
+    from piezo_force_control.messages import topics
     return (
         _p('bag_path', '', '', 'Output bag folder (required; must not exist yet)', read_only=True),
         _p('storage', 'mcap', '', 'rosbag2 storage plugin', choices=('mcap', 'sqlite3'),
            read_only=True),
         _p('topics', [t.name for t in topics.recorded()], '', 'Topics to record: names of '
-           "piezo_force_control.topics (relative ones resolved in the node's namespace) or "
-           "'name:package/msg/Type'", read_only=True),
+           "piezo_force_control.messages.topics (relative ones resolved in the node's "
+           "namespace) or 'name:package/msg/Type'", read_only=True),
         _p('qos_depth', 1000, 'messages', 'History depth of the subscriptions; keep it above '
            "the plant's recorder_window + progress_every", low=1, high=100000, read_only=True),
         _p('progress_every', 10, 'steps', 'Publish recorder/recorded_time every this many '

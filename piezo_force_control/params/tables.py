@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from piezo_force_control.modes import MODES
+from piezo_force_control.laws.registry import MODES
 from piezo_force_control.params.spec import p as _p, ParamSpec
 
 
@@ -31,8 +31,8 @@ SHARED: tuple[ParamSpec, ...] = (
     _p('model.damping', _DAMPING, 'N s/m', 'Identified viscous damping c', low=0.0),
     _p('model.stiffness', _STIFFNESS, 'N/m', 'Identified stiffness k (also T/k -> H^-1)',
        low=0.0, low_open=True),
-    # Transport delay and state estimation (piezo_force_control/estimation.py): shared, so that
-    # the observer and the controller run the same estimator on the same inputs.
+    # Transport delay and state estimation (piezo_force_control/estimation/state.py): shared, so
+    # that the observer and the controller run the same estimator on the same inputs.
     _p('transport_delay', 0, 'periods', 'Control periods between the sample a command is '
        'computed from and the period it is applied over (0: lockstep, 1: real time); the '
        'estimator, observer_form zoh and mode proposed_discrete account for it, the offline '
@@ -57,7 +57,7 @@ SHARED: tuple[ParamSpec, ...] = (
 
 
 REALTIME: tuple[ParamSpec, ...] = (
-    # Scheduling of the real-time loop processes (piezo_force_control/realtime.py): plant_sim,
+    # Scheduling of the real-time loop processes (piezo_force_control/loop/realtime.py): plant_sim,
     # stage_bridge, disturbance_observer and force_controller; applied once after start-up.
     _p('realtime_priority', 0, '', 'SCHED_FIFO priority (1-99) of every thread of the node\'s '
        'process in real time (lockstep false; stage_bridge always), as ros2_control\'s '
@@ -131,7 +131,7 @@ CONTROLLER: tuple[ParamSpec, ...] = (
     _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
     _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
     _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),
-    # LADRC baseline (piezo_force_control/adrc.py); tuned values in config/adrc_tuned.yaml.
+    # LADRC baseline (piezo_force_control/laws/adrc.py); tuned values in config/adrc_tuned.yaml.
     _p('adrc.controller_bandwidth', 2000.0, 'rad/s', 'ADRC baseline: force-loop bandwidth '
        'omega_c; below adrc.observer_bandwidth and 1 / control period', low=0.0, low_open=True),
     _p('adrc.observer_bandwidth', 10000.0, 'rad/s', 'ADRC baseline: extended-state-observer '
@@ -139,7 +139,7 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        low_open=True, high=1.0e6),
     _p('adrc.input_gain', 1.0e5, '1/s^2', 'ADRC baseline: input gain b0 of F_e\'\' = b0 T + f, '
        'about k_e / (m + m_e)', low=0.0, low_open=True),
-    # Safety layer (piezo_force_control/safety.py).
+    # Safety layer (piezo_force_control/supervision/safety.py).
     _p('force_limit', 0.5, 'N', 'Measured force above which the controller latches a fault and '
        'commands safe_voltage until reset_fault; must exceed force_setpoint', low=0.0,
        low_open=True),
@@ -165,7 +165,8 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        'with the loop); keep it above the plant\'s resend_timeout', low=0.0, low_open=True,
        high=3600.0),
     _p('slew_rate', 0.0, 'V/s', 'Largest slope of the voltage command (0: no limit)', low=0.0),
-    # Model check (piezo_force_control/fallback.py): a failed model hands over to a fallback.
+    # Model check (piezo_force_control/supervision/fallback.py): a failed model hands over to a
+    # fallback.
     _p('fallback.mode', 'none', '', 'Law the loop hands over to (bumpless) when the model '
        'check fails, until mode or a fallback parameter is set again (none: no check)',
        choices=('none',) + MODES),
@@ -178,7 +179,7 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        'commands for this many periods after it (topic command_plan), which a stage plays '
        'when an answer is late instead of holding the last command; only proposed_discrete '
        'plans (0: no plan)', low=0, high=1000),
-    # Approach and contact supervision (piezo_force_control/contact.py).
+    # Approach and contact supervision (piezo_force_control/supervision/contact.py).
     _p('contact.enabled', False, '', 'Approach at a limited speed, detect contact, hand over to '
        'the force law, re-approach after a contact loss, retract on command (false: the force '
        'law from the first step)'),
@@ -192,7 +193,7 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        'contact loss', low=0.0),
     _p('contact.servo_bandwidth', 300.0, 'Hz', 'Bandwidth of the approach/retract position '
        'servo', low=0.0, low_open=True),
-    # Setpoint profile (piezo_force_control/profiles.py).
+    # Setpoint profile (piezo_force_control/loop/profiles.py).
     _p('profile.times', [], 's', 'Setpoint profile breakpoint times from the first controlled '
        'step (non-decreasing; equal neighbours make a step; empty: constant force_setpoint)',
        low=0.0, group='profile'),

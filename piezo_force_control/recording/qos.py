@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from piezo_force_control import topics
+from piezo_force_control.messages import topics
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 
@@ -47,8 +47,8 @@ def for_topic(topic: topics.Topic) -> Qos:
     """
     Return the ``Qos`` the system's publishers offer on ``topic``.
 
-    Reliable, keep last, durability and depth of :func:`piezo_force_control.topics.qos_of`.
-    Durations infinite, liveliness automatic.
+    Reliable, keep last, durability and depth of
+    :func:`piezo_force_control.messages.topics.qos_of`. Durations infinite, liveliness automatic.
     """
     latched, depth = topics.qos_of(topic)
     durability = QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE

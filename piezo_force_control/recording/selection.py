@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import importlib
 from typing import Any
 
-from piezo_force_control import topics
+from piezo_force_control.messages import topics
 from piezo_force_control.recording import stamping
 
 
@@ -27,7 +27,7 @@ class RecordedTopic:
     latched : bool
         Whether it is a latched system topic (transient local, depth 1).
     system : Topic or None
-        The system topic of :mod:`piezo_force_control.topics`, None for a user topic.
+        The system topic of :mod:`piezo_force_control.messages.topics`, None for a user topic.
     rule : str
         Stamp rule, :data:`~.stamping.OWN` or :data:`~.stamping.BEFORE`.
 
@@ -45,7 +45,7 @@ def topic_spec(entry: str) -> tuple[str, str, topics.Topic | None]:
     """
     Return ``(name, type, system topic or None)`` of an entry of parameter ``topics``.
 
-    An entry is a topic of :func:`piezo_force_control.topics.recorded` by name (``force``,
+    An entry is a topic of :func:`piezo_force_control.messages.topics.recorded` by name (``force``,
     ``/clock``), or ``name:package/msg/Type`` for any other topic (reliable, volatile).
     """
     name, _, msgtype = entry.partition(':')

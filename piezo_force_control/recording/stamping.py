@@ -4,7 +4,7 @@ Step stamps of recorded messages and the recorder's progress (ROS-free).
 The rules (``bag_recorder``'s module docstring, "Timestamps", gives the reasons):
 
 * :data:`OWN`: the stamp in the message. Every system topic with ``Topic.stamped`` carries the
-  stamp of its step in its header (``piezo_force_control.protocol``); ``/clock`` is a stamp.
+  stamp of its step in its header (``piezo_force_control.loop.protocol``); ``/clock`` is a stamp.
 * :data:`BEFORE`: the stamp of the newest time reference published at or before the message
   (its DDS source timestamp), the first reference's stamp before any; without a reference
   message at all, the publication time. For unstamped topics (``voltage_command``,
@@ -21,7 +21,7 @@ from bisect import bisect_right
 from collections.abc import Sequence
 import math
 
-from piezo_force_control import topics
+from piezo_force_control.messages import topics
 
 OWN = 'own'
 """Stamp rule: the stamp in the message (header stamp, ``/clock`` value)."""

@@ -117,8 +117,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _realtime(values: dict, args: argparse.Namespace) -> None:
-    """Apply the real-time options (:mod:`piezo_force_control.realtime`); print what was done."""
-    from piezo_force_control import realtime
+    """Apply the real-time options (:mod:`piezo_force_control.loop.realtime`); print them."""
+    from piezo_force_control.loop import realtime
     priority = values['realtime_priority'] if args.realtime_priority is None else (
         args.realtime_priority)
     if not 0 <= priority <= realtime.PRIORITY_MAX:

@@ -15,7 +15,7 @@ from collections.abc import Callable
 import threading
 import time
 
-from piezo_sim.plant import PiezoPlant, PlantConfig, PlantSample
+from piezo_sim.plant.simulator import PiezoPlant, PlantConfig, PlantSample
 
 
 class RealTimePlant:

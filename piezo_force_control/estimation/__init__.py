@@ -1,0 +1,1 @@
+"""Estimation: the state estimator and the disturbance observer forms."""

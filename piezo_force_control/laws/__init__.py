@@ -1,0 +1,1 @@
+"""The force laws, one module each, and the registry that names them (``mode``)."""

@@ -1,0 +1,324 @@
+"""
+The force laws: desired impedance (paper eqs. 17-20), robust impedance (eqs. 34-36), PI.
+
+Every law maps one sample to a control effort T (N) of the hysteresis-compensated plant
+``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32) and implements :class:`ForceLaw`: run-time
+changes through explicit, validating setters (``retune`` with the law's own gain names,
+``set_model``), and ``start_from`` for a hand-over. :class:`~.controllers.ForceController`
+chains the selected law with the hysteresis compensator.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+from piezo_force_control.laws.sliding import robust_term, surface_for
+from piezo_force_control.model import ActuatorModel, Measurement
+
+
+def _positive(name: str, value: float, allow_zero: bool = False) -> float:
+    if not math.isfinite(value) or value < 0.0 or (value == 0.0 and not allow_zero):
+        raise ValueError(f'{name} = {value!r} must be finite and {">=" if allow_zero else ">"} 0')
+    return float(value)
+
+
+def _keep(value: float | None, current: float) -> float:
+    return current if value is None else value
+
+
+class ForceLaw(Protocol):
+    """
+    What :class:`ForceController` needs of a control law.
+
+    Run-time changes go through explicit setters: :meth:`retune` takes the law's own gain
+    names as keywords (validated, all or nothing), :attr:`gains` returns them in the same
+    form, and :meth:`set_model` gives a new identified model.
+    """
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return the run-time gains by their keyword names in :meth:`retune`."""
+
+    def retune(self, **gains: Any) -> None:
+        """Validate the given gains and apply them all, or raise and change nothing."""
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new identified model from the next step on."""
+
+    def reset(self) -> None:
+        """Forget all state."""
+
+    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
+             previous_effort: float, dt: float) -> float:
+        """
+        Return the commanded effort T (N) for this sample.
+
+        ``previous_effort`` is the effort really applied over the last period (after any
+        clamp) and ``dt`` the time since the last sample (s); both are ignored on the first
+        step after :meth:`reset`.
+        """
+
+    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
+        """Initialise the state so that the law takes over from ``effort`` (N) smoothly."""
+
+
+class ImpedanceLaw:
+    """
+    Desired impedance for an unknown environment (paper eqs. 17-20).
+
+    ``T' = c x' + k x + F_e + m u`` with ``u = (F_d - F_e - C_c x') / M_c`` turns the
+    disturbance-free plant into ``M_c x'' + C_c x' = F_d - F_e``, so that
+    ``F_e / F_d = Z_e / (Z_r + Z_e)`` with ``Z_r = M_c s + C_c``: zero steady-state error in
+    any environment ``Z_e = m_e s + c_e + k_e / s`` (eq. 23).
+
+    Alone (``mode = impedance``) this is the paper's "simple external force control": it has no
+    observer and no robust term, so any disturbance or model error shows in F_e. It is
+    static: a switch to it is not bumpless (its first effort is T' of that sample).
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        Identified m (kg), c (N s/m), k (N/m).
+    desired_mass : float
+        M_c (kg), > 0.
+    desired_damping : float
+        C_c (N s/m), > 0.
+
+    """
+
+    def __init__(self, model: ActuatorModel, desired_mass: float, desired_damping: float) -> None:
+        self.model = model
+        self.desired_mass = math.nan
+        self.desired_damping = math.nan
+        self.retune(desired_mass=desired_mass, desired_damping=desired_damping)
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return ``desired_mass`` (kg) and ``desired_damping`` (N s/m)."""
+        return {'desired_mass': self.desired_mass, 'desired_damping': self.desired_damping}
+
+    def retune(self, *, desired_mass: float | None = None,
+               desired_damping: float | None = None) -> None:
+        """Set M_c (kg) and C_c (N s/m), both > 0; None keeps a value."""
+        mass = _positive('desired_mass', _keep(desired_mass, self.desired_mass))
+        damping = _positive('desired_damping', _keep(desired_damping, self.desired_damping))
+        self.desired_mass, self.desired_damping = mass, damping
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new identified model (m, c, k) from the next step on."""
+        self.model = model
+
+    def desired_effort(self, measurement: Measurement, setpoint: float) -> float:
+        """Return T' (N), paper eq. 34."""
+        model = self.model
+        u = (setpoint - measurement.force
+             - self.desired_damping * measurement.velocity) / self.desired_mass  # eq. 19
+        return (model.damping * measurement.velocity + model.stiffness * measurement.position
+                + measurement.force + model.mass * u)  # eq. 17
+
+    def reset(self) -> None:
+        """Stateless: nothing to forget."""
+
+    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
+             previous_effort: float, dt: float) -> float:
+        """Return ``T = T'``; the disturbance estimate is not used."""
+        return self.desired_effort(measurement, setpoint)
+
+    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
+        """Stateless: nothing to initialise (the switch is not bumpless)."""
+
+
+class _DesiredEffort(Protocol):
+    """The desired-dynamics part T' that the robust term wraps (eq. 17 or its 2-DOF form)."""
+
+    @property
+    def model(self) -> ActuatorModel:
+        """Return the identified model."""
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new identified model."""
+
+    def desired_effort(self, measurement: Measurement, setpoint: float) -> float:
+        """Return T' (N)."""
+
+
+class RobustImpedanceController:
+    """
+    Observer-based robust impedance force control (paper eqs. 34-36, sat instead of sgn).
+
+    ::
+
+        T   = T' - d_hat - eta1 S - eta2 sat(S / eps)          (eq. 34, Remark 2)
+        S   = z2 + m x'                                          (eq. 35 with p2 = -m x')
+        z2' = c x' + k x - T' + F_e  (+ T - T_applied, anti-windup)
+
+    With the plant of eq. 32 this gives ``S' = T + d - T'`` and so
+    ``S' + eta1 S + eta2 sat(S/eps) = -(d_hat - d)`` (eq. 14): the observer's estimation error
+    is rejected by the sliding term, and the plant follows ``M_c x'' + C_c x' = F_d - F_e``
+    (eq. 20). Inside the boundary layer the sliding loop is linear with rate
+    ``eta1 + eta2 / eps`` (1/s); forward Euler keeps it stable while that rate times the control
+    period stays below 2 (:func:`~piezo_force_control.laws.stability.sliding_stability_limit`).
+
+    The term ``T - T_applied`` stops S from winding up while the amplifier saturates: S then
+    measures the violation of the desired dynamics that the controller could have avoided.
+
+    A new model mass m keeps S continuous: z2 is shifted by ``(m_old - m_new) x'`` of the
+    last sample, so S of that sample is unchanged, as the observer keeps ``d_hat = z1 + L m x'``
+    continuous. A hand-over (:meth:`start_from`) presets S so that the first effort equals
+    the given one (:func:`~piezo_force_control.laws.sliding.surface_for`); S then decays at the
+    sliding rate. Without a robust term (``eta1 = eta2 = 0``) S cannot absorb the difference
+    and the first effort is ``T' - d_hat``.
+
+    Parameters
+    ----------
+    impedance : ImpedanceLaw
+        The desired-impedance law that gives T'.
+    sliding_gain : float
+        eta1 (1/s), >= 0.
+    switching_gain : float
+        eta2 (N), >= 0.
+    boundary_layer : float
+        eps (N s), > 0, the width of the saturation's linear zone.
+
+    """
+
+    def __init__(self, impedance: _DesiredEffort, sliding_gain: float, switching_gain: float,
+                 boundary_layer: float) -> None:
+        self.impedance = impedance
+        self.sliding_gain = self.switching_gain = self.boundary_layer = math.nan
+        self.retune(sliding_gain=sliding_gain, switching_gain=switching_gain,
+                    boundary_layer=boundary_layer)
+        self.reset()
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return ``sliding_gain`` (1/s), ``switching_gain`` (N), ``boundary_layer`` (N s)."""
+        return {'sliding_gain': self.sliding_gain, 'switching_gain': self.switching_gain,
+                'boundary_layer': self.boundary_layer}
+
+    def retune(self, *, sliding_gain: float | None = None, switching_gain: float | None = None,
+               boundary_layer: float | None = None) -> None:
+        """Set eta1 (1/s) >= 0, eta2 (N) >= 0, eps (N s) > 0; None keeps a value."""
+        eta1 = _positive('sliding_gain', _keep(sliding_gain, self.sliding_gain), True)
+        eta2 = _positive('switching_gain', _keep(switching_gain, self.switching_gain), True)
+        eps = _positive('boundary_layer', _keep(boundary_layer, self.boundary_layer))
+        self.sliding_gain, self.switching_gain, self.boundary_layer = eta1, eta2, eps
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new model for T' and S; S stays continuous (the class docstring)."""
+        self.impedance.set_model(model)
+
+    def reset(self) -> None:
+        """Forget all state; the next step starts with S = 0."""
+        self._z2 = 0.0
+        self._mass = math.nan  # the m of the last S = z2 + m x'
+        self._last: tuple[Measurement, float, float] | None = None  # (sample, T', T)
+        self._take_over: float | None = None  # effort to continue from (start_from)
+        self.sliding_surface = 0.0
+
+    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
+        """Restart with S chosen so that the next effort equals ``effort`` (N)."""
+        self.reset()
+        self._take_over = effort
+
+    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
+             previous_effort: float, dt: float) -> float:
+        """Return the robust control effort T (N) for this sample."""
+        model = self.impedance.model
+        mass = model.mass
+        last = self._last
+        desired = self.impedance.desired_effort(measurement, setpoint)
+        gains = (self.sliding_gain, self.switching_gain, self.boundary_layer)
+        if last is None:
+            surface = 0.0
+            if self._take_over is not None:  # bumpless: eq. 34 gives the effort handed over
+                surface = surface_for(desired - disturbance_estimate - self._take_over, *gains)
+            self._z2 = surface - mass * measurement.velocity
+        else:
+            sample, last_desired, commanded = last
+            if mass != self._mass:
+                # A new m: keep S of the last sample, z2 + m x', as it was.
+                self._z2 += (self._mass - mass) * sample.velocity
+            # eq. 35: z2' = c x' + k x - T' + F_e, plus the anti-windup term T - T_applied.
+            self._z2 += dt * (model.residual_force(sample, last_desired)
+                              + commanded - previous_effort)
+        surface = self._z2 + mass * measurement.velocity  # eq. 35: S = z2 + m x'
+        effort = desired - disturbance_estimate - robust_term(surface, *gains)  # eq. 34
+        self._last = (measurement, desired, effort)
+        self._mass = mass
+        self._take_over = None
+        self.sliding_surface = surface
+        return effort
+
+
+class PIForceController:
+    """
+    Proportional-integral force control with back-calculation anti-windup (the baseline).
+
+    ::
+
+        e = F_d - F_e
+        T_cmd = Kp e + I
+        I'    = Ki e + Kb (T_applied - T_cmd)
+
+    Kp is dimensionless (N of effort per N of force error), Ki and Kb are in 1/s. The
+    integrator is advanced by forward Euler with the previous sample's values. The law has
+    no clamp of its own: the limit is the amplifier's, which :class:`ForceController`
+    applies, and ``T_applied`` is the effort it really applied (``previous_effort``), so the
+    back-calculation sees the amplifier's clamp and the slew limit alike.
+
+    Parameters
+    ----------
+    proportional_gain, integral_gain, antiwindup_gain : float
+        Kp (-), Ki (1/s), Kb (1/s); all >= 0.
+
+    """
+
+    def __init__(self, proportional_gain: float, integral_gain: float,
+                 antiwindup_gain: float) -> None:
+        self.proportional_gain = self.integral_gain = self.antiwindup_gain = math.nan
+        self.retune(proportional_gain=proportional_gain, integral_gain=integral_gain,
+                    antiwindup_gain=antiwindup_gain)
+        self.reset()
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return ``proportional_gain`` (-), ``integral_gain`` and ``antiwindup_gain`` (1/s)."""
+        return {'proportional_gain': self.proportional_gain,
+                'integral_gain': self.integral_gain, 'antiwindup_gain': self.antiwindup_gain}
+
+    def retune(self, *, proportional_gain: float | None = None,
+               integral_gain: float | None = None,
+               antiwindup_gain: float | None = None) -> None:
+        """Set Kp (-), Ki (1/s), Kb (1/s), all >= 0; None keeps a value."""
+        kp = _positive('pi.proportional_gain', _keep(proportional_gain, self.proportional_gain),
+                       True)
+        ki = _positive('pi.integral_gain', _keep(integral_gain, self.integral_gain), True)
+        kb = _positive('pi.antiwindup_gain', _keep(antiwindup_gain, self.antiwindup_gain), True)
+        self.proportional_gain, self.integral_gain, self.antiwindup_gain = kp, ki, kb
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Model-free: nothing to change."""
+
+    def reset(self) -> None:
+        """Forget all state; the integrator starts at 0 N."""
+        self.integral = 0.0
+        self._last: tuple[float, float] | None = None  # (error, T_cmd)
+
+    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
+        """Bumpless transfer: preset the integrator so that T equals ``effort`` now."""
+        self.integral = effort - self.proportional_gain * (setpoint - measurement.force)
+        self._last = None
+
+    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
+             previous_effort: float, dt: float) -> float:
+        """Return the PI effort T (N); the disturbance estimate is not used."""
+        error = setpoint - measurement.force
+        if self._last is not None:
+            last_error, last_command = self._last
+            self.integral += dt * (self.integral_gain * last_error
+                                   + self.antiwindup_gain * (previous_effort - last_command))
+        command = self.proportional_gain * error + self.integral
+        self._last = (error, command)
+        return command

@@ -1,0 +1,1 @@
+"""The messages of the system: topic names and types, and the per-step CDR bytes."""

@@ -1,0 +1,1 @@
+"""Supervision of the loop: safety latch, contact, the model check, the slew limit."""

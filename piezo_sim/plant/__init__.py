@@ -1,0 +1,1 @@
+"""The simulated stage: the plant, its sensors and disturbances, its node and parameters."""

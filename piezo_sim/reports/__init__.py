@@ -1,0 +1,1 @@
+"""Reports: the main job (``demo``) and the pages and figures of the studies."""

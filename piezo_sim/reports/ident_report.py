@@ -1,0 +1,68 @@
+"""
+The main job's identification section: the simulated stage identified from its own bags.
+
+Two excitation runs through ``plant_sim`` + ``excite`` + ``bag_recorder`` (free space and in
+contact, shortened durations :data:`SHORT`), ``identify`` on the bags, its figures, and the
+20 Hz scenario (proposed controller, offline) with the identified file against the true
+parameters.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from piezo_force_control import params
+from piezo_force_control.evaluation.metrics import compute_metrics
+from piezo_force_control.model import ActuatorModel
+from piezo_force_control.stage_id.excitation import Excitation
+from piezo_force_control.stage_id.figures import write_figures
+from piezo_force_control.stage_id.recording import load
+from piezo_force_control.stage_id.stage import identify_stage, write
+from piezo_sim.bringup import cli as bringup
+from piezo_sim.offline.runner import run_scenario
+
+SHORT = {'excite.sine_duration': 2.0, 'excite.sine_frequency': 1.5,
+         'excite.step_duration': 0.1, 'excite.chirp_duration': 0.5}
+"""Excitation of the main job (2.6 s instead of 4.25 s: about 30 s per run through the nodes)."""
+
+
+def section(out: Path, say: Callable[[str], None] = print) -> tuple[list[str], bool]:
+    """Record, identify, compare; return the report's Markdown lines and whether all went."""
+    folder = out / 'identification'
+    defaults = params.load_params(params.NODE_EXCITE, (), SHORT)
+    duration = Excitation.from_params(defaults).duration + 0.05
+    assignments = [f'{name}:={value!r}' for name, value in SHORT.items()]
+    bags = []
+    for name, contact in (('free', False), ('contact', True)):
+        bag = folder / 'bags' / name
+        result = bringup.run('nominal', None, duration, bag=str(bag),
+                             log_dir=str(folder / 'logs' / name), excite=True, contact=contact,
+                             overrides={params.NODE_EXCITE: assignments})
+        say(f'      excite {name:8s} {result.wall_time:6.1f} s wall  '
+            + ('ok' if result.ok else f'FAILED: {result.error or result.returncodes}'))
+        if not result.ok:
+            return ['## Identification', '', f'The {name} excitation run failed: '
+                    f'{result.error or result.returncodes}.', ''], False
+        bags.append(bag)
+    result = identify_stage([load(bag) for bag in bags])
+    write(result, folder / 'stage.yaml')
+    figures = write_figures(result, folder)
+    true = ActuatorModel.from_params(params.load_params(params.NODE_PLANT))
+    ident = compute_metrics(run_scenario('disturbance_20hz', 'proposed',
+                                         files=[folder / 'stage.yaml'])).rms_force_error_N
+    ref = compute_metrics(run_scenario('disturbance_20hz', 'proposed')).rms_force_error_N
+    rows = [f'| {name} | {getattr(result, name):.6g} | {getattr(true, name):.6g} | '
+            f'{(getattr(result, name) / getattr(true, name) - 1) * 100:+.3f} |'
+            for name in ('mass', 'damping', 'stiffness')]
+    lines = ['## Identification (the simulated stage from its own bags)', '',
+             f'`bringup --excite` (free space) and `bringup --excite --contact`, {duration:g} s '
+             'of excitation each through the nodes (`identification/bags/`), then `identify` '
+             '(`identification/stage.yaml`):', '', '```', result.summary(), '```', '',
+             '| parameter | identified | true (plant_sim) | error (%) |', '| --- | --- | --- '
+             '| --- |', *rows, '',
+             f'20 Hz scenario, proposed controller (offline): RMS force error '
+             f'{ident * 1e6:.2f} uN with the identified file, {ref * 1e6:.2f} uN with the true '
+             f'parameters: {ident / ref:.2f}x (target <= 1.5x).', '']
+    lines += [f'![{p.stem}]({p.relative_to(out).as_posix()})' for p in figures] + ['']
+    return lines, True

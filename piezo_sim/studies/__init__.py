@@ -1,0 +1,1 @@
+"""Studies on the simulator: tunings, rate and sensitivity sweeps, robustness."""
