@@ -28,7 +28,7 @@ from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERI
                                               diagnostics_publisher, ParameterBinding, qos,
                                               realtime_options, spin_node, subscribe_samples,
                                               subscribe_setpoint)
-from piezo_force_control.supervision.safety import Level, summarize, watchdog_tick
+from piezo_force_control.supervision.safety import Level, watchdog_tick
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64
@@ -169,44 +169,18 @@ class ForceControllerNode(Node):
     def _report(self, periodic: bool = False) -> None:
         """Publish the state if it changed (level or fault reason), or ``periodic``ally."""
         loop = self.loop
-        window = loop.window
-        status = summarize(loop.safety, window.steps, window.clamped, window.slew_limited,
-                           loop.notes)
+        status = loop.status()
         key = (status.level, loop.safety.reason)
         if periodic or key != self._reported:
             self._reported = key
             self._diagnostics.publish(self._diagnostic_array(status))
         if periodic:
-            window.steps = window.clamped = window.slew_limited = 0
-            loop.notes = []
+            loop.report.restart()
 
     def _diagnostic_array(self, status) -> DiagnosticArray:
-        loop = self.loop
-        safety = loop.safety
-        last = loop.last
-        counts = loop.book.counts
-        values = {
-            'fault': str(safety.latched).lower(),
-            'reason': safety.reason,
-            'faults': str(safety.faults),
-            'mode': loop.controller.mode,
-            'force_setpoint_N': f'{loop.setpoint:.6g}',
-            'force_limit_N': f'{safety.config.force_limit:g}',
-            'safe_voltage_V': f'{safety.config.safe_voltage:g}',
-            'voltage_V': '' if last is None else f'{last.command.voltage:.6g}',
-            'steps': str(loop.window.steps),
-            'clamped_steps': str(loop.window.clamped),
-            'slew_limited_steps': str(loop.window.slew_limited),
-            'watchdog_timeout_ms': f'{safety.config.watchdog_timeout * 1e3:.4g}',
-            'resent_steps': str(counts.answered),
-            'duplicate_messages': str(counts.duplicate),
-            'late_messages': str(counts.late),
-        }
-        values.update(loop.task_state())
+        values = self.loop.diagnostic_values(self._now())
         for group, reason in self.parameters.pending.items():
             values[f'pending.{group}'] = reason  # ParameterBinding: the old values act
-        for name, age in safety.watchdog.ages(self._now()).items():
-            values[f'age_{name}_ms'] = f'{age * 1e3:.4g}'
         return diagnostic_array(self, status.level, 'safety', status.message, values)
 
 

@@ -47,7 +47,7 @@ from typing import Any
 
 from piezo_force_control import params
 from piezo_force_control.laws.chain import MODES
-from piezo_force_control.loop.control_loop import FAULT_MARK
+from piezo_force_control.loop.guard import FAULT_MARK
 from piezo_force_control.resources import config_path
 from piezo_sim.bringup import launch_plan
 from piezo_sim.bringup.launch_plan import resolved_mode
