@@ -43,6 +43,7 @@ from typing import Any
 from piezo_force_control.estimation.observer import EstimateTerms
 from piezo_force_control.estimation.observer_zoh import observer_from_params
 from piezo_force_control.estimation.state import StateEstimator
+from piezo_force_control.loop import timing
 from piezo_force_control.loop.protocol import Arrival, StepBook
 from piezo_force_control.model import Measurement
 
@@ -78,7 +79,8 @@ class ObserverLoop:
 
     def __init__(self, values: Mapping[str, Any]) -> None:
         self.period: float = 1.0 / float(values['control_rate'])  # s
-        self.lockstep: bool = bool(values['lockstep'])
+        self.timing = timing.from_params(values)
+        self.lockstep: bool = self.timing.lockstep
         # Integrate on the sample alone once the stage reports the effort it applies.
         self.early_possible = not self.lockstep and int(values['transport_delay']) >= 1
         self.reporting = False  # a finite effort report has been seen
@@ -142,11 +144,7 @@ class ObserverLoop:
             if math.isfinite(applied):
                 self._last_applied = applied
             inputs['command'] = self._last_applied
-        dt = self.period
-        if not self.lockstep and self._last_stamp is not None:
-            dt = (stamp - self._last_stamp) * 1e-9
-            if not 0.0 < dt < math.inf:
-                dt = self.period
+        dt = self.timing.period(stamp, self._last_stamp, self.period)
         self._last_stamp = stamp
         force, effort = inputs['force'], inputs['command']
         measured_position, measured_velocity, applied = inputs['state']
