@@ -17,15 +17,16 @@ mode and PI with the gains ``tune(1000, 1)`` finds) on seeded timing models:
   run 2 s with no fault; with the check, the law it ends with (the fallback, PI, where the
   model failed).
 
-With ``--out`` the tables are also written to that markdown file (docs/benchmarks.md links it).
+With ``--out FILE`` (from the repository root) the tables are also written into FILE's
+``twin`` block (``doc_blocks``; docs/realtime_twin.md, which docs/benchmarks.md links).
 """
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 import sys
 
+import doc_blocks
 import numpy as np
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_sim.offline.runner import SCENARIOS
@@ -48,6 +49,12 @@ DELAY_GRID = (1, 2, 3)  # periods
 
 NO_CHECK = {'force_controller': {'fallback.mode': 'none'}}
 """Overrides that turn the model check (``fallback.*``) off."""
+
+HEADERS = {'twin': (
+    '| condition | default mode RMS | its law at the end | without the model check | PI RMS | '
+    'default / PI | default peak F | PI peak F | faults (default, PI) |',
+    '| scenario | default RMS (mN) | faults |')}
+"""The header rows of the tables of the block this benchmark writes (``doc_blocks``)."""
 
 
 def measure(mode: str | None, timing: Timing, sensor_delay: int, scenario: str,
@@ -82,16 +89,13 @@ def main(argv: list[str] | None = None) -> int:
     """Print (and write) the tables."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=2.0, help='run length (s)')
-    parser.add_argument('--out', help='also write the tables to this markdown file')
+    parser.add_argument('--out', metavar='FILE',
+                        help='also write the block of this benchmark that FILE holds')
     args = parser.parse_args(argv)
-    lines = ['Offline twin of the real-time path (`python benchmarks/bench_realtime_offline.py'
-             f' --duration {args.duration:g}`): `config/realtime.yaml` (1 kHz, '
-             '`transport_delay` 1), realistic sensors, 20 Hz disturbance, mN after the '
-             'transient; PI with the gains `tune(1000, 1)` finds.', '',
-             '| condition | default mode RMS | its law at the end | without the model '
-             'check | PI RMS | default / PI | default peak F | PI peak F | faults (default, '
-             'PI) |',
-             '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+    lines = [f'Offline twin of the real-time path, {args.duration:g} s runs: '
+             '`config/realtime.yaml` (1 kHz, `transport_delay` 1), realistic sensors, 20 Hz '
+             'disturbance, mN after the transient; PI with the gains `tune(1000, 1)` finds.', '',
+             HEADERS['twin'][0], '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     default_mode = None
     for label, timing, delay in CONDITIONS:
         own = measure(None, timing, delay, 'disturbance_20hz', args.duration)
@@ -107,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
                      f'{pi["faults"]} |')
         print(lines[-1], flush=True)
     lines += ['', f'Default mode: `{default_mode}`. Paper scenarios at nominal timing:', '',
-              '| scenario | default RMS (mN) | faults |', '| --- | --- | --- |']
+              HEADERS['twin'][1], '| --- | --- | --- |']
     for scenario in SCENARIOS:
         own = measure(None, Timing(), 0, scenario, args.duration)
         lines.append(f'| {scenario} | {own["rms"]:.3f} | {own["faults"]} |')
@@ -125,10 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f'- {text}')
         print(lines[-1], flush=True)
     if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text('# Real time on the offline twin\n\n' + '\n'.join(lines)
-                                  + '\n', encoding='utf-8')
-        print(f'wrote {args.out}', file=sys.stderr)
+        doc_blocks.write(args.out, {'twin': lambda: '\n'.join(lines)}, doc_blocks.command(
+            __file__, sys.argv[1:] if argv is None else argv))
     return 0
 
 

@@ -1,7 +1,7 @@
 """
 Print the robustness study's throughput against the issue's targets (not a test).
 
-    python benchmarks/bench_robustness.py [--cases N] [--duration S]
+    python benchmarks/bench_robustness.py [--cases N] [--duration S] [--out FILE]
 
 - runs/s serial vs the local process pool (one worker per core) and the speed-up (target
   >= 1.8x on 2 cores);
@@ -12,24 +12,37 @@ Print the robustness study's throughput against the issue's targets (not a test)
 
 Serial and pool runs are measured in the same process one after the other, so their ratio is
 meaningful on a shared machine; absolute figures vary with the load.
+
+The pool runs are the default study (seed 0) of ``--cases`` stages with every controller, the
+records ``robustness --runs N --seed 0 --duration S`` makes; ``--out FILE`` (from the
+repository root) writes their summary table into FILE's ``robustness_table`` block
+(``doc_blocks``; docs/robustness.md: ``--cases 40 --duration 0.5``).
 """
 
 import argparse
 import os
+import sys
 import time
 
+import doc_blocks
 from piezo_force_control.laws.chain import MODES
 from piezo_sim.offline.runner import run_scenario
+from piezo_sim.studies.robustness import summary
 from piezo_sim.studies.robustness.execute import execute
 from piezo_sim.studies.robustness.study import DEFAULT_STUDY, Study
 
+HEADERS = {'robustness_table': (summary.markdown([], MODES).splitlines()[0],)}
+"""The header row of the table this benchmark writes (``doc_blocks``)."""
 
-def main() -> None:
-    """Measure and print."""
+
+def main(argv: list[str] | None = None) -> None:
+    """Measure and print (and write the table of ``--out``)."""
     parser = argparse.ArgumentParser()
     parser.add_argument('--cases', type=int, default=4, help='stages of the pool run')
     parser.add_argument('--duration', type=float, default=2.0, help='sim time per run (s)')
-    args = parser.parse_args()
+    parser.add_argument('--out', metavar='FILE',
+                        help='also write the block of this benchmark that FILE holds')
+    args = parser.parse_args(argv)
     study = Study.from_mapping(DEFAULT_STUDY, 0)
     workers = os.cpu_count() or 1
     single = []
@@ -60,6 +73,9 @@ def main() -> None:
     print(f'1,000 runs of {args.duration:g} s (extrapolated from {len(pooled)}): '
           f'{1000 / pool_rate / 60:.1f} min (target < 10 min); 1,000 stages x {len(MODES)} '
           f'controllers: {1000 * len(MODES) / pool_rate / 60:.1f} min')
+    if args.out:
+        doc_blocks.write(args.out, {'robustness_table': lambda: summary.markdown(pooled, MODES)},
+                         doc_blocks.command(__file__, sys.argv[1:] if argv is None else argv))
 
 
 if __name__ == '__main__':

@@ -1,5 +1,5 @@
 """
-Force-task targets, offline (``python benchmarks/bench_tasks.py``).
+Force-task targets, offline (``python benchmarks/bench_tasks.py [--out docs/force_tasks.md]``).
 
 Prints, from runs of the offline runner (the nodes' own loop objects):
 
@@ -9,24 +9,54 @@ Prints, from runs of the offline runner (the nodes' own loop objects):
 * under the paper's 20 Hz disturbance: ``proposed_2dof`` against the paper's proposed law;
   target: RMS within 2 times;
 * ``approach`` from 20 um at the speed limit: peak force for every law; target <= F_d + 10 %.
+
+``--out FILE`` (from the repository root) also writes ``task_table`` into FILE
+(``doc_blocks``): every task scenario with every controller the report compares, RMS error and
+overshoot (peak force for ``approach``), over the run's second half.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 
+import doc_blocks
 from piezo_force_control.evaluation.task_metrics import task_metrics
-from piezo_sim.offline.runner import default_duration, run_scenario
+from piezo_sim.offline.runner import (default_duration, run_scenario, TASK_CONTROLLERS,
+                                      TASK_SCENARIOS)
 
 F_D = 0.05
+
+HEADERS = {'task_table': ('| scenario | ' + ' | '.join(
+    f'{mode} RMS / overshoot (mN)' for mode in TASK_CONTROLLERS) + ' |',)}
+"""The header row of the table this benchmark writes (``doc_blocks``)."""
 
 
 def _metrics(scenario: str, mode: str):
     return task_metrics(run_scenario(scenario, mode, default_duration(scenario)))
 
 
-def main() -> int:
+def task_table() -> str:
+    """Return ``task_table``: RMS / overshoot (mN) of each task scenario and controller."""
+    lines = [HEADERS['task_table'][0], '| --- |' + ' --- |' * len(TASK_CONTROLLERS)]
+    for scenario in TASK_SCENARIOS:
+        found = [_metrics(scenario, mode) for mode in TASK_CONTROLLERS]
+        if scenario == 'approach':
+            cells = [f'{m.peak_force_N * 1e3:.4g} mN' for m in found]
+            scenario = 'approach (peak force)'
+        else:
+            cells = [f'{m.rms_force_error_N * 1e3:.4g} / {m.overshoot_N * 1e3:.4g}'
+                     for m in found]
+        lines.append(f'| {scenario} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
     """Print every target with its figures; exit code 1 if one is missed."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0].strip())
+    parser.add_argument('--out', metavar='FILE',
+                        help='also write the block of this benchmark that FILE holds')
+    args = parser.parse_args(argv)
     missed = 0
     print('| target | improved | reference | met |')
     print('| --- | --- | --- | --- |')
@@ -52,6 +82,9 @@ def main() -> int:
         print(f'| approach from 20 um: {mode} peak force <= F_d + 10 % | {peak * 1e3:.4g} mN | '
               f'{1.1 * F_D * 1e3:.4g} mN | {"yes" if met else "NO"} |')
     print(f'\n{missed} target(s) missed')
+    if args.out:
+        doc_blocks.write(args.out, {'task_table': task_table}, doc_blocks.command(
+            __file__, sys.argv[1:] if argv is None else argv))
     return 1 if missed else 0
 
 
