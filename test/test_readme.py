@@ -102,14 +102,14 @@ def test_every_block_a_benchmark_writes_is_on_a_page():
 def test_a_table_copied_by_hand_names_a_command_that_exists():
     scripts = set(re.findall(r"'([a-z_0-9]+) = [a-z_.]+:[a-z_]+'",
                              (ROOT / 'setup.py').read_text(encoding='utf-8')))
-    found = 0
-    for page in DOCS:
-        text = (ROOT / page).read_text(encoding='utf-8')
-        for command in re.findall(r'<!-- copied by hand from: `([^`]+)`', text):
-            found += 1
-            words = command.split()
-            if words[0] == 'python':
-                assert (ROOT / words[1]).is_file(), f'{page}: no {words[1]}'
-            else:
-                assert words[0] in scripts, f'{page}: no console script {words[0]}'
-    assert found, 'no marker found: the pattern no longer matches the pages'
+    commands = [(page, command) for page in DOCS
+                for marker in re.findall(r'<!-- copied by hand from: (.*?) -->',
+                                         (ROOT / page).read_text(encoding='utf-8'))
+                for command in re.findall(r'`([^`]+)`', marker)]
+    assert commands, 'no marker found: the pattern no longer matches the pages'
+    for page, command in commands:
+        words = command.split()
+        if words[0] == 'python':
+            assert (ROOT / words[1]).is_file(), f'{page}: no {words[1]}'
+        else:
+            assert words[0] in scripts, f'{page}: no console script {words[0]}'
