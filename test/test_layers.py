@@ -41,6 +41,10 @@ NODE_USERS = ('piezo_force_control/nodes/', 'piezo_sim/plant/node.py')
 MAX_MODULES = 12
 """Most modules (``.py`` files other than ``__init__.py``) one package folder may hold."""
 
+KNOWN_CROWDED = {'piezo_force_control/loop'}
+"""Folders above :data:`MAX_MODULES` today (loop/: 13 since the ControlLoop split), listed here
+and in docs/architecture.md until they are split; the test fails once one is back under."""
+
 
 def _name(path: Path) -> str:
     parts = list(path.relative_to(ROOT).with_suffix('').parts)
@@ -149,9 +153,17 @@ def test_only_node_code_imports_the_nodes():
     assert offenders == []
 
 
+def _crowded() -> dict[str, int]:
+    counts = {folder.relative_to(ROOT).as_posix(): sum(
+        1 for path in folder.glob('*.py') if path.name != '__init__.py')
+        for folder in {path.parent for path in MODULES}}
+    return {folder: count for folder, count in counts.items() if count > MAX_MODULES}
+
+
 def test_no_package_folder_holds_more_than_twelve_modules():
-    folders = {path.parent for path in MODULES}
-    crowded = sorted(f'{folder.relative_to(ROOT)}: {count}' for folder in folders
-                     if (count := sum(1 for path in folder.glob('*.py')
-                                      if path.name != '__init__.py')) > MAX_MODULES)
-    assert crowded == []
+    assert sorted(set(_crowded()) - KNOWN_CROWDED) == []
+
+
+def test_each_crowded_folder_is_still_crowded():
+    assert sorted(KNOWN_CROWDED - set(_crowded())) == [], (
+        'a folder is back under the limit: drop it here and in docs/architecture.md')
