@@ -14,13 +14,13 @@ p99 / max (max over rounds, percentiles the median of the rounds'), the share of
 held by the delayed command gate (misses) from the first applied command on (the start-up,
 before the controller answers, is not the loop's) and the late answers; the CPU time of each
 node
-(``PIEZO_CPU_REPORT``); the guard's demotions (``bringup.realtime_guard``) and the faults
+(``PIEZO_CPU_REPORT``); the guard's demotions (``scheduling.realtime_guard``) and the faults
 latched.
 
 ``--stage emulator`` runs ``bringup --stage emulator`` instead: the figures are the bridge's
 ``/diagnostics`` (rate, latency p50 / p99, missed deadlines in the ``late`` column; the last
 report in a bag of the run), the bridge taking the place of the plant; PI (mode ``pi``); the
-emulator (the stage) gets the plant's options (``bringup.emulator_args_for``).
+emulator (the stage) gets the plant's options (``scheduling.emulator_args_for``).
 
 Configurations: ``default`` (no policy), ``gc_freeze``, ``fifo`` (every loop node at
 SCHED_FIFO 10), ``fifo_ranked`` (the critical path first: plant / bridge 12, controller 11,
@@ -37,7 +37,7 @@ import statistics
 import tempfile
 
 from piezo_force_control import params
-from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup import cli as bringup, scheduling
 
 PLANT, OBS, CTRL, BRIDGE = (params.NODE_PLANT, params.NODE_OBSERVER, params.NODE_CONTROLLER,
                             params.NODE_BRIDGE)
@@ -90,7 +90,7 @@ def run_sim(name, seconds, folder):
     """Run one configuration once through plant_sim; return its figures (dict)."""
     overrides, compose = CONFIGS[name]
     logs = folder / name
-    with bringup.realtime_guard(_priority(overrides), str(logs)):
+    with scheduling.realtime_guard(_priority(overrides), str(logs)):
         result = bringup.run('nominal', None, seconds, log_dir=str(logs), realtime=True,
                              overrides=overrides, compose=compose,
                              run_timeout=seconds + 120.0)
@@ -117,11 +117,11 @@ def run_emulator(name, seconds, files, folder):
     overrides, _ = CONFIGS[name]
     logs = folder / name
     bag = folder / f'{name}_bag'
-    with bringup.realtime_guard(_priority(overrides), str(logs)):
+    with scheduling.realtime_guard(_priority(overrides), str(logs)):
         result = bringup.run('nominal', 'pi', seconds, files, bag=str(bag), log_dir=str(logs),
                              stage='emulator', overrides=overrides, expect_fault=True,
                              run_timeout=seconds + 120.0,
-                             emulator_args=bringup.emulator_args_for(overrides.get(PLANT, [])))
+                             emulator_args=scheduling.emulator_args_for(overrides.get(PLANT, [])))
     figures = {'ok': result.ok, 'faults': list(result.faults), 'error': result.error}
     if bag.exists():
         found = loop_figures(bag, 1.0)

@@ -18,7 +18,7 @@ import tempfile
 import time
 
 from piezo_force_control import params
-from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup import processes
 from piezo_sim.offline.runner import params_files
 
 
@@ -47,7 +47,7 @@ def one_try(folder: str, signum: int) -> dict[str, tuple[float, int]]:
         logs[node] = os.path.join(folder, f'{node}.log')
         with open(logs[node], 'w', encoding='utf-8') as out:
             procs[node] = subprocess.Popen(
-                bringup.node_command(node, files, ['use_sim_time:=true'] + extra), stdout=out,
+                processes.node_command(node, files, ['use_sim_time:=true'] + extra), stdout=out,
                 stderr=subprocess.STDOUT)
     deadline = time.monotonic() + 60.0
     while not _running(logs[params.NODE_PLANT]) and time.monotonic() < deadline:

@@ -1,9 +1,9 @@
 """
 Stops: SIGINT ends every node cleanly, however often and whenever it comes; bringup says so.
 
-The nodes are started as ``bringup`` starts them (``bringup.start_node``). A run either waits
+The nodes are started as ``bringup`` starts them (``processes.start_node``). A run either waits
 for the plant's ``lockstep starts`` line (the loop is busy from then on: every node is inside
-its callbacks at full rate) and then sends SIGINT, once as ``bringup.stop`` does or twice as
+its callbacks at full rate) and then sends SIGINT, once as ``processes.stop`` does or twice as
 a Ctrl-C in a terminal does (the terminal's to the whole process group, then ``bringup``'s to
 each node), or sends it at once, while the nodes still start. A clean stop is exit code 0
 within the stop timeout and nothing alarming in the output: no traceback, no ``FATAL`` (a
@@ -23,8 +23,9 @@ import time
 
 from piezo_force_control import params
 from piezo_force_control.supervision.safety import SafetyConfig, watchdog_tick
-from piezo_sim.bringup import cli as bringup, launch_plan
-from piezo_sim.plant.simulator import RUN_TIME_MARK
+from piezo_sim.bringup import launch_plan
+from piezo_sim.bringup.processes import process_command, start_node, stop
+from piezo_sim.bringup.run_result import RUN_STATUS
 import pytest
 
 pytest.importorskip('rclpy')
@@ -65,12 +66,12 @@ def test_the_nodes_stop_cleanly_on_sigint_while_the_loop_runs(tmp_path, cycle):
     try:
         for process in processes:
             with open(tmp_path / f'{process.name}.log', 'w', encoding='utf-8') as out:
-                procs[process.name] = bringup.start_node(bringup.process_command(process), out)
+                procs[process.name] = start_node(process_command(process), out)
         wait_for_line(tmp_path / f'{params.NODE_PLANT}.log', STARTED, procs.values())
         if cycle % 2:  # a Ctrl-C: once from the terminal, then once more from bringup
             for proc in procs.values():
                 proc.send_signal(signal.SIGINT)
-        codes = bringup.stop(procs)
+        codes = stop(procs)
     finally:
         for proc in procs.values():
             if proc.poll() is None:
@@ -88,8 +89,8 @@ def test_a_node_stopped_while_it_starts_leaves_cleanly(tmp_path, cycle):
     try:
         for process in launch_plan.plan('nominal', 'proposed', 0.0, bag=str(tmp_path / 'bag')):
             with open(tmp_path / f'{process.name}.log', 'w', encoding='utf-8') as out:
-                procs[process.name] = bringup.start_node(bringup.process_command(process), out)
-        codes = bringup.stop(procs)
+                procs[process.name] = start_node(process_command(process), out)
+        codes = stop(procs)
     finally:
         for proc in procs.values():
             if proc.poll() is None:
@@ -113,6 +114,14 @@ def test_ctrl_c_of_bringup_exits_130_and_reports_the_sim_time_the_plant_reached(
         seen = max(stamp for stamp, _ in probe.records('command')) * 1e-9
         os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: bringup and every node get it
         out, _ = proc.communicate(timeout=120)
+
+        def stopped():  # the plant's last report, as this probe heard it
+            return [{v.key: v.value for v in status.values}
+                    for status in probe.statuses(RUN_STATUS)
+                    if {v.key: v.value for v in status.values}['state'] == 'stopped']
+
+        probe.wait(stopped, 20.0, "the plant's report that it stopped")
+        reached = float(stopped()[0]['sim_time_s'])
     finally:
         probe.close()
         if proc.poll() is None:
@@ -120,10 +129,8 @@ def test_ctrl_c_of_bringup_exits_130_and_reports_the_sim_time_the_plant_reached(
             proc.communicate()
     assert proc.returncode == 128 + signal.SIGINT, out
     summary = out.strip().splitlines()[-1]
-    reached = re.findall(re.escape(RUN_TIME_MARK) + r' ([0-9.]+) s',
-                         (logs / f'{params.NODE_PLANT}.log').read_text())
-    assert len(reached) == 1 and float(reached[0]) > seen  # the answered step was applied
-    assert f'stopped by SIGINT after {float(reached[0]):.4f} s of sim time' in summary
+    assert reached > seen  # the answered step was applied
+    assert f'stopped by SIGINT after {reached:.4f} s of sim time' in summary
     assert 'ERROR' not in summary
     codes = ast.literal_eval(summary.split('exit codes ', 1)[1])
     assert codes == {name: 0 for name in (params.NODE_RECORDER, params.NODE_OBSERVER,
@@ -146,7 +153,7 @@ def test_the_silence_after_the_stage_ended_the_run_is_no_fault(tmp_path):
     try:
         for process in processes:
             with open(tmp_path / f'{process.name}.log', 'w', encoding='utf-8') as out:
-                procs[process.name] = bringup.start_node(bringup.process_command(process), out)
+                procs[process.name] = start_node(process_command(process), out)
         assert procs[params.NODE_PLANT].wait(START_TIMEOUT) == 0  # it ended the run
         name = f'{params.NODE_CONTROLLER}: safety'
 
@@ -156,7 +163,7 @@ def test_the_silence_after_the_stage_ended_the_run_is_no_fault(tmp_path):
 
         probe.wait(silent_long_enough, 60.0, f'force silent for {judged:g} s')
         report = {v.key: v.value for v in silent_long_enough()[0].values}
-        codes = bringup.stop(procs)
+        codes = stop(procs)
     finally:
         probe.close()
         for proc in procs.values():

@@ -5,7 +5,7 @@ import math
 from pathlib import Path
 
 from piezo_force_control.resources import config_path
-from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup.launch_plan import resolved_mode
 from piezo_sim.offline.runner import params_files
 from piezo_sim.reports import demo
 import pytest
@@ -30,7 +30,7 @@ def test_short_main_job_writes_a_report_with_table_and_20hz_comparison(tmp_path)
     assert 'The run failed' not in index
     # The default real-time law (what config/realtime.yaml gives) and PI, each with finite
     # figures of the measured force and the bridge's rate, and the figure of both.
-    default = bringup.resolved_mode(params_files('nominal', [str(config_path('realtime.yaml'))]))
+    default = resolved_mode(params_files('nominal', [str(config_path('realtime.yaml'))]))
     section = index.split('## Through the device emulator (real time)', 1)[1]
     assert f'| {default} | measured |' in section and '| pi | measured |' in section
     assert 'nan' not in section

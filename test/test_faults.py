@@ -27,7 +27,7 @@ from piezo_force_control.estimation.observer import EstimateTerms
 from piezo_force_control.loop.control_loop import ControlLoop
 from piezo_force_control.loop.observer_loop import ObserverLoop
 from piezo_force_control.resources import config_path
-from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup import processes
 from piezo_sim.offline.runner import ideal_sensors, params_files, run_scenario
 from piezo_sim.plant.simulator import config_from_params, PiezoPlant
 import pytest
@@ -54,7 +54,7 @@ STATE_MESSAGES = ('estimate_terms', 'joint_states', 'force')
 
 def _start(node, files, extra, log):
     out = open(log, 'w', encoding='utf-8')
-    proc = subprocess.Popen(bringup.node_command(node, files, extra), stdout=out,
+    proc = subprocess.Popen(processes.node_command(node, files, extra), stdout=out,
                             stderr=subprocess.STDOUT)
     out.close()
     return proc
@@ -304,7 +304,7 @@ def _controller_alone(directory, setpoint=False):
         loop.check()
     finally:
         rig.close()
-        codes = bringup.stop({CONTROLLER: proc})
+        codes = processes.stop({CONTROLLER: proc})
         text = Path(log).read_text()
         assert codes[CONTROLLER] == 0, text
         assert 'Traceback' not in text, text
@@ -532,7 +532,7 @@ def observer_rig(tmp_path_factory):
         yield rig, ObserverLoop(params.load_params(OBSERVER, files)), [0]
     finally:
         rig.close()
-        codes = bringup.stop({OBSERVER: proc})
+        codes = processes.stop({OBSERVER: proc})
         text = Path(log).read_text()
         assert codes[OBSERVER] == 0 and 'Traceback' not in text, text
 
@@ -729,7 +729,7 @@ def test_real_time_with_dropped_messages_then_a_dead_force_publisher(tmp_path):
         assert max(log['force']) < limit
     finally:
         rig.close()
-        codes = bringup.stop(procs)
+        codes = processes.stop(procs)
     assert codes == {OBSERVER: 0, CONTROLLER: 0}, codes
 
 
@@ -843,5 +843,5 @@ def test_real_overshoot_and_a_killed_controller_in_the_full_loop(tmp_path):
         assert all('0.07 N' in s.message for s in errors)  # no other fault than the overshoot
     finally:
         rig.close()
-        codes = bringup.stop(procs)
+        codes = processes.stop(procs)
     assert codes == {OBSERVER: 0, CONTROLLER: 0, params.NODE_PLANT: 0}, codes

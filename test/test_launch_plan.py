@@ -4,7 +4,8 @@ import sys
 
 from piezo_force_control import params
 from piezo_force_control.resources import config_path
-from piezo_sim.bringup import cli as bringup, launch_plan
+from piezo_sim.bringup import launch_plan
+from piezo_sim.bringup.processes import process_command, typed_overrides
 from piezo_sim.offline.runner import BASE_FILES
 import pytest
 import yaml
@@ -108,8 +109,8 @@ def test_a_parameter_reaches_the_command_line_as_the_yaml_of_its_value(value):
 
 def test_bringup_starts_each_process_of_the_plan_as_python_m_its_module():
     process = by_name(launch_plan.plan('nominal', 'pi', 0.5))[params.NODE_PLANT]
-    command = bringup.process_command(process)
+    command = process_command(process)
     assert command[:3] == [sys.executable, '-m', 'piezo_sim.plant.node']
     assert command[3:] == process.ros_arguments()
-    assert bringup.typed_overrides({'plant_sim': ['seed:=3', 'end_time:=0.5', 'frame_id:=a']}) \
+    assert typed_overrides({'plant_sim': ['seed:=3', 'end_time:=0.5', 'frame_id:=a']}) \
         == {'plant_sim': {'seed': 3, 'end_time': 0.5, 'frame_id': 'a'}}

@@ -15,7 +15,7 @@ import threading
 import time
 
 from piezo_force_control import params
-from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup import processes
 import pytest
 import yaml
 
@@ -178,7 +178,7 @@ def _value(value):
 
 def _start(cli, node, tmp_path, tag, files=(), extra=()):
     log = open(tmp_path / f'{node}.{tag}.log', 'w', encoding='utf-8')
-    proc = subprocess.Popen(bringup.node_command(node, list(files), list(extra)),
+    proc = subprocess.Popen(processes.node_command(node, list(files), list(extra)),
                             stdout=log, stderr=subprocess.STDOUT)
     log.close()
     try:
@@ -190,7 +190,7 @@ def _start(cli, node, tmp_path, tag, files=(), extra=()):
 
 
 def _stop(node, proc, tmp_path, tag):
-    code = bringup.stop({node: proc})[node]
+    code = processes.stop({node: proc})[node]
     assert code == 0, (tmp_path / f'{node}.{tag}.log').read_text()
 
 

@@ -17,7 +17,7 @@ import time
 from piezo_force_control import params
 from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.common import CONTROL_QOS
-from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup import processes
 from piezo_sim.offline.runner import ideal_sensors, params_files
 import pytest
 
@@ -44,8 +44,8 @@ def test_the_real_time_plant_applies_each_command_exactly_transport_delay_late(t
              'use_sim_time:=false']
     log = open(tmp_path / 'plant_sim.log', 'w', encoding='utf-8')
     plant = subprocess.Popen(
-        bringup.node_command(params.NODE_PLANT, params_files('nominal', [ideal_sensors()]),
-                             extra), stdout=log, stderr=subprocess.STDOUT)
+        processes.node_command(params.NODE_PLANT, params_files('nominal', [ideal_sensors()]),
+                               extra), stdout=log, stderr=subprocess.STDOUT)
     log.close()
     probe = Probe(publish=['command'])
     raw = []  # (stamp, effort) of every joint_states, from its bytes

@@ -13,7 +13,7 @@ import subprocess
 
 from piezo_force_control import params
 from piezo_force_control.loop import realtime
-from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup import cli as bringup, processes, scheduling
 from piezo_sim.offline.runner import ideal_sensors, params_files
 import pytest
 
@@ -136,22 +136,22 @@ def test_the_guard_waits_for_a_full_window_before_judging():
 
 
 def test_bringup_realtime_options_reach_every_loop_node():
-    overrides = bringup.realtime_overrides(12, gc_freeze=True)
+    overrides = scheduling.realtime_overrides(12, gc_freeze=True)
     assert overrides == {params.NODE_PLANT: ['realtime_priority:=12', 'gc_freeze:=true'],
                          params.NODE_BRIDGE: ['realtime_priority:=12', 'gc_freeze:=true'],
                          params.NODE_CONTROLLER: ['realtime_priority:=11', 'gc_freeze:=true'],
                          params.NODE_OBSERVER: ['realtime_priority:=10', 'gc_freeze:=true']}
-    assert bringup.realtime_overrides(1)[params.NODE_OBSERVER] == ['realtime_priority:=1']
-    assert bringup.realtime_overrides(lock_memory=True)[params.NODE_PLANT] == [
+    assert scheduling.realtime_overrides(1)[params.NODE_OBSERVER] == ['realtime_priority:=1']
+    assert scheduling.realtime_overrides(lock_memory=True)[params.NODE_PLANT] == [
         'lock_memory:=true']
-    assert bringup.realtime_overrides() == {}
+    assert scheduling.realtime_overrides() == {}
 
 
 def test_the_emulator_gets_the_plants_options():
-    overrides = bringup.realtime_overrides(12, gc_freeze=True)
-    assert bringup.emulator_args_for(overrides[params.NODE_PLANT]) == [
+    overrides = scheduling.realtime_overrides(12, gc_freeze=True)
+    assert scheduling.emulator_args_for(overrides[params.NODE_PLANT]) == [
         '--realtime-priority=12', '--gc-freeze']
-    assert bringup.emulator_args_for([]) == []
+    assert scheduling.emulator_args_for([]) == []
 
 
 def test_bringup_refuses_the_options_in_lockstep_and_a_bad_priority(capsys):
@@ -165,7 +165,7 @@ def test_bringup_refuses_the_options_in_lockstep_and_a_bad_priority(capsys):
 
 def test_composed_arguments_keep_each_nodes_own():
     from piezo_force_control.nodes.composed import split_arguments
-    command = bringup.composed_command({
+    command = processes.composed_command({
         'disturbance_observer': ['python', '-m', 'x', '--ros-args', '-p', 'a:=1'],
         'force_controller': ['python', '-m', 'y', '--ros-args', '-p', 'mode:=pi']})
     groups = split_arguments(command[command.index('--node'):])
@@ -192,8 +192,8 @@ def test_a_plant_started_with_fifo_and_gc_freeze_runs_its_real_time_loop(tmp_pat
     log_path = tmp_path / 'plant_sim.log'
     with open(log_path, 'w', encoding='utf-8') as log:
         plant = subprocess.Popen(
-            bringup.node_command(params.NODE_PLANT, params_files('nominal', [ideal_sensors()]),
-                                 extra), stdout=log, stderr=subprocess.STDOUT,
+            processes.node_command(params.NODE_PLANT, params_files('nominal', [ideal_sensors()]),
+                                   extra), stdout=log, stderr=subprocess.STDOUT,
             env=dict(os.environ, PYTHONUNBUFFERED='1'))
     probe = Probe(publish=['command'], record=['force', 'joint_states'])
     try:
@@ -225,12 +225,12 @@ def test_composed_nodes_keep_their_names_and_own_parameters(tmp_path):
     pytest.importorskip('rclpy')
     from ros_helpers import Probe
     files = params_files('nominal', [ideal_sensors()])
-    command = bringup.composed_command({
-        params.NODE_OBSERVER: bringup.node_command(params.NODE_OBSERVER, files,
-                                                   ['observer_gain:=1234.0',
-                                                    'estimator.bandwidth:=1500.0']),
-        params.NODE_CONTROLLER: bringup.node_command(params.NODE_CONTROLLER, files,
-                                                     ['mode:=pi'])})
+    command = processes.composed_command({
+        params.NODE_OBSERVER: processes.node_command(params.NODE_OBSERVER, files,
+                                                     ['observer_gain:=1234.0',
+                                                      'estimator.bandwidth:=1500.0']),
+        params.NODE_CONTROLLER: processes.node_command(params.NODE_CONTROLLER, files,
+                                                       ['mode:=pi'])})
     log_path = tmp_path / 'composed.log'
     with open(log_path, 'w', encoding='utf-8') as log:
         proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)

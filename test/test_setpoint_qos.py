@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from piezo_force_control import params
 from piezo_force_control.messages import topics
 from piezo_force_control.nodes.common import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC
-from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup import processes
 from piezo_sim.offline.runner import params_files
 import pytest
 
@@ -72,8 +72,9 @@ class Listener:
 
 def _controller(log):
     out = open(log, 'w', encoding='utf-8')
-    proc = subprocess.Popen(bringup.node_command(params.NODE_CONTROLLER, params_files('nominal'),
-                                                 ['use_sim_time:=false']),
+    proc = subprocess.Popen(processes.node_command(params.NODE_CONTROLLER,
+                                                   params_files('nominal'),
+                                                   ['use_sim_time:=false']),
                             stdout=out, stderr=subprocess.STDOUT)
     out.close()
     return proc
@@ -106,7 +107,7 @@ def test_a_publisher_like_ros2_topic_pub_sets_the_setpoint_without_a_qos_warning
         listener.wait_for_setpoint(0.03)
     finally:
         listener.close()
-        codes = bringup.stop({params.NODE_CONTROLLER: proc})
+        codes = processes.stop({params.NODE_CONTROLLER: proc})
     text = Path(log).read_text()
     assert codes[params.NODE_CONTROLLER] == 0, text
     # Both sides find an incompatible endpoint at discovery, before the match: by now.

@@ -15,12 +15,6 @@ import threading
 
 import numpy as np
 
-LOOP_CLOSED_MARK = 'loop closed: first command other than the safe voltage'
-"""Logged once by ``stage_bridge`` at the first accepted command that is not the safe voltage
-(the controller answers with the safe voltage until every input of it arrived)."""
-END_OF_RUN_MARK = 'end of run:'
-"""Start of the line ``stage_bridge`` logs when its ``duration`` has elapsed."""
-
 
 class DeadlineClock:
     """

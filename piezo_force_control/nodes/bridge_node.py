@@ -9,9 +9,11 @@ periods before, the last one held when it has not come (counted: ``commands_miss
 out-of-order, late and non-finite commands are ignored, and without a fresh one within
 ``command_timeout`` the safe voltage applies. The safe voltage is also commanded on start, on
 a device error and on SIGINT/SIGTERM. ``/diagnostics`` reports the achieved rate, missed
-deadlines, latency (receipt time minus command stamp, p50/p99/max), device errors and
-counters. ``realtime_priority``, ``lock_memory`` and ``gc_freeze`` apply to its process (the
-loop thread included) once it is built (:func:`piezo_force_control.nodes.common.start_realtime`).
+deadlines, latency (receipt time minus command stamp, p50/p99/max), device errors,
+counters and ``loop_closed`` (``true`` from the first accepted command other than the safe
+voltage on, reported at once; ``bringup --stage`` starts its clock there).
+``realtime_priority``, ``lock_memory`` and ``gc_freeze`` apply to its process (the loop thread
+included) once it is built (:func:`piezo_force_control.nodes.common.start_realtime`).
 
 Exit codes: 0 (signal or ``duration``), 2 (bad parameters or a configuration the device
 contradicts), 3 (device unreachable at start), 4 (connection lost, reconnection failed).
@@ -33,8 +35,7 @@ from piezo_force_control import params
 from piezo_force_control.hardware.bridge import StageBridge
 from piezo_force_control.hardware.driver import (ConnectError, ConnectionLost, DriverError,
                                                  make_driver, Sample)
-from piezo_force_control.hardware.loop import (DeadlineClock, END_OF_RUN_MARK, LatencyStats,
-                                               LOOP_CLOSED_MARK)
+from piezo_force_control.hardware.loop import DeadlineClock, LatencyStats
 from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERIOD,
                                               DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
@@ -123,7 +124,8 @@ class StageBridgeNode(Node):
             self.latency.add(received - stamp)
             if not self._loop_closed and msg.vector.x != self.values['safe_voltage']:
                 self._loop_closed = True
-                self.get_logger().info(LOOP_CLOSED_MARK)
+                self.get_logger().info('loop closed: first command other than the safe voltage')
+                self._report()
 
     def _publish(self, sample: Sample) -> None:
         stamp = _stamp(sample.time)
@@ -180,7 +182,7 @@ class StageBridgeNode(Node):
                     self._finish(1)
                 return
             if duration and now - self.clock.start >= duration:
-                self.get_logger().info(f'{END_OF_RUN_MARK} duration {duration:g} s reached')
+                self.get_logger().info(f'end of run: duration {duration:g} s reached')
                 if self._last_stamp is not None:  # the silence that follows is the end
                     self._end.publish(self._last_stamp)
                 self._finish(0)
@@ -208,7 +210,8 @@ class StageBridgeNode(Node):
                   'missed_deadlines': str(self.clock.missed),
                   'latency_p50_ms': f'{p50 * 1e3:.3f}', 'latency_p99_ms': f'{p99 * 1e3:.3f}',
                   'latency_max_ms': f'{top * 1e3:.3f}',
-                  'last_error': bridge.last_error}
+                  'last_error': bridge.last_error,
+                  'loop_closed': str(self._loop_closed).lower()}
         counts = {**bridge.counters, **bridge.driver.counters(),
                   **{f'commands_{k}': v for k, v in bridge.gate.counters.items()}}
         values.update({k: str(v) for k, v in counts.items()})

@@ -9,18 +9,19 @@ time behind a GCS server on a free loopback port, which its ready line names),
 ``host``/``port``). A stage runs in real time: ``config/realtime.yaml`` is loaded after the
 scenario's files, before the extra ones. The bridge waits until the nodes subscribed.
 
-The run's clock starts when the bridge logs that it accepted the first command other than
-the safe voltage (the controller controls: every input of it arrived); after ``duration`` s
-of wall time ``bringup`` ends the run: the bridge is stopped first (it commands the safe
-voltage), then the observer, the controller and the emulator, the recorder last. Faults
-the controller latched before the end fail the run, as with the simulator.
+The run's clock starts when the bridge reports on ``/diagnostics`` that the loop closed
+(``loop_closed``: it accepted the first command other than the safe voltage; the controller
+controls, every input of it arrived), as ``bringup``'s node
+(:class:`piezo_sim.bringup.monitor.RunMonitor`) hears it; after ``duration`` s of wall time
+``bringup`` ends the run: the bridge is stopped first (it commands the safe voltage), then the
+observer, the controller and the emulator, the recorder last. Faults the controller reported
+latched before the end fail the run, as with the simulator.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
-import math
 import os
 from pathlib import Path
 import re
@@ -30,20 +31,21 @@ import tempfile
 import time
 
 from piezo_force_control import params
-from piezo_force_control.hardware.loop import LOOP_CLOSED_MARK
-from piezo_sim.bringup import cli as bringup, launch_plan
+from piezo_sim.bringup import launch_plan
+from piezo_sim.bringup.monitor import RunMonitor
+from piezo_sim.bringup.processes import (die_with_parent, process_command, signals_deferred,
+                                         start_node, Stop, stop, typed_overrides)
+from piezo_sim.bringup.run_result import Result
 
 EMULATOR = launch_plan.EMULATOR
 _READY = re.compile(r'stage_emulator ready: gcs (\S+):(\d+)')
 
 
-def _wait_for_line(path: Path, pattern: re.Pattern[str] | str, proc: subprocess.Popen,
-                   timeout: float) -> re.Match[str] | None:
-    """Return the first match of ``pattern`` in the log at ``path``; None on exit/timeout."""
-    pattern = re.compile(re.escape(pattern)) if isinstance(pattern, str) else pattern
+def _wait_for_ready(path: Path, proc: subprocess.Popen, timeout: float) -> re.Match[str] | None:
+    """Return the emulator's ready line (its GCS address) in its output; None on exit/timeout."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        match = pattern.search(path.read_text(encoding='utf-8', errors='replace'))
+        match = _READY.search(path.read_text(encoding='utf-8', errors='replace'))
         if match is not None or proc.poll() is not None:
             return match
         time.sleep(0.02)
@@ -56,7 +58,7 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
               run_timeout: float | None = None, progress: bool = False,
               overrides: dict[str, Sequence[str]] | None = None, expect_fault: bool = False,
               host: str | None = None, port: int | None = None,
-              emulator_args: Sequence[str] = ()) -> bringup.Result:
+              emulator_args: Sequence[str] = ()) -> Result:
     """
     Run the loop on ``stage`` (``emulator`` or ``pi_gcs``) once; see the module docstring.
 
@@ -80,10 +82,11 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
         Extra ``stage_emulator`` arguments, e.g. ``--fault=error@0.5:10``.
 
     """
-    if stage not in bringup.STAGES[1:]:
-        raise ValueError(f'stage = {stage!r} must be one of {", ".join(bringup.STAGES[1:])}')
+    stages = launch_plan.STAGES[1:]
+    if stage not in stages:
+        raise ValueError(f'stage = {stage!r} must be one of {", ".join(stages)}')
     temporary = None
-    if log_dir is None:  # the bridge's and the controller's logs drive the run
+    if log_dir is None:  # the emulator's output names its port
         temporary = tempfile.TemporaryDirectory(prefix='bringup-stage-')
         log_dir = temporary.name
     logs_path = Path(log_dir)
@@ -92,31 +95,30 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
     processes = {p.name: p for p in launch_plan.plan(
         scenario, mode, 0.0, stage=stage, bag=bag, extra_files=extra_files, host=host,
         port=port, emulator_args=emulator_args,
-        overrides=bringup.typed_overrides(overrides or {}))}
+        overrides=typed_overrides(overrides or {}))}
     controller = processes[params.NODE_CONTROLLER]
     files = list(controller.files)
-    result = bringup.Result(expect_fault=expect_fault)
+    result = Result(expect_fault=expect_fault)
     procs: dict[str, subprocess.Popen] = {}
+    monitor: RunMonitor | None = None
     outs = []
-    ended = math.inf
     closed = None  # monotonic time (s) at which the loop closed
     start = time.monotonic()
 
     def launch(process: launch_plan.Process) -> subprocess.Popen:
         out = open(logs_path / f'{process.name}.log', 'w', encoding='utf-8')
         outs.append(out)
-        command = bringup.process_command(process)
+        command = process_command(process)
         env = dict(os.environ, PYTHONUNBUFFERED='1')
-        procs[process.name] = (bringup.start_node(command, out, env) if process.ros else
+        procs[process.name] = (start_node(command, out, env) if process.ros else
                                subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT,
-                                                env=env, preexec_fn=bringup._die_with_parent))
+                                                env=env, preexec_fn=die_with_parent))
         return procs[process.name]
 
     try:
         if stage == 'emulator':
             emulator = launch(processes.pop(EMULATOR))
-            ready = _wait_for_line(logs_path / f'{EMULATOR}.log', _READY, emulator,
-                                   startup_timeout)
+            ready = _wait_for_ready(logs_path / f'{EMULATOR}.log', emulator, startup_timeout)
             if ready is None:
                 raise _Failed(f'{EMULATOR} did not get ready within {startup_timeout:g} s '
                               f'(exit code {emulator.poll()})')
@@ -125,12 +127,15 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
                 **bridge.parameters, 'host': ready.group(1), 'port': int(ready.group(2))})
         for process in processes.values():
             launch(process)
+        monitor = RunMonitor()  # after the forks (RunMonitor)
         bridge = procs[params.NODE_BRIDGE]
-        bridge_log = logs_path / f'{params.NODE_BRIDGE}.log'
-        if _wait_for_line(bridge_log, LOOP_CLOSED_MARK, bridge, startup_timeout) is None:
-            raise _Failed(f'the loop did not close within {startup_timeout:g} s'
-                          if bridge.poll() is None else
-                          f'{params.NODE_BRIDGE} exited with {bridge.returncode}')
+        deadline = time.monotonic() + startup_timeout
+        while not monitor.record.loop_closed:
+            if bridge.poll() is not None:
+                raise _Failed(f'{params.NODE_BRIDGE} exited with {bridge.returncode}')
+            if time.monotonic() > deadline:
+                raise _Failed(f'the loop did not close within {startup_timeout:g} s')
+            time.sleep(0.02)
         closed = time.monotonic()
         while time.monotonic() - closed < duration:
             time.sleep(0.02)
@@ -139,29 +144,28 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
                 raise _Failed(f'process(es) died: {dead}')
             if run_timeout is not None and time.monotonic() - start > run_timeout:
                 raise _Failed(f'run did not finish within {run_timeout:g} s')
-        ended = time.time()
+        monitor.end()
         result.sim_time = float(duration)
         if progress:
-            label = bringup.resolved_mode(files, controller.parameters)
+            label = launch_plan.resolved_mode(files, controller.parameters)
             print(f'  {stage} {scenario} / {label}: {duration:g} s closed loop in '
                   f'{time.monotonic() - start:.1f} s', file=sys.stderr)
     except _Failed as failed:
         result.error = str(failed)
-    except bringup.Stop as stopped:
-        ended = time.time()
+    except Stop as stopped:
+        if monitor is not None:
+            monitor.end()
         result.stopped = str(stopped)
         if closed is not None:
             result.sim_time = time.monotonic() - closed
     finally:
         result.wall_time = time.monotonic() - start
-        with bringup._signals_deferred():
+        with signals_deferred():
             result.returncodes = _stop(procs)
+            if monitor is not None:
+                result.faults = list(monitor.close().faults)
         for out in outs:
             out.close()
-    log = logs_path / f'{params.NODE_CONTROLLER}.log'
-    if log.is_file():
-        result.faults = bringup.latched_faults(log.read_text(encoding='utf-8',
-                                                             errors='replace'), ended)
     if temporary is not None:
         temporary.cleanup()
     return result
@@ -175,6 +179,6 @@ def _stop(procs: dict[str, subprocess.Popen]) -> dict[str, int | None]:
     """Stop the bridge first (safe voltage), then the nodes and the emulator, the recorder last."""
     codes = {}
     first = {n: p for n, p in procs.items() if n == params.NODE_BRIDGE}
-    codes.update(bringup.stop(first))
-    codes.update(bringup.stop({n: p for n, p in procs.items() if n not in first}))
+    codes.update(stop(first))
+    codes.update(stop({n: p for n, p in procs.items() if n not in first}))
     return codes

@@ -26,6 +26,12 @@ reports on ``recorder/recorded_time`` that it is at most ``recorder_window`` ste
 and stops; with ``exit_at_end`` it then leaves (with ``wait_for_recorder`` once the recorder
 has every sample).
 
+``/diagnostics`` carries the run's state, status ``plant_sim: run`` (level OK): ``state``
+(``running``, ``ended`` at ``end_time``, ``stopped`` when it leaves before), ``sim_time_s``
+(the sim time reached, s) and ``steps``; reported when the run starts, when it reaches
+``end_time`` and when the node leaves (also on SIGINT), not periodically. ``bringup`` takes
+the sim time a run reached from it.
+
 Real time (``lockstep: false``): once connected as above (with ``wait_for_recorder``, once the
 recorder is ready), a wall-clock timer at ``control_rate`` ticks the stage, which moves for
 the whole periods since the last tick with the voltage held (one, or more when a tick comes
@@ -58,11 +64,13 @@ from piezo_force_control.hardware.loop import LatencyStats
 from piezo_force_control.loop.delayed_command import command_gate
 from piezo_force_control.loop.protocol import CommandGate, Decision
 from piezo_force_control.messages import cdr, topics
-from piezo_force_control.nodes.common import (ParameterBinding, qos, realtime_options, spin_node,
+from piezo_force_control.nodes.common import (diagnostic_array, diagnostics_publisher,
+                                              ParameterBinding, qos, realtime_options, spin_node,
                                               stop_spin)
+from piezo_force_control.supervision.safety import Level
 from piezo_sim.plant import topics as sim_topics
 from piezo_sim.plant.simulator import (config_from_params, periods_between, PiezoPlant,
-                                       PlantSample, RUN_TIME_MARK)
+                                       PlantSample)
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -102,6 +110,7 @@ class PlantNode(Node):
         self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK.name, qos(topics.CLOCK))
         self._end_pub = self.create_publisher(TimeMsg, topics.END_OF_RUN.name,
                                               qos(topics.END_OF_RUN))
+        self._diagnostics = diagnostics_publisher(self)
         self._pubs = {topic.name: self.create_publisher(
             JointState if topic.type.startswith('sensor_msgs') else WrenchStamped,
             topic.name, qos(topic))
@@ -182,6 +191,7 @@ class PlantNode(Node):
             if self._ready():
                 self._started = True
                 self.get_logger().info('all nodes connected: lockstep starts')
+                self._report_run('running')
                 self._advance()
             elif 0.0 < self.parameters.values['startup_timeout'] < time.monotonic() - self._born:
                 self.get_logger().error('the other nodes did not connect within '
@@ -251,6 +261,7 @@ class PlantNode(Node):
             self._ended_at = time.monotonic()
             if self._sent_stamp >= 0:  # the controller's watchdog: the silence is the end
                 self._end_pub.publish(_stamp(self._sent_stamp))
+            self._report_run('ended')
             if self.lockstep:
                 self.get_logger().info(f'end_time {values["end_time"]:g} s reached after '
                                        f'{self.plant.steps} steps')
@@ -272,10 +283,20 @@ class PlantNode(Node):
         self._finished = self._leaving = True
         stop_spin()
 
+    def _report_run(self, state: str) -> None:
+        """Publish the run's state and the sim time reached (``plant_sim: run``)."""
+        self._diagnostics.publish(diagnostic_array(
+            self, Level.OK, 'run', state,
+            {'state': state, 'sim_time_s': f'{self._time_ns() * 1e-9:.9f}',
+             'steps': str(self.plant.steps)}))
+
     def destroy_node(self) -> None:
-        """Say how far the run got (on stderr: the context may be gone), destroy the node."""
-        print(f'[{self.get_name()}] {RUN_TIME_MARK} {self._time_ns() * 1e-9:.6f} s of sim '
+        """Say how far the run got (on stderr, and on ``/diagnostics``), destroy the node."""
+        print(f'[{self.get_name()}] stopped at {self._time_ns() * 1e-9:.6f} s of sim '
               f'time, {self.plant.steps} steps', file=sys.stderr, flush=True)
+        if self.context.ok():
+            self._report_run('ended' if self._end_reached() else 'stopped')
+            self._diagnostics.wait_for_all_acked(Duration(seconds=1.0))  # bringup's included
         self._end_pub.wait_for_all_acked(Duration(seconds=1.0))  # end_of_run reached them
         super().destroy_node()
 
@@ -308,6 +329,7 @@ class PlantNode(Node):
                 self.plant.step(self._decision.voltage)
         else:
             self._start_ns = self._system.now().nanoseconds
+            self._report_run('running')
         self._started = True
         if self._end_reached():
             self._end()

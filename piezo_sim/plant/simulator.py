@@ -246,9 +246,6 @@ def _discretise(mass: float, damping: float, stiffness: float, h: float) -> tupl
             float(e[0, 2]), float(e[1, 2]))
 
 
-RUN_TIME_MARK = 'stopped at'
-"""``plant_sim`` prints ``[plant_sim] stopped at T s of sim time, N steps`` when it exits."""
-
 MAX_CATCH_UP = 1000
 """Most periods a real-time tick integrates at once (after a stall of the process)."""
 

@@ -43,6 +43,7 @@ from piezo_force_control.evaluation.cli import evaluate
 from piezo_force_control.laws.chain import MODES
 from piezo_force_control.resources import config_path
 from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup.launch_plan import resolved_mode
 from piezo_sim.offline.paper_scenarios import PAPER_MODES, run_all
 from piezo_sim.offline.runner import ideal_sensors, SCENARIOS
 from piezo_sim.studies import rate_sweep, sensitivity
@@ -179,7 +180,7 @@ def emulator_leg(out: Path, seconds: float = EMULATOR_SECONDS) -> tuple[list[str
     from piezo_sim.offline.runner import params_files
     from piezo_sim.reports.stage_figures import closed_loop_figures, KEEP_UP_HELD, KEEP_UP_RATE
     files = params_files('nominal', [str(config_path('realtime.yaml'))])
-    default = bringup.resolved_mode(files)
+    default = resolved_mode(files)
     rate = params.load_params(params.NODE_BRIDGE, files)['control_rate']
     safe = params.load_params(params.NODE_BRIDGE, files)['safe_voltage']
     setpoint = params.load_params(params.NODE_CONTROLLER, files)['force_setpoint']

@@ -1,0 +1,99 @@
+"""
+``bringup``'s own node: it listens to ``/diagnostics`` and ``end_of_run`` during a run.
+
+The node ``bringup`` runs in ``bringup``'s process, in a context of its own, its executor in a
+thread; it feeds every status it hears to a
+:class:`piezo_sim.bringup.run_result.RunRecord` (faults, the plant's sim time, loop closed),
+and ``end_of_run`` (the stage ended the run) ends the record. ``bringup`` creates it after it
+has started the node processes: ``rclpy`` starts threads, and a process with threads must not
+fork (the nodes start through ``preexec_fn``); a fault latched before the monitor heard the
+controller is still seen, since the controller repeats its state every
+:data:`~piezo_force_control.nodes.common.DIAGNOSTICS_PERIOD` while latched. rclpy's signal
+handlers are not installed: SIGINT and SIGTERM stay ``bringup``'s
+(:class:`piezo_sim.bringup.processes.stop_on_signals`).
+"""
+
+from __future__ import annotations
+
+import threading
+
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray
+from piezo_force_control.messages import topics
+from piezo_force_control.nodes.common import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, qos
+from piezo_sim.bringup.run_result import RunRecord
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
+
+NODE_NAME = 'bringup'
+
+QUEUE = 100
+"""Depth of the ``/diagnostics`` subscription: the statuses of every node while they stop."""
+
+
+class RunMonitor:
+    """
+    The ``bringup`` node, spinning in a thread until :meth:`close`; its findings in ``record``.
+
+    :meth:`close` first takes what has arrived (the plant's last report, sent before it
+    exited), then destroys the node and shuts its context down.
+    """
+
+    def __init__(self) -> None:
+        self.record = RunRecord()
+        self._received = 0
+        self._closing = False
+        self.context = Context()
+        rclpy.init(args=[], context=self.context,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            self.node = Node(NODE_NAME, context=self.context, start_parameter_services=False)
+            self.node.create_subscription(
+                DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
+                QoSProfile(history=DIAGNOSTICS_QOS.history, depth=QUEUE,
+                           reliability=DIAGNOSTICS_QOS.reliability,
+                           durability=DIAGNOSTICS_QOS.durability))
+            self.node.create_subscription(TimeMsg, topics.END_OF_RUN.name, self._on_end_of_run,
+                                          qos(topics.END_OF_RUN))
+            self.executor = SingleThreadedExecutor(context=self.context)
+            self.executor.add_node(self.node)
+        except BaseException:
+            self.context.try_shutdown()
+            raise
+        self._thread = threading.Thread(target=self._spin, name='bringup-monitor', daemon=True)
+        self._thread.start()
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        self._received += 1
+        for status in msg.status:
+            self.record.on_status(status.name, {pair.key: pair.value for pair in status.values})
+
+    def _on_end_of_run(self, msg: TimeMsg) -> None:
+        self._received += 1
+        self.record.end()
+
+    def _spin(self) -> None:
+        while not self._closing and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+        while self.context.ok():  # what has arrived: until a wait brings nothing more
+            received = self._received
+            self.executor.spin_once(timeout_sec=0.05)
+            if self._received == received:
+                break
+
+    def end(self) -> None:
+        """End the run here (``bringup`` ends it): later faults are not the run's."""
+        self.record.end()
+
+    def close(self) -> RunRecord:
+        """Take what has arrived, stop the thread, destroy the node; return the record."""
+        self._closing = True
+        self._thread.join()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+        return self.record
