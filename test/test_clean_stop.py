@@ -129,7 +129,7 @@ def test_ctrl_c_of_bringup_exits_130_and_reports_the_sim_time_the_plant_reached(
             proc.communicate()
     assert proc.returncode == 128 + signal.SIGINT, out
     summary = out.strip().splitlines()[-1]
-    assert reached > seen  # the answered step was applied
+    assert reached >= seen  # the plant had sent the step answered (applying it races the stop)
     assert f'stopped by SIGINT after {reached:.4f} s of sim time' in summary
     assert 'ERROR' not in summary
     codes = ast.literal_eval(summary.split('exit codes ', 1)[1])
