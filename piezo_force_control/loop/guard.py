@@ -30,8 +30,6 @@ SAMPLE = frozenset(SAMPLE_PARTS)
 FORCE = frozenset(('force',))
 ESTIMATE = 'disturbance'
 """The observer's input as the safety layer names it."""
-FAULT_MARK = 'fault latched: '
-"""Start of the log line of a latching fault."""
 
 
 class InputGuard:
@@ -102,5 +100,5 @@ class InputGuard:
 
     def latched_text(self) -> str:
         """Return the text that reports the latched fault."""
-        return (f'{FAULT_MARK}{self.safety.reason}; commanding safe_voltage '
+        return (f'fault latched: {self.safety.reason}; commanding safe_voltage '
                 f'{self.safety.config.safe_voltage:g} V until reset_fault')
