@@ -24,27 +24,16 @@ CORE = {
 """Each part of the ROS-free core (a subpackage or a module of the control side) and the
 other parts it may import: only those below it in the picture of docs/architecture.md."""
 
-KNOWN_EXCEPTIONS = {
-    ('piezo_force_control.laws.chain', 'piezo_force_control.supervision.slew'),
-}
-"""(importer, imported) pairs that break :data:`CORE` today: ``ForceController`` (laws/chain.py)
-applies the slew limit of supervision/slew.py. Listed here and in docs/architecture.md until
-the code moves; :func:`test_each_known_exception_still_exists` makes the list shrink then."""
-
 ROS_ADAPTERS = ('piezo_force_control/nodes/', 'piezo_force_control/recording/executor.py',
-                'piezo_sim/plant/node.py')
+                'piezo_sim/plant/node.py', 'piezo_sim/bringup/monitor.py')
 """The only files (or folders) that may import rclpy or a ROS message package."""
 
-NODE_USERS = ('piezo_force_control/nodes/', 'piezo_sim/plant/node.py')
+NODE_USERS = ('piezo_force_control/nodes/', 'piezo_sim/plant/node.py',
+              'piezo_sim/bringup/monitor.py')
 """The only files that may import ``piezo_force_control.nodes`` (its rclpy helpers)."""
 
 MAX_MODULES = 12
 """Most modules (``.py`` files other than ``__init__.py``) one package folder may hold."""
-
-KNOWN_CROWDED = {'piezo_force_control/loop'}
-"""Folders above :data:`MAX_MODULES` today (loop/: 13 since the ControlLoop split), listed here
-and in docs/architecture.md until they are split; the test fails once one is back under."""
-
 
 def _name(path: Path) -> str:
     parts = list(path.relative_to(ROOT).with_suffix('').parts)
@@ -130,12 +119,7 @@ def test_only_the_adapters_import_ros():
 
 
 def test_the_core_imports_only_the_layers_below_it():
-    assert sorted(_core_breaches() - KNOWN_EXCEPTIONS) == []
-
-
-def test_each_known_exception_still_exists():
-    assert sorted(KNOWN_EXCEPTIONS - _core_breaches()) == [], (
-        'an exception is gone: drop it here and in docs/architecture.md')
+    assert sorted(_core_breaches()) == []
 
 
 def test_the_control_side_never_imports_the_simulator():
@@ -161,9 +145,4 @@ def _crowded() -> dict[str, int]:
 
 
 def test_no_package_folder_holds_more_than_twelve_modules():
-    assert sorted(set(_crowded()) - KNOWN_CROWDED) == []
-
-
-def test_each_crowded_folder_is_still_crowded():
-    assert sorted(KNOWN_CROWDED - set(_crowded())) == [], (
-        'a folder is back under the limit: drop it here and in docs/architecture.md')
+    assert _crowded() == {}

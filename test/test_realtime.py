@@ -1,5 +1,5 @@
 """
-Real-time scheduling of the loop's nodes (``piezo_force_control/loop/realtime.py``).
+Real-time scheduling of the loop's nodes (``piezo_force_control/scheduling.py``).
 
 The OS calls are injected where a refusal is the case under test (this machine runs the tests
 as root, where they succeed); the node tests start real processes with the options and wait

@@ -22,10 +22,10 @@ from piezo_force_control.laws.discrete_law import DiscreteRobustController
 from piezo_force_control.laws.impedance import (ForceLaw, ImpedanceLaw, PIForceController,
                                                 RobustImpedanceController)
 from piezo_force_control.laws.registry import MODES  # noqa: F401 (re-exported)
+from piezo_force_control.laws.slew import SlewLimiter
 from piezo_force_control.laws.sliding import sat  # noqa: F401 (re-exported for callers)
 from piezo_force_control.laws.two_dof import TwoDofController
 from piezo_force_control.model import ActuatorModel, Measurement
-from piezo_force_control.supervision.slew import SlewLimiter
 
 
 @dataclass(frozen=True)

@@ -305,7 +305,7 @@ def make_executor() -> Executor:
 
 def realtime_options(node: Node, values: dict[str, Any], real_time: bool) -> realtime.Options:
     """
-    Return the :class:`piezo_force_control.loop.realtime.Options` a node's parameters ask for.
+    Return the :class:`piezo_force_control.scheduling.Options` a node's parameters ask for.
 
     ``real_time`` False (lockstep) returns no options, with a warning if any was set:
     lockstep keeps the processes busy as fast as the round trips go, and ``SCHED_FIFO``

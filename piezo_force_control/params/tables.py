@@ -57,7 +57,7 @@ SHARED: tuple[ParamSpec, ...] = (
 
 
 REALTIME: tuple[ParamSpec, ...] = (
-    # Scheduling of the real-time loop processes (piezo_force_control/loop/realtime.py): plant_sim,
+    # Scheduling of the real-time loop processes (piezo_force_control/scheduling.py): plant_sim,
     # stage_bridge, disturbance_observer and force_controller; applied once after start-up.
     _p('realtime_priority', 0, '', 'SCHED_FIFO priority (1-99) of every thread of the node\'s '
        'process in real time (lockstep false; stage_bridge always), as ros2_control\'s '

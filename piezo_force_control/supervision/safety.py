@@ -13,7 +13,7 @@ decision logic; the node only feeds it values and times:
 * :class:`Watchdog` keeps, for each watched input, when its newest new finite value arrived:
   an input is stale when no new value of it has arrived for longer than the timeout (the rule,
   with the timeout of each mode, is in its docstring).
-* :class:`~piezo_force_control.supervision.slew.SlewLimiter` (re-exported here) bounds the
+* :class:`~piezo_force_control.laws.slew.SlewLimiter` (re-exported here) bounds the
   voltage change per period (``slew_rate``, V/s; 0 = off).
 * :func:`summarize` turns the state into the OK / WARN / ERROR line of ``/diagnostics``.
 
@@ -30,7 +30,7 @@ import enum
 import math
 from typing import Any
 
-from piezo_force_control.supervision.slew import SlewLimiter  # noqa: F401 (re-exported)
+from piezo_force_control.laws.slew import SlewLimiter  # noqa: F401 (re-exported)
 
 
 class Level(enum.IntEnum):

@@ -57,8 +57,8 @@ class realtime_guard:
     """
     While a run with ``SCHED_FIFO`` nodes goes on: a guard process over this process's children.
 
-    ``python -m piezo_force_control.loop.realtime``
-    (:class:`piezo_force_control.loop.realtime.Guard`) at a priority one above the loop's puts a
+    ``python -m piezo_force_control.scheduling``
+    (:class:`piezo_force_control.scheduling.Guard`) at a priority one above the loop's puts a
     child that holds a core back under ``SCHED_OTHER``; its lines go to
     ``<log_dir>/realtime_guard.log`` (or stderr). Nothing is started for priority 0.
     """
@@ -76,7 +76,7 @@ class realtime_guard:
                 self._out = open(Path(self.log_dir) / 'realtime_guard.log', 'w',
                                  encoding='utf-8')
             self._proc = subprocess.Popen(
-                [sys.executable, '-m', 'piezo_force_control.loop.realtime',
+                [sys.executable, '-m', 'piezo_force_control.scheduling',
                  str(min(99, self.priority + 1)), str(os.getpid())],
                 stdout=self._out, stderr=subprocess.STDOUT if self._out else None,
                 preexec_fn=die_with_parent)

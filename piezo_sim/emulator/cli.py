@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _realtime(values: dict, args: argparse.Namespace) -> None:
-    """Apply the real-time options (:mod:`piezo_force_control.loop.realtime`); print them."""
+    """Apply the real-time options (:mod:`piezo_force_control.scheduling`); print them."""
     from piezo_force_control.loop import realtime
     priority = values['realtime_priority'] if args.realtime_priority is None else (
         args.realtime_priority)

@@ -308,7 +308,7 @@ def children(parent: int) -> list[int]:
 
 def guard_main(argv: list[str] | None = None) -> int:
     """
-    ``python -m piezo_force_control.loop.realtime PRIORITY PARENT``: guard PARENT's children.
+    ``python -m piezo_force_control.scheduling PRIORITY PARENT``: guard PARENT's children.
 
     Runs a :class:`Guard` under ``SCHED_FIFO`` ``PRIORITY`` (above the loop's, so that a
     spinning loop thread cannot starve it) over the child processes of ``PARENT`` (``bringup``)
