@@ -35,6 +35,7 @@ NODE_USERS = ('piezo_force_control/nodes/', 'piezo_sim/plant/node.py',
 MAX_MODULES = 12
 """Most modules (``.py`` files other than ``__init__.py``) one package folder may hold."""
 
+
 def _name(path: Path) -> str:
     parts = list(path.relative_to(ROOT).with_suffix('').parts)
     return '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)

@@ -1,5 +1,5 @@
 """
-Real-time scheduling of the loop's nodes (``piezo_force_control/scheduling.py``).
+Real-time scheduling of the loop's nodes (``piezo_force_control/guard_scheduling.py``).
 
 The OS calls are injected where a refusal is the case under test (this machine runs the tests
 as root, where they succeed); the node tests start real processes with the options and wait
@@ -12,8 +12,9 @@ import os
 import subprocess
 
 from piezo_force_control import params
-from piezo_force_control.loop import realtime
-from piezo_sim.bringup import cli as bringup, processes, scheduling
+from piezo_force_control import scheduling
+from piezo_sim.bringup import cli as bringup, processes
+from piezo_sim.bringup import scheduling as guard_scheduling
 from piezo_sim.offline.runner import ideal_sensors, params_files
 import pytest
 
@@ -29,8 +30,8 @@ def _refusing(code=errno.EPERM):
 
 def test_a_refused_fifo_policy_is_a_warning_naming_eperm_and_changes_nothing():
     setter, calls = _refusing()
-    report = realtime.apply(realtime.Options(priority=10), threads=[11, 12],
-                            sched_setscheduler=setter)
+    report = scheduling.apply(scheduling.Options(priority=10), threads=[11, 12],
+                              sched_setscheduler=setter)
     assert report.policy == 'default' and report.threads == 0
     assert len(report.warnings) == 1
     warning = report.warnings[0]
@@ -41,8 +42,8 @@ def test_a_refused_fifo_policy_is_a_warning_naming_eperm_and_changes_nothing():
 
 def test_an_accepted_policy_puts_every_listed_thread_under_fifo():
     calls = []
-    report = realtime.apply(realtime.Options(priority=7), threads=[3, 4, 5],
-                            sched_setscheduler=lambda tid, policy, param: calls.append(
+    report = scheduling.apply(scheduling.Options(priority=7), threads=[3, 4, 5],
+                              sched_setscheduler=lambda tid, policy, param: calls.append(
                                 (tid, policy, param.sched_priority)))
     assert calls == [(3, os.SCHED_FIFO, 7), (4, os.SCHED_FIFO, 7), (5, os.SCHED_FIFO, 7)]
     assert report.policy == 'SCHED_FIFO 7' and report.threads == 3 and not report.warnings
@@ -55,8 +56,8 @@ def test_a_refusal_after_some_threads_puts_those_back_under_the_default_policy()
         calls.append((tid, policy))
         if tid == 2 and policy == os.SCHED_FIFO:
             raise PermissionError(errno.EPERM, 'Operation not permitted')
-    report = realtime.apply(realtime.Options(priority=5), threads=[1, 2, 3],
-                            sched_setscheduler=setter)
+    report = scheduling.apply(scheduling.Options(priority=5), threads=[1, 2, 3],
+                              sched_setscheduler=setter)
     assert report.policy == 'default' and 'after 1 thread(s)' in report.warnings[0]
     assert calls == [(1, os.SCHED_FIFO), (2, os.SCHED_FIFO), (1, os.SCHED_OTHER)]
 
@@ -65,27 +66,27 @@ def test_a_thread_that_ended_meanwhile_is_skipped_not_a_refusal():
     def setter(tid, policy, param):
         if tid == 2:
             raise ProcessLookupError(errno.ESRCH, 'No such process')
-    report = realtime.apply(realtime.Options(priority=5), threads=[1, 2, 3],
-                            sched_setscheduler=setter)
+    report = scheduling.apply(scheduling.Options(priority=5), threads=[1, 2, 3],
+                              sched_setscheduler=setter)
     assert report.policy == 'SCHED_FIFO 5' and report.threads == 2 and not report.warnings
 
 
 def test_a_refused_memory_lock_is_a_warning_and_an_accepted_one_locks_on_fault():
     flags = []
-    refused = realtime.apply(realtime.Options(lock_memory=True),
-                             mlockall=lambda f: flags.append(f) or errno.ENOMEM)
+    refused = scheduling.apply(scheduling.Options(lock_memory=True),
+                               mlockall=lambda f: flags.append(f) or errno.ENOMEM)
     assert not refused.memory_locked
     assert 'ENOMEM' in refused.warnings[0] and 'RLIMIT_MEMLOCK' in refused.warnings[0]
-    locked = realtime.apply(realtime.Options(lock_memory=True), mlockall=lambda f: 0)
+    locked = scheduling.apply(scheduling.Options(lock_memory=True), mlockall=lambda f: 0)
     assert locked.memory_locked and not locked.warnings
-    assert flags == [realtime.MCL_CURRENT | realtime.MCL_FUTURE | realtime.MCL_ONFAULT]
+    assert flags == [scheduling.MCL_CURRENT | scheduling.MCL_FUTURE | scheduling.MCL_ONFAULT]
 
 
 def test_gc_freeze_moves_the_live_objects_to_the_permanent_generation():
     gc.unfreeze()
     assert gc.get_freeze_count() == 0
     try:
-        report = realtime.apply(realtime.Options(freeze_gc=True))
+        report = scheduling.apply(scheduling.Options(freeze_gc=True))
         assert report.gc_frozen > 0 and gc.get_freeze_count() > 0
         assert 'frozen' in report.summary()
     finally:
@@ -94,8 +95,8 @@ def test_gc_freeze_moves_the_live_objects_to_the_permanent_generation():
 
 def test_nothing_asked_does_nothing():
     setter, calls = _refusing()
-    report = realtime.apply(realtime.Options(), sched_setscheduler=setter,
-                            mlockall=lambda f: 1 / 0)
+    report = scheduling.apply(scheduling.Options(), sched_setscheduler=setter,
+                              mlockall=lambda f: 1 / 0)
     assert calls == [] and report.summary().startswith('scheduling default')
 
 
@@ -115,9 +116,9 @@ def test_every_loop_node_validates_realtime_priority(node):
 def test_the_guard_demotes_a_process_that_holds_a_core_and_only_that_one():
     used = {1: 0.0, 2: 0.0}
     demoted = []
-    guard = realtime.Guard(lambda: [1, 2], limit=0.85, window=1.0,
-                           cpu_seconds=lambda pid: used[pid],
-                           demote_process=lambda pid: demoted.append(pid) or 3)
+    guard = scheduling.Guard(lambda: [1, 2], limit=0.85, window=1.0,
+                             cpu_seconds=lambda pid: used[pid],
+                             demote_process=lambda pid: demoted.append(pid) or 3)
     events = []
     for step in range(1, 21):  # 2 s at 0.1 s: process 1 busy 95 %, process 2 at 60 %
         used[1] += 0.095
@@ -129,29 +130,29 @@ def test_the_guard_demotes_a_process_that_holds_a_core_and_only_that_one():
 
 def test_the_guard_waits_for_a_full_window_before_judging():
     used = {1: 0.0}
-    guard = realtime.Guard(lambda: [1], window=1.0, cpu_seconds=lambda pid: used[pid],
-                           demote_process=lambda pid: 1)
+    guard = scheduling.Guard(lambda: [1], window=1.0, cpu_seconds=lambda pid: used[pid],
+                             demote_process=lambda pid: 1)
     used[1] = 0.5  # a start-up burst: 0.5 s of CPU in the first 0.5 s
     assert guard.step(0.0) == [] and guard.step(0.5) == []
 
 
 def test_bringup_realtime_options_reach_every_loop_node():
-    overrides = scheduling.realtime_overrides(12, gc_freeze=True)
+    overrides = guard_scheduling.realtime_overrides(12, gc_freeze=True)
     assert overrides == {params.NODE_PLANT: ['realtime_priority:=12', 'gc_freeze:=true'],
                          params.NODE_BRIDGE: ['realtime_priority:=12', 'gc_freeze:=true'],
                          params.NODE_CONTROLLER: ['realtime_priority:=11', 'gc_freeze:=true'],
                          params.NODE_OBSERVER: ['realtime_priority:=10', 'gc_freeze:=true']}
-    assert scheduling.realtime_overrides(1)[params.NODE_OBSERVER] == ['realtime_priority:=1']
-    assert scheduling.realtime_overrides(lock_memory=True)[params.NODE_PLANT] == [
+    assert guard_scheduling.realtime_overrides(1)[params.NODE_OBSERVER] == ['realtime_priority:=1']
+    assert guard_scheduling.realtime_overrides(lock_memory=True)[params.NODE_PLANT] == [
         'lock_memory:=true']
-    assert scheduling.realtime_overrides() == {}
+    assert guard_scheduling.realtime_overrides() == {}
 
 
 def test_the_emulator_gets_the_plants_options():
-    overrides = scheduling.realtime_overrides(12, gc_freeze=True)
-    assert scheduling.emulator_args_for(overrides[params.NODE_PLANT]) == [
+    overrides = guard_scheduling.realtime_overrides(12, gc_freeze=True)
+    assert guard_scheduling.emulator_args_for(overrides[params.NODE_PLANT]) == [
         '--realtime-priority=12', '--gc-freeze']
-    assert scheduling.emulator_args_for([]) == []
+    assert guard_scheduling.emulator_args_for([]) == []
 
 
 def test_bringup_refuses_the_options_in_lockstep_and_a_bad_priority(capsys):

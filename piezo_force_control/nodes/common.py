@@ -11,7 +11,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from piezo_force_control import params
-from piezo_force_control.loop import realtime
+from piezo_force_control import scheduling
 from piezo_force_control.messages import topics
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -303,7 +303,7 @@ def make_executor() -> Executor:
     return SingleThreadedExecutor()
 
 
-def realtime_options(node: Node, values: dict[str, Any], real_time: bool) -> realtime.Options:
+def realtime_options(node: Node, values: dict[str, Any], real_time: bool) -> scheduling.Options:
     """
     Return the :class:`piezo_force_control.scheduling.Options` a node's parameters ask for.
 
@@ -312,15 +312,15 @@ def realtime_options(node: Node, values: dict[str, Any], real_time: bool) -> rea
     there would take the CPU from everything else on the machine. :func:`spin_node` applies
     what the node keeps in ``realtime_options`` once the node is built.
     """
-    options = realtime.options_from_params(values)
+    options = scheduling.options_from_params(values)
     if options.any and not real_time:
         node.get_logger().warning('realtime_priority, lock_memory and gc_freeze act in real '
                                   'time only (lockstep false): ignored in lockstep')
-        return realtime.Options()
+        return scheduling.Options()
     return options
 
 
-def start_realtime(nodes: Iterable[Node]) -> realtime.Report | None:
+def start_realtime(nodes: Iterable[Node]) -> scheduling.Report | None:
     """
     Apply the nodes' ``realtime_options`` to this process once; log what was done.
 
@@ -333,10 +333,10 @@ def start_realtime(nodes: Iterable[Node]) -> realtime.Report | None:
     asked = [o for o in asked if o is not None and o.any]
     if not asked:
         return None
-    options = realtime.Options(max(o.priority for o in asked),
-                               any(o.lock_memory for o in asked),
-                               any(o.freeze_gc for o in asked))
-    report = realtime.apply(options)
+    options = scheduling.Options(max(o.priority for o in asked),
+                                 any(o.lock_memory for o in asked),
+                                 any(o.freeze_gc for o in asked))
+    report = scheduling.apply(options)
     logger = nodes[0].get_logger()
     for warning in report.warnings:
         logger.warning(warning)

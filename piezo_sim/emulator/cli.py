@@ -118,17 +118,17 @@ def main(argv: list[str] | None = None) -> int:
 
 def _realtime(values: dict, args: argparse.Namespace) -> None:
     """Apply the real-time options (:mod:`piezo_force_control.scheduling`); print them."""
-    from piezo_force_control.loop import realtime
+    from piezo_force_control import scheduling
     priority = values['realtime_priority'] if args.realtime_priority is None else (
         args.realtime_priority)
-    if not 0 <= priority <= realtime.PRIORITY_MAX:
+    if not 0 <= priority <= scheduling.PRIORITY_MAX:
         print(f'stage_emulator: --realtime-priority {priority} must be in 0..99: ignored',
               file=sys.stderr, flush=True)
         priority = 0
-    options = realtime.Options(priority, values['lock_memory'],
-                               values['gc_freeze'] or args.gc_freeze)
+    options = scheduling.Options(priority, values['lock_memory'],
+                                 values['gc_freeze'] or args.gc_freeze)
     if options.any:
-        report = realtime.apply(options)
+        report = scheduling.apply(options)
         for warning in report.warnings:
             print(f'stage_emulator: {warning}', file=sys.stderr, flush=True)
         print(f'stage_emulator real time: {report.summary()}', flush=True)
