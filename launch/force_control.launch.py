@@ -8,10 +8,11 @@ Launch the stage (simulated or real), the disturbance observer and the force con
 The processes, their params files and parameters are
 :func:`piezo_sim.bringup.launch_plan.plan`'s, the list ``bringup`` starts too (``ros2 launch
 ... --show-args`` lists the arguments). How a run ends: with ``duration`` > 0 the stage
-process (``plant_sim``, or ``stage_bridge`` on a stage) leaves by itself after that much sim time (on a stage wall time), and its exit shuts
-the launch down: the other nodes get SIGINT, ``bag_recorder`` closes its bag, and ``ros2
-launch`` exits with 0 (1 when the stage process failed, e.g. exit code 3: the nodes did not
-connect). With ``duration:=0`` the run goes on until Ctrl-C.
+process (``plant_sim``, or ``stage_bridge`` on a stage) leaves by itself after that much sim
+time (on a stage wall time), and its exit shuts the launch down: the other nodes get SIGINT,
+``bag_recorder`` closes its bag, and ``ros2 launch`` exits with 0 (1 when the stage process
+failed, e.g. exit code 3: the nodes did not connect). With ``duration:=0`` the run goes on
+until Ctrl-C.
 """
 
 from launch import LaunchDescription
@@ -21,15 +22,15 @@ from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.substitutions import ExecutableInPackage
+from piezo_force_control.laws.registry import MODES
 from piezo_sim.bringup import launch_plan
 
 PACKAGE = 'piezo_force_control'
 
 ARGUMENTS = (
     ('scenario', 'nominal', 'Scenario: config/scenarios/<id>.yaml'),
-    ('mode', '', 'Control law: proposed, impedance, pi, adrc, proposed_discrete, '
-     'proposed_2dof (default: what the params files say: proposed; on a stage or in real '
-     "time config/realtime.yaml's)"),
+    ('mode', '', f'Control law: {", ".join(MODES)} (default: what the params files say: '
+     "proposed; on a stage or in real time config/realtime.yaml's)"),
     ('duration', '0.0', 'Sim time to run in s (on a stage wall time); 0: until stopped'),
     ('record', 'false', 'Also record a bag with bag_recorder'),
     ('bag_path', 'piezo_force_control_bag', 'Folder of the recorded bag (must not exist)'),

@@ -32,15 +32,44 @@ that the amplifier refused. The double integrator closed by the PD law on the cu
 with ZOH is stable for ``omega_c h < 1``
 (:func:`~piezo_force_control.laws.stability.adrc_controller_limit`); the bandwidths must be
 separated, ``omega_c < omega_o``. The setpoint is treated as piecewise
-constant (no setpoint profile or derivative feed-forward).
+constant (no setpoint profile or derivative feed-forward). Both bounds are :func:`check`, the
+law's parameter rows :data:`PARAMS`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import math
 from typing import Any
 
+from piezo_force_control.laws.stability import adrc_controller_limit
 from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.params.checks import below
+from piezo_force_control.params.spec import p as _p, ParameterError, ParamSpec
+
+PARAMS: tuple[ParamSpec, ...] = (
+    # Tuned values in config/adrc_tuned.yaml.
+    _p('adrc.controller_bandwidth', 2000.0, 'rad/s', 'ADRC baseline: force-loop bandwidth '
+       'omega_c; below adrc.observer_bandwidth and 1 / control period', low=0.0, low_open=True),
+    _p('adrc.observer_bandwidth', 10000.0, 'rad/s', 'ADRC baseline: extended-state-observer '
+       'bandwidth omega_o (discrete poles exp(-omega_o / control_rate))', low=0.0,
+       low_open=True, high=1.0e6),
+    _p('adrc.input_gain', 1.0e5, '1/s^2', 'ADRC baseline: input gain b0 of F_e\'\' = b0 T + f, '
+       'about k_e / (m + m_e)', low=0.0, low_open=True),
+)
+"""omega_c, omega_o (rad/s) and b0 (1/s^2) of :class:`ActiveDisturbanceRejectionController`."""
+
+
+def check(values: Mapping[str, Any], changed: frozenset[str]) -> None:
+    """Bandwidth separation and the discrete loop's bound ``omega_c / control_rate < 1``."""
+    rate = values['control_rate']
+    wc = values['adrc.controller_bandwidth']
+    limit = adrc_controller_limit(1.0 / rate)
+    below(values, changed, 'adrc.controller_bandwidth', 'adrc.observer_bandwidth', 'rad/s')
+    if not wc < limit:
+        raise ParameterError('adrc.controller_bandwidth', wc,
+                             f'the discrete ADRC loop diverges for omega_c * period >= 1, '
+                             f'omega_c >= {limit:g} rad/s at control_rate = {rate:g} Hz')
 
 
 def _positive(name: str, value: float) -> float:
@@ -90,6 +119,13 @@ class ActiveDisturbanceRejectionController:
         self._gains_key: tuple[float, float] | None = None
         self._gains = (0.0, 0.0, 0.0)
         self.reset()
+
+    @classmethod
+    def from_params(cls, model: ActuatorModel,
+                    values: Mapping[str, Any]) -> ActiveDisturbanceRejectionController:
+        """Build from the ``force_controller`` values (:data:`PARAMS`; model-free)."""
+        return cls(values['adrc.controller_bandwidth'], values['adrc.observer_bandwidth'],
+                   values['adrc.input_gain'])
 
     @property
     def gains(self) -> dict[str, Any]:

@@ -1,9 +1,10 @@
 """
 The force controller: the selected law, then hysteresis compensation, amplifier and slew limit.
 
-Every law (:mod:`.laws`, :mod:`.adrc`, :mod:`.discrete_law`, :mod:`.two_dof`; one per name of
-:data:`~piezo_force_control.laws.registry.MODES`) maps one sample to a control effort T (N) of the
-hysteresis-compensated plant ``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32).
+Every law (:mod:`.impedance`, :mod:`.adrc`, :mod:`.discrete_law`, :mod:`.two_dof`; one per
+name of :data:`~piezo_force_control.laws.registry.MODES`, built by its registry entry) maps one
+sample to a control effort T (N) of the hysteresis-compensated plant
+``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32).
 :class:`ForceController` chains the selected law with the hysteresis compensator
 ``v = H^-1(T / k)`` (paper eq. 31) and feeds the effort that was really applied (after the
 amplifier clamp) back for anti-windup. The law classes are re-exported here.
@@ -17,13 +18,14 @@ from typing import Any
 
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator
-from piezo_force_control.laws.adrc import ActiveDisturbanceRejectionController
+from piezo_force_control.laws import registry
+from piezo_force_control.laws.adrc import ActiveDisturbanceRejectionController  # noqa: F401
 from piezo_force_control.laws.discrete_law import DiscreteRobustController
-from piezo_force_control.laws.impedance import (ForceLaw, ImpedanceLaw, PIForceController,
-                                                RobustImpedanceController)
+from piezo_force_control.laws.impedance import (ForceLaw, ImpedanceLaw,  # noqa: F401
+                                                PIForceController, RobustImpedanceController)
 from piezo_force_control.laws.registry import MODES  # noqa: F401 (re-exported)
 from piezo_force_control.laws.sliding import sat  # noqa: F401 (re-exported for callers)
-from piezo_force_control.laws.two_dof import TwoDofController
+from piezo_force_control.laws.two_dof import TwoDofController  # noqa: F401 (re-exported)
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.supervision.slew import SlewLimiter
 
@@ -67,7 +69,7 @@ class ForceController:
     mode : str
         Initial mode.
     slew_rate : float
-        Largest voltage slope (V/s) of the command; 0 (default) switches the limit off.
+        Largest voltage slope (V/s) of the command; 0 switches the limit off.
 
     Notes
     -----
@@ -79,8 +81,7 @@ class ForceController:
     """
 
     def __init__(self, model: ActuatorModel, laws: dict[str, ForceLaw],
-                 compensator: HysteresisCompensator, mode: str = 'proposed',
-                 slew_rate: float = 0.0) -> None:
+                 compensator: HysteresisCompensator, mode: str, slew_rate: float) -> None:
         missing = set(MODES) - set(laws)
         if missing:
             raise ValueError(f'ForceController needs a law for every mode; missing {missing}')
@@ -93,25 +94,17 @@ class ForceController:
 
     @classmethod
     def from_params(cls, values: Mapping[str, Any]) -> ForceController:
-        """Build from the ``force_controller`` parameter set (see :mod:`.params`)."""
+        """
+        Build from the validated ``force_controller`` parameter set (see :mod:`.params`).
+
+        Every registered law (:mod:`.registry`) is built by its entry from the same model, so
+        a mode switch finds its law ready.
+        """
         model = ActuatorModel.from_params(values)
-        impedance = ImpedanceLaw(model, values['desired_mass'], values['desired_damping'])
         compensator = HysteresisCompensator(hysteresis_from_params(values),
                                             values['voltage_min'], values['voltage_max'])
-        laws: dict[str, ForceLaw] = {
-            'proposed': RobustImpedanceController(impedance, values['sliding_gain'],
-                                                  values['switching_gain'],
-                                                  values['boundary_layer']),
-            'impedance': impedance,
-            'pi': PIForceController(values['pi.proportional_gain'], values['pi.integral_gain'],
-                                    values['pi.antiwindup_gain']),
-            'adrc': ActiveDisturbanceRejectionController(values['adrc.controller_bandwidth'],
-                                                         values['adrc.observer_bandwidth'],
-                                                         values['adrc.input_gain']),
-            'proposed_discrete': DiscreteRobustController.from_params(values),
-        }
-        laws['proposed_2dof'] = TwoDofController.from_params(model, values)
-        return cls(model, laws, compensator, values['mode'], values.get('slew_rate', 0.0))
+        laws = {law.name: law.build(model, values) for law in registry.entries()}
+        return cls(model, laws, compensator, values['mode'], values['slew_rate'])
 
     def apply_params(self, values: Mapping[str, Any]) -> None:
         """

@@ -28,6 +28,9 @@ loop is deadbeat on the predicted velocity error and leaves the stage's own reso
 the periods after ``T_k`` (F_k, d_hat_k and S_k held): what the law would command if no new
 sample came. A real-time stage plays it when an answer is late (``plan_periods``,
 :mod:`~piezo_force_control.loop.delayed_command`).
+
+The law reads the paper law's rows (:data:`.impedance.PARAMS`, :data:`.sliding.PARAMS`) and
+``transport_delay``; :func:`check` is its sliding-rate bound.
 """
 
 from __future__ import annotations
@@ -37,9 +40,30 @@ from collections.abc import Callable, Mapping
 import math
 from typing import Any
 
+from piezo_force_control.laws import sliding
 from piezo_force_control.laws.sliding import robust_term, surface_for
+from piezo_force_control.laws.stability import discrete_sliding_limit
 from piezo_force_control.model import ActuatorModel, Measurement
 from piezo_force_control.zoh import EffortDelay, ZohDesign
+
+MODE = 'proposed_discrete'
+"""The ``mode`` value of this law (:mod:`.registry`)."""
+
+
+def check(values: Mapping[str, Any], changed: frozenset[str]) -> None:
+    """
+    Reject, while this law is the active one, a robust term its discrete loop makes diverge.
+
+    ``eta1 + eta2 / eps`` must stay below
+    :func:`~piezo_force_control.laws.stability.discrete_sliding_limit` at ``transport_delay``,
+    a bound below the paper form's.
+    """
+    if values['mode'] != MODE:
+        return
+    delay = values['transport_delay']
+    limit = discrete_sliding_limit(1.0 / values['control_rate'], delay)
+    sliding.check_rate(values, changed, limit,
+                       f'{limit:g} 1/s (discrete form, transport_delay {delay})')
 
 
 class DiscreteRobustController:
@@ -63,7 +87,7 @@ class DiscreteRobustController:
 
     def __init__(self, model: ActuatorModel, period: float, desired_mass: float,
                  desired_damping: float, sliding_gain: float, switching_gain: float,
-                 boundary_layer: float, transport_delay: int = 0) -> None:
+                 boundary_layer: float, transport_delay: int) -> None:
         self.model = model
         self.design = ZohDesign(model, period)
         self.desired_mass = self.desired_damping = math.nan
@@ -111,12 +135,12 @@ class DiscreteRobustController:
             self.model = model
 
     @classmethod
-    def from_params(cls, values: Mapping[str, Any]) -> DiscreteRobustController:
-        """Build from the ``force_controller`` parameter set (see :mod:`.params`)."""
-        return cls(ActuatorModel.from_params(values), 1.0 / float(values['control_rate']),
-                   values['desired_mass'], values['desired_damping'], values['sliding_gain'],
-                   values['switching_gain'], values['boundary_layer'],
-                   int(values.get('transport_delay', 0)))
+    def from_params(cls, model: ActuatorModel,
+                    values: Mapping[str, Any]) -> DiscreteRobustController:
+        """Build from the model and the ``force_controller`` values (module docstring)."""
+        return cls(model, 1.0 / float(values['control_rate']), values['desired_mass'],
+                   values['desired_damping'], values['sliding_gain'], values['switching_gain'],
+                   values['boundary_layer'], int(values['transport_delay']))
 
     def reset(self) -> None:
         """Forget all state; the next step starts with S = 0."""

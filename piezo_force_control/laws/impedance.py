@@ -4,17 +4,49 @@ The force laws: desired impedance (paper eqs. 17-20), robust impedance (eqs. 34-
 Every law maps one sample to a control effort T (N) of the hysteresis-compensated plant
 ``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32) and implements :class:`ForceLaw`: run-time
 changes through explicit, validating setters (``retune`` with the law's own gain names,
-``set_model``), and ``start_from`` for a hand-over. :class:`~.controllers.ForceController`
-chains the selected law with the hysteresis compensator.
+``set_model``), and ``start_from`` for a hand-over. :class:`~.chain.ForceController`
+chains the selected law with the hysteresis compensator. The laws' parameter rows
+(:data:`PARAMS`, :data:`PI_PARAMS`) and the paper form's sliding-rate bound
+(:func:`check_sliding_rate`) are declared here; :mod:`.registry` names the laws.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import math
 from typing import Any, Protocol
 
+from piezo_force_control.laws import sliding
 from piezo_force_control.laws.sliding import robust_term, surface_for
+from piezo_force_control.laws.stability import sliding_stability_limit
 from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.params.spec import p as _p, ParamSpec
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('desired_mass', 0.01, 'kg', 'Desired impedance mass M_c (eq. 19)', low=0.0,
+       low_open=True),
+    _p('desired_damping', 8.0, 'N s/m', 'Desired impedance damping C_c (eq. 19)', low=0.0,
+       low_open=True),
+)
+"""The desired impedance M_c (kg), C_c (N s/m) of :class:`ImpedanceLaw` (eqs. 19-20)."""
+
+PI_PARAMS: tuple[ParamSpec, ...] = (
+    _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
+    _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
+    _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),
+)
+"""The gains Kp (-), Ki, Kb (1/s) of :class:`PIForceController`; tuned in config/pi_tuned.yaml."""
+
+
+def check_sliding_rate(values: Mapping[str, Any], changed: frozenset[str]) -> None:
+    """
+    Reject a robust term the paper form's forward Euler makes diverge.
+
+    Inside the boundary layer the sliding loop is linear with rate ``eta1 + eta2 / eps``;
+    it must stay below :func:`~.stability.sliding_stability_limit` (``2 * control_rate``).
+    """
+    limit = sliding_stability_limit(1.0 / values['control_rate'])
+    sliding.check_rate(values, changed, limit, f'2 * control_rate = {limit:g} 1/s (rate dt < 2)')
 
 
 def _positive(name: str, value: float, allow_zero: bool = False) -> float:
@@ -93,6 +125,11 @@ class ImpedanceLaw:
         self.desired_damping = math.nan
         self.retune(desired_mass=desired_mass, desired_damping=desired_damping)
 
+    @classmethod
+    def from_params(cls, model: ActuatorModel, values: Mapping[str, Any]) -> ImpedanceLaw:
+        """Build from the model and the ``force_controller`` values (:data:`PARAMS`)."""
+        return cls(model, values['desired_mass'], values['desired_damping'])
+
     @property
     def gains(self) -> dict[str, Any]:
         """Return ``desired_mass`` (kg) and ``desired_damping`` (N s/m)."""
@@ -135,6 +172,13 @@ class _DesiredEffort(Protocol):
     @property
     def model(self) -> ActuatorModel:
         """Return the identified model."""
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return its gains by their keyword names in :meth:`retune`."""
+
+    def retune(self, **gains: Any) -> None:
+        """Validate the given gains and apply them all, or raise and change nothing."""
 
     def set_model(self, model: ActuatorModel) -> None:
         """Use a new identified model."""
@@ -191,18 +235,36 @@ class RobustImpedanceController:
                     boundary_layer=boundary_layer)
         self.reset()
 
+    @classmethod
+    def from_params(cls, model: ActuatorModel,
+                    values: Mapping[str, Any]) -> RobustImpedanceController:
+        """Build the paper's law (eq. 34 around :class:`ImpedanceLaw`) from the values."""
+        return cls(ImpedanceLaw.from_params(model, values), values['sliding_gain'],
+                   values['switching_gain'], values['boundary_layer'])
+
     @property
     def gains(self) -> dict[str, Any]:
-        """Return ``sliding_gain`` (1/s), ``switching_gain`` (N), ``boundary_layer`` (N s)."""
-        return {'sliding_gain': self.sliding_gain, 'switching_gain': self.switching_gain,
-                'boundary_layer': self.boundary_layer}
+        """
+        Return the gains of T' (``impedance.gains``) and of eq. 34 by keyword.
+
+        Eq. 34's are ``sliding_gain`` (1/s), ``switching_gain`` (N), ``boundary_layer`` (N s).
+        """
+        return {**self.impedance.gains, 'sliding_gain': self.sliding_gain,
+                'switching_gain': self.switching_gain, 'boundary_layer': self.boundary_layer}
 
     def retune(self, *, sliding_gain: float | None = None, switching_gain: float | None = None,
-               boundary_layer: float | None = None) -> None:
-        """Set eta1 (1/s) >= 0, eta2 (N) >= 0, eps (N s) > 0; None keeps a value."""
+               boundary_layer: float | None = None, **desired: Any) -> None:
+        """
+        Set eta1 (1/s) >= 0, eta2 (N) >= 0, eps (N s) > 0; None keeps a value.
+
+        ``desired``: the gains of T' by their names in ``impedance.retune``. All are checked
+        before any changes.
+        """
         eta1 = _positive('sliding_gain', _keep(sliding_gain, self.sliding_gain), True)
         eta2 = _positive('switching_gain', _keep(switching_gain, self.switching_gain), True)
         eps = _positive('boundary_layer', _keep(boundary_layer, self.boundary_layer))
+        if desired:
+            self.impedance.retune(**desired)  # all or nothing, the last that can raise
         self.sliding_gain, self.switching_gain, self.boundary_layer = eta1, eta2, eps
 
     def set_model(self, model: ActuatorModel) -> None:
@@ -281,6 +343,12 @@ class PIForceController:
         self.retune(proportional_gain=proportional_gain, integral_gain=integral_gain,
                     antiwindup_gain=antiwindup_gain)
         self.reset()
+
+    @classmethod
+    def from_params(cls, model: ActuatorModel, values: Mapping[str, Any]) -> PIForceController:
+        """Build from the ``force_controller`` values (:data:`PI_PARAMS`; model-free)."""
+        return cls(values['pi.proportional_gain'], values['pi.integral_gain'],
+                   values['pi.antiwindup_gain'])
 
     @property
     def gains(self) -> dict[str, Any]:

@@ -7,12 +7,27 @@ and the discrete one (``discrete_law.DiscreteRobustController``), end in::
     T = T' - d_hat - eta1 S - eta2 sat(S / eps)                 (eq. 34, sat for sgn)
 
 This module holds the saturation and its inverse, the surface S (N s) that makes this effort
-equal a given one: what a bumpless hand-over presets.
+equal a given one (what a bumpless hand-over presets), the parameter rows of eta1, eta2, eps
+that every robust law reads (:data:`PARAMS`) and the check of their linear rate against a
+law's stability bound (:func:`check_rate`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import math
+from typing import Any
+
+from piezo_force_control.params.checks import blame
+from piezo_force_control.params.spec import p as _p, ParameterError, ParamSpec
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('sliding_gain', 6000.0, '1/s', 'Sliding-surface gain eta1 (eq. 34)', low=0.0),
+    _p('switching_gain', 0.02, 'N', 'Switching gain eta2 (eq. 34)', low=0.0),
+    _p('boundary_layer', 1e-5, 'N s', 'Boundary layer eps of sat(S/eps) (Remark 2)',
+       low=0.0, low_open=True),
+)
+"""The robust term's gains eta1 (1/s), eta2 (N), eps (N s): rows of every robust law."""
 
 
 def sat(value: float) -> float:
@@ -64,3 +79,19 @@ def surface_for(residual: float, sliding_gain: float, switching_gain: float,
     if sliding_gain == 0.0:
         return sign * boundary_layer
     return (residual - sign * switching_gain) / sliding_gain
+
+
+def check_rate(values: Mapping[str, Any], changed: frozenset[str], limit: float,
+               bound: str) -> None:
+    """
+    Raise unless the linear sliding rate ``eta1 + eta2 / eps`` (1/s) stays below ``limit``.
+
+    ``bound`` states the limit in the message (the value, the law form it belongs to); the
+    error names whichever of the gains or ``mode`` was just set.
+    """
+    rate = values['sliding_gain'] + values['switching_gain'] / values['boundary_layer']
+    if not rate < limit:
+        name = blame(changed, 'sliding_gain', 'switching_gain', 'boundary_layer', 'mode')
+        raise ParameterError(name, values[name],
+                             f'sliding_gain + switching_gain / boundary_layer = {rate:g} 1/s '
+                             f'must stay below {bound} or the sliding loop diverges')

@@ -26,6 +26,8 @@ T' then enters eq. 34 unchanged: ``T = T' - d_hat - eta1 S - eta2 sat(S / eps)``
    exponentially weighted least squares of the force on the position and velocity while in
    contact and moving), so M_c, C_c and the reference motion track a stiffening or softening
    object.
+
+Its parameter rows are :data:`PARAMS` (the robust term's are :data:`.sliding.PARAMS`).
 """
 
 from __future__ import annotations
@@ -36,6 +38,22 @@ from typing import Any
 
 from piezo_force_control.laws.impedance import RobustImpedanceController
 from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.params.spec import p as _p, ParamSpec
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('proposed_2dof.environment_stiffness', 2000.0, 'N/m', 'proposed_2dof: expected object '
+       'stiffness k_e_hat that sizes M_c, C_c and the reference motion', low=0.0, low_open=True),
+    _p('proposed_2dof.bandwidth', 150.0, 'Hz', 'proposed_2dof: closed-loop natural frequency '
+       'w_n / 2 pi on the object (M_c = k_e_hat / w_n^2)', low=0.0, low_open=True),
+    _p('proposed_2dof.damping_ratio', 1.0, '', 'proposed_2dof: closed-loop damping ratio zeta '
+       '(C_c = 2 zeta sqrt(M_c k_e_hat))', low=0.0, low_open=True),
+    _p('proposed_2dof.prefilter_bandwidth', 300.0, 'Hz', 'proposed_2dof: bandwidth of the '
+       'critically damped setpoint prefilter', low=0.0, low_open=True),
+    _p('proposed_2dof.estimator_time', 0.005, 's', 'proposed_2dof: forgetting time constant '
+       'of the online k_e estimate (0: k_e_hat stays proposed_2dof.environment_stiffness)',
+       low=0.0),
+)
+"""The gains of :class:`ReferenceImpedanceLaw`; tuned in config/two_dof_tuned.yaml."""
 
 
 def _positive(name: str, value: float) -> float:
@@ -180,7 +198,7 @@ class ReferenceImpedanceLaw:
 
     def __init__(self, model: ActuatorModel, environment_stiffness: float, bandwidth: float,
                  damping_ratio: float, prefilter_bandwidth: float,
-                 estimator_time: float = 0.0) -> None:
+                 estimator_time: float) -> None:
         self.model = model
         self.environment_stiffness = self.bandwidth = math.nan
         self.damping_ratio = self.prefilter_bandwidth = math.nan
@@ -312,21 +330,16 @@ class TwoDofController:
     @property
     def gains(self) -> dict[str, Any]:
         """Return the gains of both parts (:meth:`ReferenceImpedanceLaw.retune`, eq. 34)."""
-        return {**self.reference.gains, **self.robust.gains}
+        return self.robust.gains
 
-    def retune(self, *, sliding_gain: float | None = None, switching_gain: float | None = None,
-               boundary_layer: float | None = None, **reference: float | None) -> None:
+    def retune(self, **gains: float | None) -> None:
         """
         Set eta1, eta2, eps of eq. 34 and the :meth:`ReferenceImpedanceLaw.retune` gains.
 
-        Both parts are checked before either changes: the robust gains on a copy.
+        Both parts are checked before either changes
+        (:meth:`~.impedance.RobustImpedanceController.retune`).
         """
-        RobustImpedanceController(self.reference, _keep(sliding_gain, self.robust.sliding_gain),
-                                  _keep(switching_gain, self.robust.switching_gain),
-                                  _keep(boundary_layer, self.robust.boundary_layer))
-        self.reference.retune(**reference)
-        self.robust.retune(sliding_gain=sliding_gain, switching_gain=switching_gain,
-                           boundary_layer=boundary_layer)
+        self.robust.retune(**gains)
 
     def set_model(self, model: ActuatorModel) -> None:
         """Use a new identified model; S stays continuous (RobustImpedanceController)."""

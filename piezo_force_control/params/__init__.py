@@ -12,7 +12,8 @@ The control side declares its own nodes only. A node it does not know (the simul
 (:mod:`piezo_force_control.extensions`), and is then loaded, validated and documented alike.
 
 Modules: :mod:`.spec` (one parameter, its check, node names), :mod:`.tables` and
-:mod:`.device_tables` (the rows), :mod:`.registry` (which node has which table),
+:mod:`.device_tables` (the rows; each control law's own rows are in its module and come
+through :mod:`piezo_force_control.laws.registry`), :mod:`.registry` (which node has which table),
 :mod:`.checks` (cross-checks), :mod:`.loading` (validation, YAML files), :mod:`.groups`
 (grouped lists set one at a time), :mod:`.markdown`.
 """

@@ -2,7 +2,10 @@
 Cross-checks between the parameters of one node's complete value set.
 
 The stability limits come from :mod:`piezo_force_control.laws.stability` (the one place of each);
-a node registered by an extension adds its own check (:func:`.registry.register_node`).
+a node registered by an extension adds its own check (:func:`.registry.register_node`), and
+each control law brings its own (:mod:`piezo_force_control.laws.registry`), which
+:func:`cross_check` runs for ``force_controller``. :func:`blame` and :func:`below` are the
+helpers those checks share.
 """
 
 from __future__ import annotations
@@ -11,24 +14,23 @@ from collections.abc import Mapping
 import math
 from typing import Any
 
-from piezo_force_control.laws.stability import (adrc_controller_limit, discrete_sliding_limit,
-                                                observer_stability_limit, sliding_stability_limit)
+from piezo_force_control.laws.stability import observer_stability_limit
 from piezo_force_control.params import registry
 from piezo_force_control.params.spec import (NODE_BRIDGE, NODE_CONTROLLER, NODE_EXCITE,
                                              NODE_OBSERVER, ParameterError)
 
 
-def _blame(changed: frozenset[str], *names: str) -> str:
+def blame(changed: frozenset[str], *names: str) -> str:
     """Return the first of ``names`` that was just set, else the first of ``names``."""
     return next((name for name in names if name in changed), names[0])
 
 
-def _below(values: Mapping[str, Any], changed: frozenset[str], low: str, high: str,
-           unit: str) -> None:
+def below(values: Mapping[str, Any], changed: frozenset[str], low: str, high: str,
+          unit: str) -> None:
     """Raise naming the parameter just set unless ``values[low] < values[high]``."""
     if values[low] < values[high]:
         return
-    if _blame(changed, low, high) == low:
+    if blame(changed, low, high) == low:
         raise ParameterError(low, values[low], f'must stay below {high} = {values[high]:g} '
                              f'{unit}', unit)
     raise ParameterError(high, values[high], f'must stay above {low} = {values[low]:g} {unit}',
@@ -44,11 +46,11 @@ def cross_check(node: str, values: Mapping[str, Any],
     """
     rate = values.get('control_rate')
     if 'voltage_min' in values:
-        _below(values, changed, 'voltage_min', 'voltage_max', 'V')
+        below(values, changed, 'voltage_min', 'voltage_max', 'V')
     if node == NODE_OBSERVER and values.get('observer_form', 'continuous') == 'continuous':
         limit = observer_stability_limit(1.0 / rate)
         if not values['observer_gain'] < limit:
-            name = _blame(changed, 'observer_gain', 'observer_form')
+            name = blame(changed, 'observer_gain', 'observer_form')
             raise ParameterError(name, values[name],
                                  f'the discrete observer diverges for L dt >= 2, L >= 2 * '
                                  f'control_rate = {limit:g} 1/s at {rate:g} Hz')
@@ -64,40 +66,27 @@ def cross_check(node: str, values: Mapping[str, Any],
             raise ParameterError('excite.dynamic_offset', values['excite.dynamic_offset'],
                                  str(error))
     if node == NODE_CONTROLLER:
-        _below(values, changed, 'force_setpoint', 'force_limit', 'N')
+        below(values, changed, 'force_setpoint', 'force_limit', 'N')
         low, high = values['voltage_min'], values['voltage_max']
         if not low <= values['safe_voltage'] <= high:
-            name = _blame(changed, 'safe_voltage', 'voltage_min', 'voltage_max')
+            name = blame(changed, 'safe_voltage', 'voltage_min', 'voltage_max')
             raise ParameterError(name, values[name],
                                  f'safe_voltage must lie inside the amplifier range '
                                  f'[voltage_min, voltage_max] = [{low:g}, {high:g}] V', 'V')
         from piezo_force_control.loop.profiles import check as check_profile
         reason = check_profile(values)
         if reason is not None:
-            name = _blame(changed, 'profile.forces', 'profile.times', 'profile.sine_amplitude',
-                          'profile.sine_frequency', 'profile.max_rate', 'force_limit')
+            name = blame(changed, 'profile.forces', 'profile.times', 'profile.sine_amplitude',
+                         'profile.sine_frequency', 'profile.max_rate', 'force_limit')
             raise ParameterError(name, values[name], reason)
         from piezo_force_control.supervision.contact import check as check_contact
         reason = check_contact(values)
         if reason is not None:
-            name = _blame(changed, 'contact.detect_force', 'contact.release_force',
-                          'force_setpoint', 'contact.enabled')
+            name = blame(changed, 'contact.detect_force', 'contact.release_force',
+                         'force_setpoint', 'contact.enabled')
             raise ParameterError(name, values[name], reason)
-        linear_rate = values['sliding_gain'] + values['switching_gain'] / values['boundary_layer']
-        if values['mode'] == 'proposed_discrete':  # its bound lies below the paper form's
-            delay = values.get('transport_delay', 0)
-            limit = discrete_sliding_limit(1.0 / rate, delay)
-            bound = f'{limit:g} 1/s (discrete form, transport_delay {delay})'
-        else:
-            limit = sliding_stability_limit(1.0 / rate)
-            bound = f'2 * control_rate = {limit:g} 1/s (rate dt < 2)'
-        if not linear_rate < limit:
-            name = _blame(changed, 'sliding_gain', 'switching_gain', 'boundary_layer', 'mode')
-            raise ParameterError(name, values[name],
-                                 f'sliding_gain + switching_gain / boundary_layer = '
-                                 f'{linear_rate:g} 1/s must stay below {bound} or the sliding '
-                                 'loop diverges')
-        _check_adrc(values, rate, changed)
+        from piezo_force_control.laws import registry as laws
+        laws.check(values, changed)  # each law's own (stability bounds of its gains)
     if node == NODE_BRIDGE:
         low, high = values['voltage_min'], values['voltage_max']
         if not low <= values['safe_voltage'] <= high:
@@ -125,14 +114,3 @@ def check_hysteresis(values: Mapping[str, Any], prefix: str = 'hysteresis') -> N
         from_params(values, prefix)
     except ValueError as error:
         raise ParameterError(prefix + '.weights', values[prefix + '.weights'], str(error))
-
-
-def _check_adrc(values: Mapping[str, Any], rate: float, changed: frozenset[str]) -> None:
-    """Bandwidth separation and the discrete loop's bound ``omega_c / control_rate < 1``."""
-    wc = values['adrc.controller_bandwidth']
-    limit = adrc_controller_limit(1.0 / rate)
-    _below(values, changed, 'adrc.controller_bandwidth', 'adrc.observer_bandwidth', 'rad/s')
-    if not wc < limit:
-        raise ParameterError('adrc.controller_bandwidth', wc,
-                             f'the discrete ADRC loop diverges for omega_c * period >= 1, '
-                             f'omega_c >= {limit:g} rad/s at control_rate = {rate:g} Hz')

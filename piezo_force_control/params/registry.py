@@ -3,7 +3,9 @@ Which node has which parameter table: the control side's nodes, and those extens
 
 :data:`NODES` is filled on first use (:func:`nodes`): first the tables that extensions
 registered (:mod:`piezo_force_control.extensions`; the simulator's ``plant_sim``), then the
-control side's own, in the order of docs/parameters.md.
+control side's own, in the order of docs/parameters.md. The ``force_controller`` table takes
+the registered control laws' rows and names (:mod:`piezo_force_control.laws.registry`), so a
+law registered or removed rebuilds it (:func:`refresh`).
 """
 
 from __future__ import annotations
@@ -52,17 +54,29 @@ def unregister_node(node: str) -> None:
         NODES.clear()
 
 
+def refresh() -> None:
+    """Rebuild every table on its next use (a control law was registered or removed)."""
+    NODES.clear()
+
+
 def _build_nodes() -> None:
+    from piezo_force_control.laws import registry as laws  # its laws import this module
     extensions.load()
     built = {node: build() for node, (build, _) in _REGISTERED.items()}
     built[NODE_OBSERVER] = tables.SHARED + tables.OBSERVER + tables.REALTIME
     built[NODE_RECORDER] = device_tables.recorder_specs()
-    built[NODE_CONTROLLER] = (tables.SHARED + tables.AMPLIFIER + tables.CONTROLLER
+    built[NODE_CONTROLLER] = (tables.SHARED + tables.AMPLIFIER
+                              + tables.controller_specs(laws.MODES, laws.specs())
                               + tables.hysteresis_specs('Identified (compensation)')
                               + tables.REALTIME)
     built[NODE_BRIDGE] = device_tables.BRIDGE + tables.REALTIME
     built[NODE_EXCITE] = (tuple(s for s in tables.SHARED if not s.name.startswith('model.'))
                           + tables.AMPLIFIER + device_tables.EXCITE)
+    for node, table in built.items():
+        names = [spec.name for spec in table]
+        twice = sorted({name for name in names if names.count(name) > 1})
+        if twice:
+            raise ValueError(f'the table of {node} declares {", ".join(twice)} more than once')
     NODES.update(built)
 
 

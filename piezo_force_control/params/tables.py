@@ -2,15 +2,18 @@
 The parameter tables of the control side: shared, amplifier, hysteresis, observer, controller.
 
 Rows are :func:`~.spec.p` calls (name, default, unit, description, range); a node's table is
-a concatenation of these tuples (:mod:`.registry`).
+a concatenation of these tuples (:mod:`.registry`). The control laws' own rows are declared in
+their modules and reach the ``force_controller`` table through the law registry
+(:mod:`piezo_force_control.laws.registry`, :func:`controller_specs`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 import math
 
-from piezo_force_control.laws.registry import MODES
 from piezo_force_control.params.spec import p as _p, ParamSpec
+from piezo_force_control.supervision.fallback import OFF as NO_FALLBACK
 
 
 # Representative P-615 NanoCube-class stage: k = 1e5 N/m, 356 Hz unloaded, damping ratio 0.05.
@@ -106,39 +109,8 @@ OBSERVER: tuple[ParamSpec, ...] = (
 )
 
 CONTROLLER: tuple[ParamSpec, ...] = (
-    _p('mode', 'proposed', '', 'Control law',
-       choices=MODES),
+    # The rows of force_controller that are no law's own (controller_specs adds those).
     _p('force_setpoint', 0.05, 'N', 'Desired force F_d until a force_setpoint message arrives'),
-    _p('desired_mass', 0.01, 'kg', 'Desired impedance mass M_c (eq. 19)', low=0.0,
-       low_open=True),
-    _p('desired_damping', 8.0, 'N s/m', 'Desired impedance damping C_c (eq. 19)', low=0.0,
-       low_open=True),
-    _p('sliding_gain', 6000.0, '1/s', 'Sliding-surface gain eta1 (eq. 34)', low=0.0),
-    _p('switching_gain', 0.02, 'N', 'Switching gain eta2 (eq. 34)', low=0.0),
-    _p('boundary_layer', 1e-5, 'N s', 'Boundary layer eps of sat(S/eps) (Remark 2)',
-       low=0.0, low_open=True),
-    _p('proposed_2dof.environment_stiffness', 2000.0, 'N/m', 'proposed_2dof: expected object '
-       'stiffness k_e_hat that sizes M_c, C_c and the reference motion', low=0.0, low_open=True),
-    _p('proposed_2dof.bandwidth', 150.0, 'Hz', 'proposed_2dof: closed-loop natural frequency '
-       'w_n / 2 pi on the object (M_c = k_e_hat / w_n^2)', low=0.0, low_open=True),
-    _p('proposed_2dof.damping_ratio', 1.0, '', 'proposed_2dof: closed-loop damping ratio zeta '
-       '(C_c = 2 zeta sqrt(M_c k_e_hat))', low=0.0, low_open=True),
-    _p('proposed_2dof.prefilter_bandwidth', 300.0, 'Hz', 'proposed_2dof: bandwidth of the '
-       'critically damped setpoint prefilter', low=0.0, low_open=True),
-    _p('proposed_2dof.estimator_time', 0.005, 's', 'proposed_2dof: forgetting time constant '
-       'of the online k_e estimate (0: k_e_hat stays proposed_2dof.environment_stiffness)',
-       low=0.0),
-    _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
-    _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
-    _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),
-    # LADRC baseline (piezo_force_control/laws/adrc.py); tuned values in config/adrc_tuned.yaml.
-    _p('adrc.controller_bandwidth', 2000.0, 'rad/s', 'ADRC baseline: force-loop bandwidth '
-       'omega_c; below adrc.observer_bandwidth and 1 / control period', low=0.0, low_open=True),
-    _p('adrc.observer_bandwidth', 10000.0, 'rad/s', 'ADRC baseline: extended-state-observer '
-       'bandwidth omega_o (discrete poles exp(-omega_o / control_rate))', low=0.0,
-       low_open=True, high=1.0e6),
-    _p('adrc.input_gain', 1.0e5, '1/s^2', 'ADRC baseline: input gain b0 of F_e\'\' = b0 T + f, '
-       'about k_e / (m + m_e)', low=0.0, low_open=True),
     # Safety layer (piezo_force_control/supervision/safety.py).
     _p('force_limit', 0.5, 'N', 'Measured force above which the controller latches a fault and '
        'commands safe_voltage until reset_fault; must exceed force_setpoint', low=0.0,
@@ -165,11 +137,8 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        'with the loop); keep it above the plant\'s resend_timeout', low=0.0, low_open=True,
        high=3600.0),
     _p('slew_rate', 0.0, 'V/s', 'Largest slope of the voltage command (0: no limit)', low=0.0),
-    # Model check (piezo_force_control/supervision/fallback.py): a failed model hands over to a
-    # fallback.
-    _p('fallback.mode', 'none', '', 'Law the loop hands over to (bumpless) when the model '
-       'check fails, until mode or a fallback parameter is set again (none: no check)',
-       choices=('none',) + MODES),
+    # Model check (piezo_force_control/supervision/fallback.py): a failed model hands over to
+    # fallback.mode (controller_specs).
     _p('fallback.threshold', 0.25, 'N', 'Model check: RMS change of the disturbance estimate '
        'per period, over fallback.window periods, above which the model counts as failed',
        low=0.0, low_open=True),
@@ -205,3 +174,29 @@ CONTROLLER: tuple[ParamSpec, ...] = (
     _p('profile.max_rate', 5.0, 'N/s', 'Fastest force ramp the stage follows: a profile '
        'ramping faster is rejected', low=0.0, low_open=True),
 )
+
+
+def controller_specs(modes: Sequence[str],
+                     law_specs: Sequence[ParamSpec]) -> tuple[ParamSpec, ...]:
+    """
+    Return the ``force_controller`` rows: the law selectors, the laws' rows, :data:`CONTROLLER`.
+
+    Parameters
+    ----------
+    modes : sequence of str
+        The registered laws' names: the choices of ``mode`` and ``fallback.mode``.
+    law_specs : sequence of ParamSpec
+        The registered laws' own rows, each once.
+
+    """
+    modes = tuple(modes)
+    return (
+        _p('mode', 'proposed', '', 'Control law',
+           choices=modes),
+        # Model check (piezo_force_control/supervision/fallback.py): a failed model hands over to
+        # a fallback.
+        _p('fallback.mode', NO_FALLBACK, '', 'Law the loop hands over to (bumpless) when the '
+           'model check fails, until mode or a fallback parameter is set again (none: no check)',
+           choices=(NO_FALLBACK,) + modes),
+        *law_specs,
+    ) + CONTROLLER
