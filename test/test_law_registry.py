@@ -16,6 +16,7 @@ from piezo_force_control import params, readme
 from piezo_force_control.laws import chain, registry
 from piezo_force_control.laws.chain import ForceController
 from piezo_force_control.model import Measurement
+from piezo_force_control.supervision.fallback import OFF
 from piezo_sim.bringup import cli as bringup, launch_plan
 import pytest
 import toy_law
@@ -127,17 +128,28 @@ def test_unregistered_it_is_gone_everywhere(capsys):
 
 @pytest.mark.parametrize('entry, reason', [
     (registry.LawEntry('pi', 'again', toy_law.ProportionalLaw.from_params), 'registered'),
-    (registry.LawEntry('none', 'fallback off', toy_law.ProportionalLaw.from_params), 'none'),
+    (registry.LawEntry(OFF, 'fallback off', toy_law.ProportionalLaw.from_params), OFF),
     (registry.LawEntry('Toy-Law', 'bad name', toy_law.ProportionalLaw.from_params), 'lower'),
     (registry.LawEntry(NAME, 'another law\'s row, changed', toy_law.ProportionalLaw.from_params,
                        (params.ParamSpec('sliding_gain', 1.0, '1/s', 'eta1', low=0.0),)),
      'sliding_gain'),
-    (registry.LawEntry(NAME, 'a shared row', toy_law.ProportionalLaw.from_params,
-                       (params.ParamSpec('force_setpoint', 0.1, 'N', 'F_d'),)),
-     'force_setpoint'),
 ])
 def test_a_law_that_does_not_fit_is_refused_and_changes_nothing(entry, reason):
     before = tuple(registry.MODES), params.specs(NODE)
     with pytest.raises(ValueError, match=reason):
         registry.register(entry)
     assert (tuple(registry.MODES), params.specs(NODE)) == before
+
+
+def test_a_row_named_like_a_shared_row_stops_the_tables_until_the_law_is_removed():
+    shared = params.specs(NODE)['force_setpoint']
+    clash = registry.LawEntry(NAME, 'a shared row', toy_law.ProportionalLaw.from_params,
+                              (params.ParamSpec('force_setpoint', 0.1, 'N', 'F_d'),))
+    registry.register(clash)
+    try:
+        with pytest.raises(ValueError, match='force_controller declares force_setpoint more '
+                           'than once'):
+            params.specs(NODE)
+    finally:
+        registry.unregister(NAME)
+    assert params.specs(NODE)['force_setpoint'] == shared

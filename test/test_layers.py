@@ -24,6 +24,11 @@ CORE = {
 """Each part of the ROS-free core (a subpackage or a module of the control side) and the
 other parts it may import: only those below it in the picture of docs/architecture.md."""
 
+DECLARATION = 'piezo_force_control.params.spec'
+"""The one module of ``params/`` the core may import: the declaration of one parameter
+(``ParamSpec``, ``ParameterError``, the checks' naming helpers), which imports nothing of the
+package; a control law declares its own rows and check with it (docs/laws.md)."""
+
 KNOWN_EXCEPTIONS = {
     ('piezo_force_control.laws.chain', 'piezo_force_control.supervision.slew'),
 }
@@ -109,7 +114,7 @@ def _core_breaches() -> set[tuple[str, str]]:
             for dotted in imported:
                 target = _part(dotted)
                 if dotted.split('.')[0] in PACKAGES and target != part and (
-                        target not in CORE[part]):
+                        target not in CORE[part]) and _module_of(dotted) != DECLARATION:
                     breaches.add((_name(path), _module_of(dotted)))
     return breaches
 
@@ -120,6 +125,11 @@ def test_the_scan_sees_the_package():
     assert {'piezo_force_control.laws.chain', 'piezo_force_control.nodes.common',
             'piezo_sim.plant.node'} <= names
     assert 'rclpy.node.Node' in MODULES[ROOT / 'piezo_force_control' / 'nodes' / 'common.py']
+
+
+def test_the_declaration_the_core_may_import_imports_nothing_of_the_package():
+    path = ROOT.joinpath(*DECLARATION.split('.')).with_suffix('.py')
+    assert [dotted for dotted in MODULES[path] if dotted.split('.')[0] in PACKAGES] == []
 
 
 def test_only_the_adapters_import_ros():

@@ -15,8 +15,7 @@ from typing import Any
 
 from piezo_force_control.laws.registry import LawEntry
 from piezo_force_control.model import ActuatorModel, Measurement
-from piezo_force_control.params.checks import blame
-from piezo_force_control.params.spec import ParameterError, ParamSpec
+from piezo_force_control.params.spec import blame, ParameterError, ParamSpec
 
 NAME = 'toy_proportional'
 """The ``mode`` value of the toy law."""

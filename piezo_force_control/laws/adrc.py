@@ -44,8 +44,7 @@ from typing import Any
 
 from piezo_force_control.laws.stability import adrc_controller_limit
 from piezo_force_control.model import ActuatorModel, Measurement
-from piezo_force_control.params.checks import below
-from piezo_force_control.params.spec import p as _p, ParameterError, ParamSpec
+from piezo_force_control.params.spec import below, p as _p, ParameterError, ParamSpec
 
 PARAMS: tuple[ParamSpec, ...] = (
     # Tuned values in config/adrc_tuned.yaml.

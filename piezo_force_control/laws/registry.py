@@ -21,9 +21,7 @@ from typing import Any, overload
 from piezo_force_control.laws import adrc, discrete_law, impedance, sliding, two_dof
 from piezo_force_control.laws.impedance import ForceLaw
 from piezo_force_control.model import ActuatorModel
-from piezo_force_control.params import registry as params_registry
 from piezo_force_control.params.spec import ParamSpec
-from piezo_force_control.supervision.fallback import OFF as NO_FALLBACK
 
 Build = Callable[[ActuatorModel, Mapping[str, Any]], ForceLaw]
 """Builds a law from the identified model and the validated ``force_controller`` values."""
@@ -33,8 +31,12 @@ Check = Callable[[Mapping[str, Any], frozenset[str]], None]
 A law's cross-check of a complete, validated value set and the names just set.
 
 Raises :class:`~piezo_force_control.params.spec.ParameterError` naming, of the parameters
-that disagree, the one just set (:func:`piezo_force_control.params.checks.blame`).
+that disagree, the one just set (:func:`piezo_force_control.params.spec.blame`).
 """
+
+RESERVED = ('none',)
+"""Names no law may take: ``none`` is the ``fallback.mode`` that switches the model check off
+(``OFF`` of :mod:`piezo_force_control.supervision.fallback`)."""
 
 _NAME = re.compile(r'[a-z][a-z0-9_]*')
 
@@ -73,34 +75,30 @@ class LawEntry:
 
 
 _ENTRIES: dict[str, LawEntry] = {}
+_generation = 0
 
 
 def register(entry: LawEntry) -> None:
     """
-    Add a law; the parameter tables are rebuilt with its name and rows.
+    Add a law; the parameter tables take its name and rows when next used.
+
+    A row that has the name of a shared ``force_controller`` row (one that is no law's) is
+    found when the tables are built: :func:`piezo_force_control.params.nodes` then raises
+    ``ValueError`` naming it until the law is removed again.
 
     Raises
     ------
     ValueError
-        The name is taken, is ``none`` (``fallback.mode`` off) or is not lower case with
-        digits and underscores, or a parameter row has the name of another row of the
-        ``force_controller`` table but differs from it; the law is then not registered.
+        The name is taken, reserved (:data:`RESERVED`) or not lower case with digits and
+        underscores, or a row has the name of another law's row but differs from it; the law
+        is then not registered.
 
     """
-    _add(entry)
-    try:
-        params_registry.nodes()  # the tables with the law's rows: every name once
-    except ValueError:
-        unregister(entry.name)
-        raise
-
-
-def _add(entry: LawEntry) -> None:
-    """Add a law after checking its name and rows against the other laws' (not the tables)."""
+    global _generation
     name = entry.name
-    if not (isinstance(name, str) and _NAME.fullmatch(name)) or name == NO_FALLBACK:
-        raise ValueError(f'law name {name!r} must be lower case, digits and underscores, '
-                         f'not {NO_FALLBACK!r}')
+    if not (isinstance(name, str) and _NAME.fullmatch(name)) or name in RESERVED:
+        raise ValueError(f'law name {name!r} must be lower case, digits and underscores, and '
+                         f'not {", ".join(RESERVED)}')
     if name in _ENTRIES:
         raise ValueError(f'a law named {name!r} is registered already')
     known = {spec.name: (other.name, spec) for other in _ENTRIES.values()
@@ -111,13 +109,19 @@ def _add(entry: LawEntry) -> None:
             raise ValueError(f'law {name!r} declares parameter {spec.name!r} unlike law '
                              f'{owner!r}: a shared row must be the same row')
     _ENTRIES[name] = entry
-    params_registry.refresh()
+    _generation += 1
 
 
 def unregister(name: str) -> None:
     """Remove a law that :func:`register` added (unknown names are ignored)."""
+    global _generation
     if _ENTRIES.pop(name, None) is not None:
-        params_registry.refresh()
+        _generation += 1
+
+
+def generation() -> int:
+    """Return a number that changes with every registration and removal (tables rebuild)."""
+    return _generation
 
 
 def entries() -> tuple[LawEntry, ...]:
@@ -210,5 +214,5 @@ for _law in (
                  'prefilter, online k_e', two_dof.TwoDofController.from_params,
                  two_dof.PARAMS + sliding.PARAMS, impedance.check_sliding_rate),
 ):
-    _add(_law)  # the tables are built on first use, not on import
+    register(_law)
 del _law

@@ -18,8 +18,7 @@ from collections.abc import Mapping
 import math
 from typing import Any
 
-from piezo_force_control.params.checks import blame
-from piezo_force_control.params.spec import p as _p, ParameterError, ParamSpec
+from piezo_force_control.params.spec import blame, p as _p, ParameterError, ParamSpec
 
 PARAMS: tuple[ParamSpec, ...] = (
     _p('sliding_gain', 6000.0, '1/s', 'Sliding-surface gain eta1 (eq. 34)', low=0.0),

@@ -4,8 +4,8 @@ Cross-checks between the parameters of one node's complete value set.
 The stability limits come from :mod:`piezo_force_control.laws.stability` (the one place of each);
 a node registered by an extension adds its own check (:func:`.registry.register_node`), and
 each control law brings its own (:mod:`piezo_force_control.laws.registry`), which
-:func:`cross_check` runs for ``force_controller``. :func:`blame` and :func:`below` are the
-helpers those checks share.
+:func:`cross_check` runs for ``force_controller``. The helpers every check uses to name the
+parameter just set are :func:`.spec.blame` and :func:`.spec.below`.
 """
 
 from __future__ import annotations
@@ -16,25 +16,8 @@ from typing import Any
 
 from piezo_force_control.laws.stability import observer_stability_limit
 from piezo_force_control.params import registry
-from piezo_force_control.params.spec import (NODE_BRIDGE, NODE_CONTROLLER, NODE_EXCITE,
-                                             NODE_OBSERVER, ParameterError)
-
-
-def blame(changed: frozenset[str], *names: str) -> str:
-    """Return the first of ``names`` that was just set, else the first of ``names``."""
-    return next((name for name in names if name in changed), names[0])
-
-
-def below(values: Mapping[str, Any], changed: frozenset[str], low: str, high: str,
-          unit: str) -> None:
-    """Raise naming the parameter just set unless ``values[low] < values[high]``."""
-    if values[low] < values[high]:
-        return
-    if blame(changed, low, high) == low:
-        raise ParameterError(low, values[low], f'must stay below {high} = {values[high]:g} '
-                             f'{unit}', unit)
-    raise ParameterError(high, values[high], f'must stay above {low} = {values[low]:g} {unit}',
-                         unit)
+from piezo_force_control.params.spec import (below, blame, NODE_BRIDGE, NODE_CONTROLLER,
+                                             NODE_EXCITE, NODE_OBSERVER, ParameterError)
 
 
 def cross_check(node: str, values: Mapping[str, Any],

@@ -26,6 +26,7 @@ NODES: dict[str, tuple[ParamSpec, ...]] = {}
 """Every node's parameter table by node name (filled on first use, see :func:`nodes`)."""
 
 _REGISTERED: dict[str, tuple[Callable[[], tuple[ParamSpec, ...]], Check | None]] = {}
+_built_for_laws: int | None = None  # laws.registry.generation() the tables were built for
 
 
 def register_node(node: str, build: Callable[[], tuple[ParamSpec, ...]],
@@ -54,13 +55,9 @@ def unregister_node(node: str) -> None:
         NODES.clear()
 
 
-def refresh() -> None:
-    """Rebuild every table on its next use (a control law was registered or removed)."""
-    NODES.clear()
-
-
 def _build_nodes() -> None:
-    from piezo_force_control.laws import registry as laws  # its laws import this module
+    global _built_for_laws
+    from piezo_force_control.laws import registry as laws  # its laws import this package
     extensions.load()
     built = {node: build() for node, (build, _) in _REGISTERED.items()}
     built[NODE_OBSERVER] = tables.SHARED + tables.OBSERVER + tables.REALTIME
@@ -78,11 +75,14 @@ def _build_nodes() -> None:
         if twice:
             raise ValueError(f'the table of {node} declares {", ".join(twice)} more than once')
     NODES.update(built)
+    _built_for_laws = laws.generation()
 
 
 def nodes() -> dict[str, tuple[ParamSpec, ...]]:
-    """Return :data:`NODES`, built first if needed."""
-    if not NODES:
+    """Return :data:`NODES`, built first if needed (also after a law was added or removed)."""
+    from piezo_force_control.laws import registry as laws
+    if not NODES or laws.generation() != _built_for_laws:
+        NODES.clear()
         _build_nodes()
     return NODES
 

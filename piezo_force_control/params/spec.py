@@ -2,11 +2,14 @@
 One parameter's declaration and check (:class:`ParamSpec`), the error it raises, node names.
 
 Nothing here knows a particular parameter: the tables are in :mod:`.tables` and
-:mod:`.device_tables` (and in extensions, :mod:`.registry`).
+:mod:`.device_tables` (and in extensions, :mod:`.registry`; the control laws' rows in their
+own modules). It imports nothing of the package, so the core may declare its rows with it
+(:func:`p`) and write its cross-checks with :func:`blame` and :func:`below`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 import math
 from typing import Any, Union
@@ -30,6 +33,23 @@ class ParameterError(ValueError):
         self.name = name
         self.value = value
         self.reason = reason
+
+
+def blame(changed: frozenset[str], *names: str) -> str:
+    """Return the first of ``names`` that was just set, else the first of ``names``."""
+    return next((name for name in names if name in changed), names[0])
+
+
+def below(values: Mapping[str, Any], changed: frozenset[str], low: str, high: str,
+          unit: str) -> None:
+    """Raise naming the parameter just set unless ``values[low] < values[high]``."""
+    if values[low] < values[high]:
+        return
+    if blame(changed, low, high) == low:
+        raise ParameterError(low, values[low], f'must stay below {high} = {values[high]:g} '
+                             f'{unit}', unit)
+    raise ParameterError(high, values[high], f'must stay above {low} = {values[low]:g} {unit}',
+                         unit)
 
 
 GROUP_RULE = ('set one at a time, a member valid on its own is accepted; the group acts once '
