@@ -3,7 +3,9 @@ Which node has which parameter table: the control side's nodes, and those extens
 
 :data:`NODES` is filled on first use (:func:`nodes`): first the tables that extensions
 registered (:mod:`piezo_force_control.extensions`; the simulator's ``plant_sim``), then the
-control side's own, in the order of docs/parameters.md.
+control side's own, in the order of docs/parameters.md. The ``force_controller`` table takes
+the registered control laws' rows and names (:mod:`piezo_force_control.laws.registry`), so a
+law registered or removed rebuilds it (:func:`refresh`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ NODES: dict[str, tuple[ParamSpec, ...]] = {}
 """Every node's parameter table by node name (filled on first use, see :func:`nodes`)."""
 
 _REGISTERED: dict[str, tuple[Callable[[], tuple[ParamSpec, ...]], Check | None]] = {}
+_built_for_laws: int | None = None  # laws.registry.generation() the tables were built for
 
 
 def register_node(node: str, build: Callable[[], tuple[ParamSpec, ...]],
@@ -53,22 +56,33 @@ def unregister_node(node: str) -> None:
 
 
 def _build_nodes() -> None:
+    global _built_for_laws
+    from piezo_force_control.laws import registry as laws  # its laws import this package
     extensions.load()
     built = {node: build() for node, (build, _) in _REGISTERED.items()}
     built[NODE_OBSERVER] = tables.SHARED + tables.OBSERVER + tables.REALTIME
     built[NODE_RECORDER] = device_tables.recorder_specs()
-    built[NODE_CONTROLLER] = (tables.SHARED + tables.AMPLIFIER + tables.CONTROLLER
+    built[NODE_CONTROLLER] = (tables.SHARED + tables.AMPLIFIER
+                              + tables.controller_specs(laws.MODES, laws.specs())
                               + tables.hysteresis_specs('Identified (compensation)')
                               + tables.REALTIME)
     built[NODE_BRIDGE] = device_tables.BRIDGE + tables.REALTIME
     built[NODE_EXCITE] = (tuple(s for s in tables.SHARED if not s.name.startswith('model.'))
                           + tables.AMPLIFIER + device_tables.EXCITE)
+    for node, table in built.items():
+        names = [spec.name for spec in table]
+        twice = sorted({name for name in names if names.count(name) > 1})
+        if twice:
+            raise ValueError(f'the table of {node} declares {", ".join(twice)} more than once')
     NODES.update(built)
+    _built_for_laws = laws.generation()
 
 
 def nodes() -> dict[str, tuple[ParamSpec, ...]]:
-    """Return :data:`NODES`, built first if needed."""
-    if not NODES:
+    """Return :data:`NODES`, built first if needed (also after a law was added or removed)."""
+    from piezo_force_control.laws import registry as laws
+    if not NODES or laws.generation() != _built_for_laws:
+        NODES.clear()
         _build_nodes()
     return NODES
 
