@@ -7,7 +7,6 @@ Launch the stage (simulated or real), the disturbance observer and the force con
 
 The processes, their params files and parameters are
 :func:`piezo_sim.bringup.launch_plan.plan`'s, the list ``bringup`` starts too (``ros2 launch
-<<<<<<< HEAD
 ... --show-args`` lists the arguments). How a run ends: with ``duration`` > 0 the stage process
 (``plant_sim``, or ``stage_bridge`` on a stage) leaves by itself after that much sim time (on
 a stage wall time), and its exit shuts the launch down: the other nodes get SIGINT,
@@ -16,14 +15,6 @@ failed, e.g. exit code 3: the nodes did not connect). With ``duration:=0`` the r
 until Ctrl-C. A fault the controller latches is no exit code: it is on ``/diagnostics``
 (status ``force_controller: safety``), as the plant's run state is (``plant_sim: run``),
 where ``bringup`` reads both (docs/commands.md).
-=======
-... --show-args`` lists the arguments). How a run ends: with ``duration`` > 0 the stage
-process (``plant_sim``, or ``stage_bridge`` on a stage) leaves by itself after that much sim
-time (on a stage wall time), and its exit shuts the launch down: the other nodes get SIGINT,
-``bag_recorder`` closes its bag, and ``ros2 launch`` exits with 0 (1 when the stage process
-failed, e.g. exit code 3: the nodes did not connect). With ``duration:=0`` the run goes on
-until Ctrl-C.
->>>>>>> law-registry
 """
 
 from launch import LaunchDescription
