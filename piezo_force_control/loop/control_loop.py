@@ -39,7 +39,7 @@ from piezo_force_control.estimation.observer import EstimateTerms
 from piezo_force_control.laws.chain import Command, ForceController
 from piezo_force_control.loop import timing
 from piezo_force_control.loop.control_step import ControlStep
-from piezo_force_control.loop.diagnostics import LoopReport, Notify, Window
+from piezo_force_control.loop.diagnostics import LoopReport, Notify, report_values, Window
 from piezo_force_control.loop.guard import ESTIMATE, InputGuard, SAMPLE_PARTS
 from piezo_force_control.loop.profiles import Profile
 from piezo_force_control.loop.protocol import Arrival, StepBook
@@ -332,31 +332,7 @@ class ControlLoop:
 
     def diagnostic_values(self, now: float) -> dict[str, str]:
         """Return the key-values of a ``/diagnostics`` report at ``now`` (s)."""
-        safety = self.safety
-        last = self.last
-        counts = self.book.counts
-        window = self.window
-        values = {
-            'fault': str(safety.latched).lower(),
-            'reason': safety.reason,
-            'faults': str(safety.faults),
-            'mode': self.controller.mode,
-            'force_setpoint_N': f'{self.setpoint:.6g}',
-            'force_limit_N': f'{safety.config.force_limit:g}',
-            'safe_voltage_V': f'{safety.config.safe_voltage:g}',
-            'voltage_V': '' if last is None else f'{last.command.voltage:.6g}',
-            'steps': str(window.steps),
-            'clamped_steps': str(window.clamped),
-            'slew_limited_steps': str(window.slew_limited),
-            'watchdog_timeout_ms': f'{safety.config.watchdog_timeout * 1e3:.4g}',
-            'resent_steps': str(counts.answered),
-            'duplicate_messages': str(counts.duplicate),
-            'late_messages': str(counts.late),
-        }
-        values.update(self.task_state())
-        for name, age in safety.watchdog.ages(now).items():
-            values[f'age_{name}_ms'] = f'{age * 1e3:.4g}'
-        return values
+        return report_values(self, now)
 
     def _hold(self) -> Command:
         """Return the safe command; every integrator is reset (ForceController.hold)."""

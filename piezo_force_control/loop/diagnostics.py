@@ -9,8 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from piezo_force_control.laws.chain import Command
+
+if TYPE_CHECKING:
+    from piezo_force_control.loop.control_loop import ControlLoop
 
 MAX_NOTES = 3
 """Notes kept per window (the first ones; later ones are only logged)."""
@@ -62,3 +66,32 @@ class LoopReport:
         """Start a new window: no steps, no notes."""
         self.window = Window()
         self.notes = []
+
+
+def report_values(loop: ControlLoop, now: float) -> dict[str, str]:
+    """Return the key-values of a ``/diagnostics`` report at ``now`` (s)."""
+    safety = loop.safety
+    last = loop.last
+    counts = loop.book.counts
+    window = loop.window
+    values = {
+        'fault': str(safety.latched).lower(),
+        'reason': safety.reason,
+        'faults': str(safety.faults),
+        'mode': loop.controller.mode,
+        'force_setpoint_N': f'{loop.setpoint:.6g}',
+        'force_limit_N': f'{safety.config.force_limit:g}',
+        'safe_voltage_V': f'{safety.config.safe_voltage:g}',
+        'voltage_V': '' if last is None else f'{last.command.voltage:.6g}',
+        'steps': str(window.steps),
+        'clamped_steps': str(window.clamped),
+        'slew_limited_steps': str(window.slew_limited),
+        'watchdog_timeout_ms': f'{safety.config.watchdog_timeout * 1e3:.4g}',
+        'resent_steps': str(counts.answered),
+        'duplicate_messages': str(counts.duplicate),
+        'late_messages': str(counts.late),
+    }
+    values.update(loop.task_state())
+    for name, age in safety.watchdog.ages(now).items():
+        values[f'age_{name}_ms'] = f'{age * 1e3:.4g}'
+    return values
