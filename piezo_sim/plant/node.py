@@ -58,9 +58,7 @@ import time
 
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-import numpy as np
 from piezo_force_control import params
-from piezo_force_control.hardware.loop import LatencyStats
 from piezo_force_control.loop.delayed_command import command_gate
 from piezo_force_control.loop.protocol import CommandGate, Decision
 from piezo_force_control.messages import cdr, topics
@@ -71,6 +69,7 @@ from piezo_force_control.supervision.safety import Level
 from piezo_sim.plant import topics as sim_topics
 from piezo_sim.plant.simulator import (config_from_params, periods_between, PiezoPlant,
                                        PlantSample)
+from piezo_sim.plant.timing import TimingRecord
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -132,17 +131,14 @@ class PlantNode(Node):
             self.create_subscription(JointTrajectory, topics.COMMAND_PLAN.name, self._on_plan,
                                      qos(topics.COMMAND_PLAN), raw=True)
         self._decision = Decision(values['initial_voltage'], 'no command')
-        self.latency = LatencyStats()
         self._sent_stamp = -1
         self._answered_stamp = -1
-        self.missed = 0
         self._awaiting = False        # lockstep: step k published, command not yet in
         self._started = False
         self._finished = False
         self._sent_at = 0.0
         self._recorded_time = -1.0
-        self._ticks: list[float] = []
-        self._closed: tuple[int, int] | None = None  # tick and misses at the first applied
+        self.timing = TimingRecord(self.period_ns, self.delay)  # real time: the loop's record
         self._born = time.monotonic()
         self._start_ns = 0
         self.exit_code = 0
@@ -219,7 +215,7 @@ class PlantNode(Node):
         voltage, effort, _ = cdr.vector3_values(data)
         if not self.lockstep:
             now = self._system.now().nanoseconds
-            self.latency.add((now - stamp) * 1e-9)  # every answer, in time or late
+            self.timing.latency.add((now - stamp) * 1e-9)  # every answer, in time or late
             if self.newest.offer(stamp * 1e-9, voltage, now * 1e-9, effort):
                 self._answered_stamp = max(self._answered_stamp, stamp)
             return
@@ -267,7 +263,7 @@ class PlantNode(Node):
                                        f'{self.plant.steps} steps')
                 self._clock_pub.publish(ClockMsg(clock=_stamp(self._time_ns())))
             else:
-                self.get_logger().info(self.timing_report())
+                self.get_logger().info(self.timing.report(self.newest.counters))
         if not values['exit_at_end'] or self._leaving:
             return
         if values['wait_for_recorder'] and self._recorded_time < self._sent_stamp * 1e-9:
@@ -315,11 +311,11 @@ class PlantNode(Node):
                                         'startup_timeout: giving up')
                 self.finish(3)
             return
-        self._ticks.append(time.monotonic())
+        self.timing.ticks.append(time.monotonic())
         now_ns = self._system.now().nanoseconds
         if self._started:
             if self._answered_stamp < self._sent_stamp:
-                self.missed += 1  # the last sample's answer did not come within the period
+                self.timing.missed += 1  # the last sample's answer did not come within the period
             if not self.delay:
                 self._decision = self.newest.decide(0.0)
             # The stage moves for the time that passed (whole periods, as the loops' ZOH
@@ -339,40 +335,10 @@ class PlantNode(Node):
         applied = None
         if self.delay:  # the voltage of the period starting now, filed before the sample goes
             self._decision = self.newest.tick(self._sent_stamp * 1e-9, self._sent_stamp * 1e-9)
-            counters = self.newest.counters
-            if self._closed is None and counters['applied']:  # the loop closes: (tick, missed)
-                self._closed = (len(self._ticks), counters['missed'])
+            self.timing.note_closed(self.newest.counters)  # the loop closes: (tick, missed)
             if math.isfinite(self._decision.effort):
                 applied = self._decision.effort
         self._publish(self.plant.sample(), self._sent_stamp, applied)
-
-    def timing_report(self) -> str:
-        """Return the achieved rate, period jitter, command latency and gate counts (real time)."""
-        ticks = np.diff(np.asarray(self._ticks))
-        if ticks.size < 2:
-            return 'real-time: too few ticks to report'
-        nominal = self.period_ns * 1e-9
-        jitter = np.abs(ticks - nominal) * 1e6
-        p50, p99, most = self.latency.percentiles(50.0, 99.0, 100.0)
-        gate = self.newest.counters
-        late = self.latency.share_above(nominal, 2.0 * nominal, 3.0 * nominal)
-        return (f'real-time: {1.0 / np.mean(ticks):.1f} Hz achieved of {1.0 / nominal:.1f} Hz, '
-                f'period jitter p50 {np.percentile(jitter, 50):.1f} us, '
-                f'p99 {np.percentile(jitter, 99):.1f} us over {ticks.size} periods; '
-                f'command latency p50 {p50 * 1e6:.0f} us, p99 {p99 * 1e6:.0f} us, '
-                f'max {most * 1e6:.0f} us, above 1, 2, '
-                f'3 periods: {late[0]:.2%}, {late[1]:.2%}, {late[2]:.2%}; '
-                f'{self.missed} samples not answered within one period'
-                + (f'; transport_delay {self.delay}: {gate["applied"]} commands applied, '
-                   f'{gate["missed"]} periods held (answer not in {self.delay} periods), '
-                   f'{gate["late"]} late' + self._closed_report() if self.delay else ''))
-
-    def _closed_report(self) -> str:
-        if self._closed is None:
-            return '; no command applied'
-        tick, missed = self._closed
-        return (f'; since the first applied command: {self.newest.counters["missed"] - missed} '
-                f'of {len(self._ticks) - tick} periods held')
 
     # -- messages --------------------------------------------------------------------------
 
