@@ -9,6 +9,7 @@ a page drifts from them.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 import re
 import sys
@@ -21,7 +22,7 @@ PAGES = {'docs/topics.md': ('topics',), 'docs/parameters.md': ('parameters',)}
 """Each generated page (path from the repository root) and the blocks it must hold."""
 
 
-def render(text: str, names=tuple(BLOCKS)) -> str:
+def render(text: str, names: Iterable[str] = tuple(BLOCKS)) -> str:
     """Return ``text`` with the generated blocks ``names`` replaced by their current content."""
     for name in names:
         make = BLOCKS[name]

@@ -35,6 +35,9 @@ class DisturbanceObserver:
 
     """
 
+    _gain: float
+    _last: Measurement | None
+
     def __init__(self, model: ActuatorModel, gain: float) -> None:
         self.model = model
         self.gain = gain
@@ -63,15 +66,16 @@ class DisturbanceObserver:
     def gain(self, value: float) -> None:
         if not math.isfinite(value) or value <= 0.0:
             raise ValueError(f'observer_gain = {value!r} must be finite and > 0 (1/s)')
-        if getattr(self, '_last', None) is not None:
+        last: Measurement | None = getattr(self, '_last', None)  # None before the first reset
+        if last is not None:
             # Keep d_hat continuous across the change: d_hat = z1 + L m x'.
-            self._z1 += (self._gain - value) * self.model.mass * self._last.velocity
+            self._z1 += (self._gain - value) * self.model.mass * last.velocity
         self._gain = value
 
     def reset(self) -> None:
         """Forget all state; the next sample starts with ``d_hat = 0``."""
         self._z1 = 0.0
-        self._last: Measurement | None = None
+        self._last = None
         self.estimate = 0.0
 
     @property

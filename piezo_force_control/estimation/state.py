@@ -209,16 +209,17 @@ class StateEstimator:
                 self.position, self.velocity = float(position), float(velocity)
                 self._state = [self.position, self.velocity]
             return self.position, self.velocity
-        first = self._state is None
+        state = self._state
+        first = state is None
         if not math.isfinite(position) or (not first and not (
                 math.isfinite(force) and math.isfinite(effort)
                 and math.isfinite(dt) and dt > 0.0)):
             return self.position, self.velocity  # hold (also NaN before the first sample)
-        if first:
+        if state is None:
             self._state = [float(position), 0.0, 0.0]
         elif self.kind == 'kalman':
             zoh, _, gain = self._design_for(dt)
-            x, v, d = self._state
+            x, v, d = state
             u = self.delay.push(effort) - force + d
             self.delay.applies_next(applied)  # the stage's report of the next period
             x_pred, v_pred = zoh.predict(x, v, u)
@@ -226,7 +227,7 @@ class StateEstimator:
             self._state = [x_pred + gain[0] * innovation, v_pred + gain[1] * innovation,
                            d + gain[2] * innovation]
         else:
-            x, v, _ = self._state
+            x, v, _ = state
             a = math.exp(-2.0 * math.pi * self.bandwidth * dt)
             raw = (position - x) / dt
             self._state = [float(position), a * v + (1.0 - a) * raw, 0.0]

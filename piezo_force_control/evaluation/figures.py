@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import os
 from pathlib import Path
 
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 import numpy as np
@@ -48,7 +49,7 @@ def _save(figure: Figure, path: str | os.PathLike) -> Path:
     return out
 
 
-def _shade(axes, window: tuple[float, float]) -> None:
+def _shade(axes: Axes, window: tuple[float, float]) -> None:
     axes.axvspan(window[0], window[1], color='0.92', zorder=0)
 
 
@@ -138,7 +139,7 @@ def plot_comparison(traces: Sequence[Trace], path: str | os.PathLike,
     if not traces:
         raise ValueError('plot_comparison needs at least one trace')
     order = {name: i for i, name in enumerate(COLORS)}
-    traces = sorted(traces, key=lambda t: order.get(t.meta.get('controller'), len(order)))
+    traces = sorted(traces, key=lambda t: order.get(t.meta.get('controller', ''), len(order)))
     scenario = scenario or traces[0].meta.get('scenario') or '?'
     window = window or window_of(traces[0])
     figure = Figure(figsize=(9.0, 11.0), layout='constrained')

@@ -73,7 +73,7 @@ def caption(duration: float | None = None,
     ``records`` (optional) name the force each run is judged on and, for wall-clock runs,
     their window (``force_source``, ``clock``, ``steady_window_s`` of :func:`record`).
     """
-    sources = {rec.get('force_source') for rec in records} - {None}
+    sources = {rec['force_source'] for rec in records if rec.get('force_source') is not None}
     force = {frozenset({'measured'}): 'the measured force',
              frozenset(): 'the true contact force',
              frozenset({'ground_truth'}): 'the true contact force'}.get(

@@ -44,12 +44,20 @@ class _Socket(PISocket):
     second call that ``GCSDevice.__del__`` makes.
     """
 
+    # PISocket's state (pipython has no type information)
+    _socket: socket.socket | None  # None once closed
+    _timeout: int  # reply timeout (ms)
+    _connected: bool
+
     def read(self) -> str:
-        ready, _, _ = select.select([self._socket], [], [], self._timeout / 1000.0)
+        sock = self._socket
+        if sock is None:
+            raise ConnectionResetError('connection closed')
+        ready, _, _ = select.select([sock], [], [], self._timeout / 1000.0)
         if not ready:
             return ''
         try:
-            received = self._socket.recv(2048)
+            received = sock.recv(2048)
         except BlockingIOError:
             return ''
         if not received:
@@ -212,7 +220,7 @@ class PiGcsDriver(StageDriver):
     def close(self) -> None:
         """Close the socket (idempotent); the controller keeps the last voltage."""
         sock, device, self._socket, self._device = self._socket, self._device, None, None
-        if device is not None:
+        if device is not None and sock is not None:  # a device has its socket
             # pipython keeps connection callbacks per class: a closed device's callback would
             # talk over its dead socket when the next connection opens.
             sock.unregister_connection_status_changed_callback(device.connection_status_changed)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import cast, SupportsFloat
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -82,7 +83,7 @@ class TanhEnvelope:
 
         """
         if np.ndim(v) == 0:
-            return self.value(float(v))  # type: ignore[arg-type]
+            return self.value(float(cast(SupportsFloat, v)))  # a 0-d array_like
         arr = np.asarray(v, dtype=float)
         a, c = self.rate, self.center
         if a == 0.0:
@@ -106,7 +107,9 @@ class TanhEnvelope:
         """
         a, c = self.rate, self.center
         if np.ndim(v) == 0:
-            return 1.0 if a == 0.0 else 1.0 / math.cosh(a * (float(v) - c)) ** 2  # type: ignore
+            if a == 0.0:
+                return 1.0
+            return 1.0 / math.cosh(a * (float(cast(SupportsFloat, v)) - c)) ** 2  # 0-d array_like
         arr = np.asarray(v, dtype=float)
         if a == 0.0:
             return np.ones_like(arr)
@@ -138,7 +141,7 @@ class TanhEnvelope:
 
         """
         if np.ndim(u) == 0:
-            return self.inverse_value(float(u))  # type: ignore[arg-type]
+            return self.inverse_value(float(cast(SupportsFloat, u)))  # a 0-d array_like
         arr = np.asarray(u, dtype=float)
         a, c = self.rate, self.center
         if a == 0.0:

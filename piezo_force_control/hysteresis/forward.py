@@ -68,6 +68,12 @@ class PrandtlIshlinskii:
     weights: tuple[float, ...]
     offset: float = 0.0
     envelope: TanhEnvelope = field(default_factory=TanhEnvelope)
+    if TYPE_CHECKING:  # derived by __post_init__; no fields at run time (no repr, eq, hash)
+        _steps: tuple[tuple[float, float], ...] = field(init=False)
+        _reverse: tuple[tuple[int, float, float], ...] = field(init=False)
+        _weight_sum: float = field(init=False)
+        _rhat: tuple[float, ...] = field(init=False)
+        _phat: tuple[float, ...] = field(init=False)
 
     def __post_init__(self) -> None:
         """Validate the parameters and cache derived values."""

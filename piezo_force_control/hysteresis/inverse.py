@@ -13,6 +13,7 @@ per control period.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -47,6 +48,8 @@ class InversePrandtlIshlinskii:
     weights: tuple[float, ...]
     offset: float = 0.0
     envelope: TanhEnvelope = field(default_factory=TanhEnvelope)
+    if TYPE_CHECKING:  # derived by __post_init__; no field at run time (no repr, eq, hash)
+        _reverse: tuple[tuple[int, float, float], ...] = field(init=False)
 
     def __post_init__(self) -> None:
         """Validate the parameters and cache the operator table."""

@@ -11,6 +11,8 @@ Units follow the input (V in the forward model's gamma-space, m in the inverse m
 
 from __future__ import annotations
 
+from typing import cast, SupportsFloat
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -46,7 +48,9 @@ def play(u: ArrayLike, r: ArrayLike, z: ArrayLike) -> float | np.ndarray:
 
     """
     if np.ndim(u) == 0 and np.ndim(r) == 0 and np.ndim(z) == 0:
-        uf, rf, zf = float(u), float(r), float(z)  # type: ignore[arg-type]
+        # 0-d array_likes: numbers or 0-d arrays
+        uf, rf = float(cast(SupportsFloat, u)), float(cast(SupportsFloat, r))
+        zf = float(cast(SupportsFloat, z))
         return max(uf - rf, min(uf + rf, zf))
     u_arr = np.asarray(u, dtype=float)
     r_arr = np.asarray(r, dtype=float)

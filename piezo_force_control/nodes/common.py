@@ -259,8 +259,11 @@ def subscribe_setpoint(node: Node, callback: Callable[[float], None]) -> None:
     last value of a latched publisher started before the node does not reach it (the
     parameter ``force_setpoint`` holds until a message arrives).
     """
-    node.create_subscription(Float64, topics.FORCE_SETPOINT.name,
-                             lambda msg: callback(msg.data), qos(topics.FORCE_SETPOINT))
+    def take(msg: Float64) -> None:
+        callback(msg.data)
+
+    node.create_subscription(Float64, topics.FORCE_SETPOINT.name, take,
+                             qos(topics.FORCE_SETPOINT))
 
 
 def float_message(value: float) -> Float64:
@@ -329,8 +332,8 @@ def start_realtime(nodes: Iterable[Node]) -> scheduling.Report | None:
     goes on under the default policy. Returns the report (None when nothing was asked).
     """
     nodes = list(nodes)
-    asked = [getattr(n, 'realtime_options', None) for n in nodes]
-    asked = [o for o in asked if o is not None and o.any]
+    held = [getattr(n, 'realtime_options', None) for n in nodes]
+    asked: list[realtime.Options] = [o for o in held if o is not None and o.any]
     if not asked:
         return None
     options = scheduling.Options(max(o.priority for o in asked),

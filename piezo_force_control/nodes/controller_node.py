@@ -28,7 +28,7 @@ from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERI
                                               diagnostics_publisher, ParameterBinding, qos,
                                               realtime_options, spin_node, subscribe_samples,
                                               subscribe_setpoint)
-from piezo_force_control.supervision.safety import Level, watchdog_tick
+from piezo_force_control.supervision.safety import Level, Status, watchdog_tick
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64
@@ -177,7 +177,7 @@ class ForceControllerNode(Node):
         if periodic:
             loop.report.restart()
 
-    def _diagnostic_array(self, status) -> DiagnosticArray:
+    def _diagnostic_array(self, status: Status) -> DiagnosticArray:
         values = self.loop.diagnostic_values(self._now())
         for group, reason in self.parameters.pending.items():
             values[f'pending.{group}'] = reason  # ParameterBinding: the old values act

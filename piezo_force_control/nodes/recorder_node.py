@@ -76,13 +76,13 @@ Stop and crash
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 import json
 from pathlib import Path
 import signal
 import sys
 import time
-from typing import Any
+from typing import Any, cast
 
 from piezo_force_control import params
 from piezo_force_control.loop.profiles import PARAMETERS as PROFILE
@@ -187,9 +187,12 @@ class BagRecorder(Node):
         self._progress_msg = Float64()
         self._progress_pub = self.create_publisher(Float64, RECORDED_TIME, RECORDED_TIME_QOS)
 
+        # rclpy passes (message, info) to a callback of two parameters; its annotation names
+        # the one-parameter form only.
         self.recording_subscriptions = [self.create_subscription(
             topic.msg_class, topic.name,
-            lambda data, info, index=index: self._on_message(index, data, info),
+            cast(Callable[[Any], None],
+                 lambda data, info, index=index: self._on_message(index, data, info)),
             self._subscription_qos(topic), raw=True) for index, topic in enumerate(self.recorded)]
         self._takers = [taker(s) for s in self.recording_subscriptions]
         # The controller's mode (custom data `controller.mode`) and initial setpoint go into the

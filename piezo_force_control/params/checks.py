@@ -27,7 +27,7 @@ def cross_check(node: str, values: Mapping[str, Any],
 
     Where two parameters disagree, the error names the one in ``changed`` (the one just set).
     """
-    rate = values.get('control_rate')
+    rate: float = values.get('control_rate', math.nan)  # Hz; only nodes that have it use it
     if 'voltage_min' in values:
         below(values, changed, 'voltage_min', 'voltage_max', 'V')
     if node == NODE_OBSERVER and values.get('observer_form', 'continuous') == 'continuous':

@@ -64,8 +64,8 @@ class References:
         self.source.append(source_ns)
         self.stamp.append(stamp_ns)
 
-    def before(self, source_ns: int) -> int:
-        """Return the index of the newest reference published at or before ``source_ns``."""
+    def before(self, source_ns: float) -> int:
+        """Return the index of the newest reference published at or before ``source_ns`` (ns)."""
         return bisect_right(self.source, source_ns) - 1
 
     def stamp_before(self, source_ns: int) -> int:

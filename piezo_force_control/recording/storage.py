@@ -16,6 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import get_typestore, Stores
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -87,18 +89,17 @@ class BagStorage:
         Put what is written so far on disk: MCAP: close the chunk and flush; sqlite3: commit.
 
         Private rosbags API (no public one exists, module docstring): ``Writer.storage`` (the
-        storage writer, None when not open), ``McapWriter.chunk.msgs`` (the open chunk's
+        storage writer, None when not open: nothing to do), the storage writer classes
+        ``McapWriter`` and ``Sqlite3Writer``, ``McapWriter.chunk.msgs`` (the open chunk's
         messages), ``McapWriter.close_chunk()``, ``McapWriter.bio`` (the file) and
         ``Sqlite3Writer.conn`` (the sqlite3 connection).
         """
         storage = self._writer.storage
-        if storage is None:
-            return
-        if self.storage == 'mcap':
+        if isinstance(storage, McapWriter):
             if storage.chunk.msgs:
                 storage.close_chunk()
             storage.bio.flush()
-        else:
+        elif isinstance(storage, Sqlite3Writer):
             storage.conn.commit()
 
     def close(self) -> None:

@@ -37,7 +37,7 @@ def write_figures(result: StageIdentification, folder: str | os.PathLike) -> lis
     f, mag, phase = frequency_response(model, rec.position, rec.period, ~quasi)
     wn, zeta = dyn.natural_frequency, dyn.damping_ratio
     # The fitted model itself: the ZOH discretisation from w_k to x_k (fit.simulate_dynamics).
-    num, den, _ = signal.cont2discrete(([wn * wn], [1.0, 2.0 * zeta * wn, wn * wn]),
+    num, den, _ = signal.cont2discrete((wn * wn, [1.0, 2.0 * zeta * wn, wn * wn]),
                                        rec.period, 'zoh')
     _, g = signal.freqz(np.ravel(num), den, worN=f, fs=1.0 / rec.period)
     g = dyn.gain * g

@@ -156,7 +156,7 @@ def fit_dynamics(rec: Recording, drive: np.ndarray, samples: np.ndarray,
     sol = optimize.least_squares(residue, start, bounds=([1e-3, 1e-6, 0.0, -scale],
                                                          [nyquist, 5.0, 10.0, scale]),
                                  x_scale=[start[0] * 0.1, 0.01, 0.01, 0.01 * scale])
-    jac = sol.jac
+    jac = np.asarray(sol.jac)  # dense: the default finite-difference Jacobian
     dof = max(1, sol.fun.size - jac.shape[1])
     s2 = float(np.dot(sol.fun, sol.fun)) / dof
     norms = np.linalg.norm(jac, axis=0)
@@ -179,7 +179,7 @@ def fit_dynamics(rec: Recording, drive: np.ndarray, samples: np.ndarray,
     model = simulate_dynamics(sol.x, drive, x0, period)
     res = rec.position - model
     return DynamicsFit(wn, zeta, float(sol.x[2]), float(sol.x[3]),
-                       tuple(float(s) for s in std),
+                       (float(std[0]), float(std[1]), float(std[2]), float(std[3])),
                        float(np.sqrt(np.mean(res[samples] ** 2))), res, model)
 
 

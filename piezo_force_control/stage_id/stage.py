@@ -13,10 +13,11 @@ Procedure (each step in :mod:`piezo_force_control.stage_id.fit`):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
 import os
+from typing import Any
 
 import numpy as np
 from piezo_force_control import params
@@ -65,9 +66,9 @@ class StageIdentification:
             f'model.stiffness = {self.stiffness:.6g} +- {self.std[2]:.2g} N/m'
             + ('' if self.contact_fit else ' (given, not identified)'),
         ]
-        c = self.contact_fit
-        if c is not None:
-            lines += [f'contact: {self.contact.name}: k_e = {c.environment_stiffness:.5g} +- '
+        c, crec = self.contact_fit, self.contact
+        if c is not None and crec is not None:  # a contact fit has its recording
+            lines += [f'contact: {crec.name}: k_e = {c.environment_stiffness:.5g} +- '
                       f'{c.environment_std[0]:.2g} N/m, c_e = {c.environment_damping:.4g} +- '
                       f'{c.environment_std[1]:.2g} N s/m, x_c = {c.contact_position * 1e6:.4g} '
                       f'um; force residue RMS {c.rms_force_residue * 1e3:.3g} mN']
@@ -137,6 +138,7 @@ def identify_stage(recordings: Sequence[Recording], stiffness: float | None = No
         impedance = suggest_impedance(contact_fit.environment_stiffness,
                                       max(contact_fit.environment_damping, 0.0), settling_time)
     else:
+        assert stiffness is not None  # no contact recording: given (checked above)
         k_rel = 0.0
     # m = k / w_n^2, c = 2 zeta sqrt(k m) = 2 zeta k / w_n (first-order error propagation).
     mass = stiffness / wn ** 2
@@ -161,9 +163,10 @@ def write(result: StageIdentification, path: str | os.PathLike) -> None:
     """
     model = {'model.mass': result.mass, 'model.damping': result.damping,
              'model.stiffness': result.stiffness}
-    sections = {params.NODE_CONTROLLER: {**model, PARAM_PREFIX: result.hysteresis.model},
-                params.NODE_OBSERVER: dict(model),
-                params.NODE_PLANT: {REFERENCE_PREFIX: result.hysteresis.model}}
+    sections: dict[str, Mapping[str, Any]] = {
+        params.NODE_CONTROLLER: {**model, PARAM_PREFIX: result.hysteresis.model},
+        params.NODE_OBSERVER: dict(model),
+        params.NODE_PLANT: {REFERENCE_PREFIX: result.hysteresis.model}}
     for node in (params.NODE_CONTROLLER, params.NODE_OBSERVER):
         try:
             params.load_params(node, (), model)

@@ -226,7 +226,7 @@ class ContactSupervisor:
                 self.phase = APPROACH
                 self.losses += 1
                 servo.position, servo.speed = measurement.position, cfg.approach_speed
-        elif self.phase == RETRACT:
+        elif self.phase == RETRACT and self.home is not None:  # retract() needs a home
             if self._enter:
                 servo.position, servo.speed = measurement.position, -cfg.approach_speed
                 self._enter = False

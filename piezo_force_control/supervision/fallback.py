@@ -79,12 +79,12 @@ class ModelCheck:
         if not (math.isfinite(last) and math.isfinite(estimate)):
             return None
         changes = self._changes
-        if len(changes) == changes.maxlen:
+        if len(changes) == self.window:
             self._sum -= changes[0]
         change = (estimate - last) ** 2
         changes.append(change)
         self._sum += change
-        if len(changes) < changes.maxlen:
+        if len(changes) < self.window:
             return None
         rms = math.sqrt(max(self._sum, 0.0) / len(changes))
         if rms <= self.threshold:
