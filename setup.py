@@ -17,6 +17,9 @@ setup(
     version='0.1.0',
     packages=find_packages(include=['piezo_force_control', 'piezo_force_control.*',
                                     'piezo_sim', 'piezo_sim.*']),
+    # PEP 561 markers: an installed copy carries its type hints (setuptools adds py.typed by
+    # itself only from version 69 on; Ubuntu 24.04's colcon builds with 68).
+    package_data={'piezo_force_control': ['py.typed'], 'piezo_sim': ['py.typed']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
