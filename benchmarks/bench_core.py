@@ -1,5 +1,5 @@
 """
-Print the core library's figures against the core issue's targets (not a test).
+Print the core library's figures against the core's targets (not a test).
 
     python benchmarks/bench_core.py [--out README.md] [--out docs/adrc.md]
 

@@ -12,7 +12,7 @@ Print the node figures in one run (not a test).
    for both the step period in round trips ("round trips per step"; the critical path of a
    step is one round trip: sample out, command back);
 3. real-time mode at 1 kHz: achieved rate and period jitter (p50 / p99), from the plant.
-Every figure comes from this one run. Target: >= 2,000 lockstep steps/s on this 2-core machine.
+Every figure comes from this one run. Target: >= 2,000 lockstep steps/s on 2 cores.
 
 ``--realtime-hold SECONDS`` instead runs ``bringup --realtime`` (``config/realtime.yaml``, the
 mode it sets unless ``--mode``; ``--scenario``, default nominal) for that long in wall time,

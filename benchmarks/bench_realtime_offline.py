@@ -7,7 +7,7 @@ The twin (``piezo_sim.offline.twin``) runs the nodes' own objects (command gate,
 real-time loops) with ``config/realtime.yaml`` (1 kHz, ``transport_delay`` 1, the default
 mode and PI with the gains ``tune(1000, 1)`` finds) on seeded timing models:
 
-* the issue's conditions at 20 Hz: nominal, a sensor answering 1 and 2 periods late (delay
+* the target conditions at 20 Hz: nominal, a sensor answering 1 and 2 periods late (delay
   D + 1, D + 2 that the design does not know), 40 % misses, 70 % late observer terms, stalls
   of the control processes of 20 ms once a second; RMS error after the transient, the peak
   contact force and faults, and the default mode's RMS over PI's;
@@ -40,7 +40,7 @@ CONDITIONS = (
     ('70 % late observer terms', Timing(late_terms=0.7), 0),
     ('20 ms stalls once a second', Timing(stall=0.02, stall_every=1.0), 0),
 )
-"""(label, timing, sensor delay in periods) of the issue's conditions."""
+"""(label, timing, sensor delay in periods) of the target conditions."""
 
 MISS_GRID = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
 STALL_GRID = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)  # s

@@ -1,5 +1,5 @@
 """
-Print the robustness study's throughput against the issue's targets (not a test).
+Print the robustness study's throughput against its targets (not a test).
 
     python benchmarks/bench_robustness.py [--cases N] [--duration S] [--out FILE]
 

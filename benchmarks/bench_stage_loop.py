@@ -1,5 +1,5 @@
 """
-The issue's target 2: force control through the emulator in real time against lockstep.
+Force control through the emulator in real time against lockstep.
 
 For each controller, measured in this run on the machine it runs on:
 

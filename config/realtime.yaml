@@ -8,8 +8,8 @@
 # so the estimator, the observer and the law know a held command. The delay the offline runner
 # models (`transport_delay`) is then what the nodes do, except for the misses.
 #
-# Why 1 kHz and one period: the node loop sustains about 900-960 Hz of 1 kHz on this 2-core
-# machine; at 2 kHz half the answers are later than one period, at 500 Hz the discrete form is
+# Why 1 kHz and one period: the node loop sustains about 900-960 Hz of 1 kHz on two shared
+# cores; at 2 kHz half the answers are later than one period, at 500 Hz the discrete form is
 # unstable offline with one period of delay. Two periods halve the misses but the discrete
 # form's 20 Hz error offline is then no better than PI's (docs/realtime.md).
 #

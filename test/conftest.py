@@ -6,7 +6,7 @@ Runs before any test module is imported, hence before any ``import rclpy``:
 * ``ROS_LOG_DIR``: a temporary directory unless already set (rclpy would write to ~/.ros/log).
 * ``ROS_DOMAIN_ID``: unless already set, ``1 + pid % 101`` (range 1..101), one per session,
   so that parallel test runs on one machine never see each other's nodes.
-* ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: discovery stays on this machine.
+* ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: discovery stays on the local host.
 * The repository root goes first on ``sys.path`` (and ``PYTHONPATH``, for subprocesses), so
   tests test the source tree, not the copy that scripts/env.sh installed into .venv.
 """

@@ -4,7 +4,7 @@
 Each test runs ``bringup`` as a process (emulator on a free loopback port, bridge, observer,
 controller, recorder) and then reads what happened from the bag and the emulator's event
 log, by stamps: the loop ran closed, and a device error ended in the safe voltage. The runs
-use ``config/stage_200hz.yaml`` (a loop rate this shared machine sustains).
+use ``config/stage_200hz.yaml`` (a loop rate that two shared cores sustain).
 """
 
 from pathlib import Path

@@ -27,7 +27,7 @@ def test_approach_from_20_um_at_the_speed_limit_lands_without_a_force_spike(mode
     assert np.all(np.abs(trace.velocity[moving] - SPEED) < 0.05 * SPEED)
     assert np.mean(trace.velocity[moving]) == pytest.approx(SPEED, rel=0.01)
     assert abs(trace.velocity[first] - SPEED) < 0.05 * SPEED
-    assert trace.contact_force.max() <= 1.1 * F_D  # the issue's target
+    assert trace.contact_force.max() <= 1.1 * F_D  # the target: 10 % overshoot at most
     assert trace.contact_force[-1] == pytest.approx(F_D, rel=1e-3)
     contact = system.control_loop.contact
     assert (contact.phase, contact.contacts, contact.losses) == ('contact', 1, 0)
@@ -104,7 +104,7 @@ def _enable_supervision_live(system, values):
 
 
 def test_retract_after_enabling_the_supervision_in_contact_leaves_the_object():
-    """Issue 19: home is the first position out of contact, not the first sample after enabling."""
+    """Home is the first position out of contact, not the first sample after enabling."""
     values = load_system_params('approach', 'pi',
                                 overrides={params.NODE_CONTROLLER: {'contact.enabled': False}})
     system = System.from_params(values)

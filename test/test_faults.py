@@ -609,8 +609,8 @@ class TestObserverAlone:
 def test_real_time_with_dropped_messages_then_a_dead_force_publisher(tmp_path):
     files = params_files('nominal', [str(config_path('realtime.yaml')), ideal_sensors()])
     # The shipped watchdog (no new message for 0.5 s at 1 kHz) is about the stalls of the
-    # nodes; this test's own 1 kHz plant runs in the pytest process, which other work on this
-    # 2-core machine stalled for up to 0.5 s: the test allows 1.5 s (1500 periods, above the
+    # nodes; this test's own 1 kHz plant runs in the pytest process, which other work on two
+    # shared cores stalled for up to 0.5 s: the test allows 1.5 s (1500 periods, above the
     # 0.5 s floor, so T = 1.5 s).
     periods = 1500
     # On a loaded machine the 1 kHz loop's round trip reaches 10-20 ms, and the PI then

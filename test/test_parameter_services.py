@@ -1,7 +1,7 @@
 """
 The nodes' parameters through their services, called exactly as the ``ros2 param`` verbs do.
 
-ros2cli's verbs are thin clients of rclpy's parameter services (issue 19): ``dump`` is
+ros2cli's verbs are thin clients of rclpy's parameter services: ``dump`` is
 ListParameters then GetParameters of every name, ``get`` GetParameters of one, ``set``
 SetParameters of one, ``load`` reads the file with rclpy's ``parameter_dict_from_yaml_file``
 and sends SetParameters of each (one request; rclpy sets them one at a time), and a loader

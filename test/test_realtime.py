@@ -1,9 +1,9 @@
 """
 Real-time scheduling of the loop's nodes (``piezo_force_control/guard_scheduling.py``).
 
-The OS calls are injected where a refusal is the case under test (this machine runs the tests
-as root, where they succeed); the node tests start real processes with the options and wait
-for what they publish, never for a time.
+The OS calls are injected where a refusal is the case under test (as root the calls succeed);
+the node tests start real processes with the options and wait for what they publish, never for
+a time.
 """
 
 import errno

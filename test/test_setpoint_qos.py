@@ -2,7 +2,7 @@
 ``force_setpoint`` reaches the controller from a reliable publisher of either durability.
 
 Without an ``incompatible QoS`` warning on either side: ``ros2 topic pub`` (volatile) made the
-controller's transient-local subscription and the publisher warn on every call (issue 19).
+controller's transient-local subscription and the publisher warn on every call.
 """
 
 from pathlib import Path

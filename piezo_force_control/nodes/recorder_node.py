@@ -11,7 +11,7 @@ serialized CDR (``raw=True``) and written as they are; only the 8-byte stamp at 
 
 Throughput
     :class:`~piezo_force_control.recording.executor.RecorderExecutor` (passed to
-    ``rclpy.spin``; its module says why rclpy's executor is too slow here) takes every queued
+    ``rclpy.spin``; its module says why rclpy's executor is too slow for it) takes every queued
     message of the recorded subscriptions without callbacks; the ``rosbags`` writer runs in
     its own thread (:mod:`piezo_force_control.recording.writer`). Measured
     (``benchmarks/bench_recorder.py``): about 4,000 steps/s (36 k msg/s, limited by the Python
@@ -324,8 +324,8 @@ class BagRecorder(Node):
             self.bag.set_custom_data('controller', mode.string_value, replace=False)
         if setpoint.type == ParameterType.PARAMETER_DOUBLE:
             self.bag.set_custom_data('force_setpoint', repr(setpoint.double_value))
-        # The breakpoint arrays apart: a controller from before issue 19 left an empty array
-        # unset, and GetParameters then answers nothing for the whole request.
+        # The breakpoint arrays apart: a controller that leaves an empty array parameter unset
+        # (older versions did) makes GetParameters answer nothing for the whole request.
         self._sine = {name: value.double_value for name, value in zip(PROFILE[2:], sine)}
         self._controller_noted = False  # noted once the profile is read too
         self._controller.get_parameters(list(PROFILE[:2])).add_done_callback(self._on_profile)

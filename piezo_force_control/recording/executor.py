@@ -4,7 +4,7 @@ The recorder's executor: wait on and take from just the recorded subscriptions (
 rclpy's ``SingleThreadedExecutor`` rebuilds its wait set from every entity of the node
 (subscriptions, their QoS event handlers, parameter services, timers) on each wake-up and
 dispatches one callback per message: about 0.25 ms of CPU per wake-up and 55-80 us per
-message here, so at most about 2,000 lockstep steps/s of 9 messages with no CPU left.
+message, so at most about 2,000 lockstep steps/s of 9 messages with no CPU left.
 rclpy (Jazzy) has no public API to wait on some subscriptions only or to take a message
 without a callback, so this module uses two private ones, and only this module;
 ``test/test_recording.py`` (``test_rclpy_*``) fails if they change:
