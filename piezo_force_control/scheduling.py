@@ -322,12 +322,14 @@ def guard_main(argv: list[str] | None = None) -> int:
     if why:
         print(f'realtime guard: not under SCHED_FIFO ({why})', file=sys.stderr, flush=True)
     me = os.getpid()
-    found: list[float | list[int]] = [-math.inf, []]  # when, which: /proc scanned once a second
+    scanned = -math.inf  # when /proc was scanned (once a second), and what it found:
+    found: list[int] = []
 
     def watched() -> list[int]:
-        if time.monotonic() - found[0] >= 1.0:
-            found[:] = [time.monotonic(), [pid for pid in children(parent) if pid != me]]
-        return found[1]
+        nonlocal scanned, found
+        if time.monotonic() - scanned >= 1.0:
+            scanned, found = time.monotonic(), [pid for pid in children(parent) if pid != me]
+        return found
 
     guard = Guard(watched)
     while os.path.exists(f'/proc/{parent}') and os.getppid() == parent:

@@ -2,25 +2,48 @@
 Static type check of piezo_force_control with mypy, and the PEP 561 markers of the install.
 
 The configuration (checked files, strictness, the third-party packages without type
-information) is the ``[mypy]`` section of setup.cfg; its cache lives under build/.
+information) is the ``[mypy]`` section of setup.cfg.
 """
 
+import hashlib
 from importlib.metadata import distributions
-import os
+from pathlib import Path
+import shutil
 import subprocess
 import sys
 import sysconfig
 
 import pytest
 
-REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO_ROOT = Path(__file__).resolve().parent.parent
+CHECKED = 'piezo_force_control'  # setup.cfg's [mypy] files
+CACHES = REPO_ROOT / 'build' / 'mypy_test'
+
+
+def _cache_dir() -> Path:
+    """
+    Return the mypy cache for the current set of checked modules; remove the others.
+
+    mypy's incremental cache misses a ``from package import module`` of a module deleted
+    since it was written (the import passes), so a cache serves one set of module paths
+    only: adding, moving or deleting a module starts a new one (a cold run, a few seconds).
+    """
+    root = REPO_ROOT / CHECKED
+    paths = sorted(str(path.relative_to(root)) for pattern in ('*.py', '*.pyi')
+                   for path in root.rglob(pattern))
+    key = hashlib.sha256('\n'.join(paths).encode()).hexdigest()[:16]
+    if CACHES.is_dir():
+        for old in CACHES.iterdir():
+            if old.name != key:
+                shutil.rmtree(old, ignore_errors=True)
+    return CACHES / key
 
 
 @pytest.mark.linter
 def test_mypy():
     result = subprocess.run(
-        [sys.executable, '-m', 'mypy', '--config-file', 'setup.cfg', '--no-color-output',
-         '--no-error-summary'],
+        [sys.executable, '-m', 'mypy', '--config-file', 'setup.cfg', '--cache-dir',
+         str(_cache_dir()), '--no-color-output', '--no-error-summary'],
         cwd=REPO_ROOT, capture_output=True, text=True, check=False)
     report = (result.stdout + result.stderr).strip()
     errors = [line for line in report.splitlines() if ': error:' in line]
