@@ -333,7 +333,7 @@ def start_realtime(nodes: Iterable[Node]) -> scheduling.Report | None:
     """
     nodes = list(nodes)
     held = [getattr(n, 'realtime_options', None) for n in nodes]
-    asked: list[realtime.Options] = [o for o in held if o is not None and o.any]
+    asked: list[scheduling.Options] = [o for o in held if o is not None and o.any]
     if not asked:
         return None
     options = scheduling.Options(max(o.priority for o in asked),
