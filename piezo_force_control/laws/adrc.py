@@ -71,7 +71,7 @@ def check(values: Mapping[str, Any], changed: frozenset[str]) -> None:
                              f'omega_c >= {limit:g} rad/s at control_rate = {rate:g} Hz')
 
 
-def _positive(name: str, value: float) -> float:
+def _positive(name: str, value: object) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
         raise ValueError(f'{name} = {value!r} must be finite and > 0')
     return float(value)

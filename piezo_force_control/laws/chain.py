@@ -12,22 +12,31 @@ amplifier clamp) back for anti-windup. The law classes are re-exported here.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+import math
+from typing import Any, cast, Protocol
 
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.laws import registry
 from piezo_force_control.laws.adrc import ActiveDisturbanceRejectionController  # noqa: F401
-from piezo_force_control.laws.discrete_law import DiscreteRobustController
 from piezo_force_control.laws.impedance import (ForceLaw, ImpedanceLaw,  # noqa: F401
-                                                PIForceController, RobustImpedanceController)
+                                                PIForceController, RobustImpedanceController,
+                                                StepLaw)
 from piezo_force_control.laws.registry import MODES  # noqa: F401 (re-exported)
 from piezo_force_control.laws.slew import SlewLimiter
 from piezo_force_control.laws.sliding import sat  # noqa: F401 (re-exported for callers)
 from piezo_force_control.laws.two_dof import TwoDofController  # noqa: F401 (re-exported)
 from piezo_force_control.model import ActuatorModel, Measurement
+
+
+class Planner(Protocol):
+    """A law that plans its commands for the periods after a step (mode ``proposed_discrete``)."""
+
+    def plan(self, periods: int, applied: float,
+             apply: Callable[[float], float] | None = None) -> list[float]:
+        """Return the efforts (N) it plans (``DiscreteRobustController.plan``)."""
 
 
 @dataclass(frozen=True)
@@ -171,7 +180,7 @@ class ForceController:
         self.compensator.reset()
         self.last_effort: float | None = None
         self._handover = False
-        self._planner: DiscreteRobustController | None = None  # the law of the last step
+        self._planner: Planner | None = None  # the law of the last step
         self._period = 0.0
 
     def hand_over(self) -> None:
@@ -186,7 +195,7 @@ class ForceController:
         self._handover = True
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
-             dt: float, law: ForceLaw | None = None) -> Command:
+             dt: float, law: StepLaw | None = None) -> Command:
         """Return the amplifier command for this sample (``law``: instead of the mode's)."""
         if law is None:
             law = self.laws[self._mode]
@@ -200,7 +209,7 @@ class ForceController:
                           0.0 if previous is None else previous, dt)
         command = self._compensate(self.compensator, effort, dt)
         self.last_effort = command.effort
-        self._planner = law if hasattr(law, 'plan') else None
+        self._planner = cast(Planner, law) if hasattr(law, 'plan') else None
         self._period = dt
         return command
 
@@ -209,6 +218,7 @@ class ForceController:
         """Return the command for ``effort`` (N) through ``compensator``, slew-limited."""
         stiffness = self.model.stiffness
         limited = False
+        voltage = math.nan
         if self.slew.enabled:
             # The limit acts on the clamped voltage; the forward state then advances with what
             # is really sent, so that the applied effort below is k H(v) of that voltage.

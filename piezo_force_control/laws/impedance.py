@@ -12,7 +12,7 @@ chains the selected law with the hysteresis compensator. The laws' parameter row
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 import math
 from typing import Any, Protocol
 
@@ -59,27 +59,8 @@ def _keep(value: float | None, current: float) -> float:
     return current if value is None else value
 
 
-class ForceLaw(Protocol):
-    """
-    What :class:`ForceController` needs of a control law.
-
-    Run-time changes go through explicit setters: :meth:`retune` takes the law's own gain
-    names as keywords (validated, all or nothing), :attr:`gains` returns them in the same
-    form, and :meth:`set_model` gives a new identified model.
-    """
-
-    @property
-    def gains(self) -> dict[str, Any]:
-        """Return the run-time gains by their keyword names in :meth:`retune`."""
-
-    def retune(self, **gains: Any) -> None:
-        """Validate the given gains and apply them all, or raise and change nothing."""
-
-    def set_model(self, model: ActuatorModel) -> None:
-        """Use a new identified model from the next step on."""
-
-    def reset(self) -> None:
-        """Forget all state."""
+class StepLaw(Protocol):
+    """What one step needs of a law: the mode's, or the contact supervisor's approach servo."""
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
              previous_effort: float, dt: float) -> float:
@@ -93,6 +74,36 @@ class ForceLaw(Protocol):
 
     def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
         """Initialise the state so that the law takes over from ``effort`` (N) smoothly."""
+
+
+class ForceLaw(StepLaw, Protocol):
+    """
+    What :class:`ForceController` needs of a control law (a mode).
+
+    Run-time changes go through explicit setters: :meth:`retune` takes the law's own gain
+    names as keywords (validated, all or nothing), :attr:`gains` returns them in the same
+    form, and :meth:`set_model` gives a new identified model.
+    """
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """Return the run-time gains by their keyword names in :meth:`retune`."""
+
+    @property
+    def retune(self) -> Callable[..., None]:
+        """
+        Return the setter of the law's gains.
+
+        It takes the law's own gain names as keyword arguments, validates them and applies
+        them all, or raises and changes nothing (a property here: each law has its own
+        keyword-only signature).
+        """
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Use a new identified model from the next step on."""
+
+    def reset(self) -> None:
+        """Forget all state."""
 
 
 class ImpedanceLaw:
@@ -177,8 +188,9 @@ class _DesiredEffort(Protocol):
     def gains(self) -> dict[str, Any]:
         """Return its gains by their keyword names in :meth:`retune`."""
 
-    def retune(self, **gains: Any) -> None:
-        """Validate the given gains and apply them all, or raise and change nothing."""
+    @property
+    def retune(self) -> Callable[..., None]:
+        """Return the setter of its gains (keyword arguments, as :attr:`ForceLaw.retune`)."""
 
     def set_model(self, model: ActuatorModel) -> None:
         """Use a new identified model."""

@@ -95,7 +95,7 @@ def register(entry: LawEntry) -> None:
 
     """
     global _generation
-    name = entry.name
+    name: object = entry.name  # checked: an entry may come from anywhere
     if not (isinstance(name, str) and _NAME.fullmatch(name)) or name in RESERVED:
         raise ValueError(f'law name {name!r} must be lower case, digits and underscores, and '
                          f'not {", ".join(RESERVED)}')
@@ -171,7 +171,7 @@ class _Modes(Sequence[str]):
     @overload
     def __getitem__(self, index: slice) -> tuple[str, ...]: ...
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: int | slice) -> str | tuple[str, ...]:
         return tuple(_ENTRIES)[index]
 
     def __len__(self) -> int:
