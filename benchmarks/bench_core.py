@@ -26,7 +26,8 @@ from piezo_force_control.laws.chain import ForceController
 from piezo_force_control.model import Measurement
 from piezo_sim.offline.paper_scenarios import PAPER_MODES, run_all
 from piezo_sim.offline.runner import ideal_sensors, load_system_params, SCENARIOS
-from piezo_sim.plant.simulator import config_from_params, PiezoPlant
+from piezo_sim.plant.config import config_from_params
+from piezo_sim.plant.simulator import PiezoPlant
 
 ADRC_COLUMNS = ('scenario', 'proposed RMS (mN)', 'PI RMS (mN)', 'ADRC RMS (mN)',
                 'ADRC settling (ms)', 'ADRC overshoot (%)')

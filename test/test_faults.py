@@ -29,7 +29,8 @@ from piezo_force_control.loop.observer_loop import ObserverLoop
 from piezo_force_control.resources import config_path
 from piezo_sim.bringup import processes
 from piezo_sim.offline.runner import ideal_sensors, params_files, run_scenario
-from piezo_sim.plant.simulator import config_from_params, PiezoPlant
+from piezo_sim.plant.config import config_from_params
+from piezo_sim.plant.simulator import PiezoPlant
 import pytest
 
 pytest.importorskip('rclpy')

@@ -482,7 +482,7 @@ def test_yaml_round_trip(model, tmp_path):
 
 def test_params_file_writer_is_the_one_the_identification_tool_uses(model, tmp_path):
     from piezo_sim.studies import identify as tool
-    from piezo_sim.plant.simulator import REFERENCE_PREFIX
+    from piezo_sim.plant.config import REFERENCE_PREFIX
     other = PrandtlIshlinskii(GOOD_R, GOOD_P, 1e-6, TanhEnvelope(0.01, 30.0))
     path = tmp_path / 'two.yaml'
     write_params_file(path, {'a': {'hysteresis': model}, 'b': {'hysteresis': other}},

@@ -7,7 +7,8 @@ from piezo_force_control.estimation.observer import DisturbanceObserver
 from piezo_force_control.hysteresis import HysteresisCompensator, representative_model
 from piezo_force_control.laws.stability import observer_stability_limit
 from piezo_force_control.model import ActuatorModel, Measurement
-from piezo_sim.plant.simulator import Environment, HarmonicDisturbance, PiezoPlant, PlantConfig
+from piezo_sim.plant.config import Environment, HarmonicDisturbance, PlantConfig
+from piezo_sim.plant.simulator import PiezoPlant
 import pytest
 
 MODEL = ActuatorModel(0.02, 2.0 * 0.05 * math.sqrt(0.02 * 1e5), 1e5)

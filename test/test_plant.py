@@ -6,8 +6,9 @@ import numpy as np
 from piezo_force_control import params
 from piezo_force_control.hysteresis import representative_model
 from piezo_force_control.model import ActuatorModel
-from piezo_sim.plant.simulator import (config_from_params, Environment, HarmonicDisturbance,
-                                       PiezoPlant, PlantConfig, steady_control_input)
+from piezo_sim.plant.config import (config_from_params, Environment, HarmonicDisturbance,
+                                    PlantConfig, steady_control_input)
+from piezo_sim.plant.simulator import PiezoPlant
 import pytest
 
 MODEL = ActuatorModel(0.02, 2.0 * 0.05 * math.sqrt(0.02 * 1e5), 1e5)

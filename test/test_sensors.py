@@ -9,7 +9,8 @@ from piezo_force_control.model import ActuatorModel
 from piezo_force_control.resources import config_path
 from piezo_sim.offline.runner import (ideal_sensors, load_system_params, run_scenario, simulate,
                                       System)
-from piezo_sim.plant.simulator import Environment, PiezoPlant, PlantConfig
+from piezo_sim.plant.config import Environment, PlantConfig
+from piezo_sim.plant.simulator import PiezoPlant
 import pytest
 
 MODEL = ActuatorModel(0.02, 2.0 * 0.05 * math.sqrt(0.02 * 1e5), 1e5)

@@ -8,8 +8,9 @@ from piezo_force_control import params
 from piezo_force_control.resources import config_path
 from piezo_sim.offline.paper_scenarios import main as paper_scenarios
 from piezo_sim.offline.runner import ideal_sensors, load_system_params, TASK_SCENARIOS
+from piezo_sim.plant.config import config_from_params
 from piezo_sim.plant.disturbances import EnvironmentSchedule, InputDisturbance, SensorFault
-from piezo_sim.plant.simulator import config_from_params, PiezoPlant
+from piezo_sim.plant.simulator import PiezoPlant
 import pytest
 
 

@@ -19,7 +19,8 @@ from piezo_force_control import params
 from piezo_force_control.evaluation.trace import Trace
 from piezo_force_control.loop.protocol import CommandGate
 from piezo_force_control.stage_id.excitation import ExciteLoop
-from piezo_sim.plant.simulator import config_from_params, PiezoPlant
+from piezo_sim.plant.config import config_from_params
+from piezo_sim.plant.simulator import PiezoPlant
 
 
 def excite_values(plant_values: Mapping[str, Any],

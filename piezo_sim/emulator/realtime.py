@@ -15,7 +15,8 @@ from collections.abc import Callable
 import threading
 import time
 
-from piezo_sim.plant.simulator import PiezoPlant, PlantConfig, PlantSample
+from piezo_sim.plant.config import PlantConfig
+from piezo_sim.plant.simulator import PiezoPlant, PlantSample
 
 
 class RealTimePlant:

@@ -16,7 +16,7 @@ from piezo_force_control import params
 from piezo_force_control.hardware.driver import (ConfigMismatch, DeviceLimits, Sample,
                                                  StageDriver)
 from piezo_sim.emulator.realtime import RealTimePlant
-from piezo_sim.plant.simulator import config_from_params
+from piezo_sim.plant.config import config_from_params
 
 
 class SimDriver(StageDriver):

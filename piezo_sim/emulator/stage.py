@@ -10,7 +10,7 @@ from piezo_force_control import params
 from piezo_sim.emulator.gcs_server import GcsDevice, GcsServer
 from piezo_sim.emulator.rdt_server import RdtServer
 from piezo_sim.emulator.realtime import RealTimePlant
-from piezo_sim.plant.simulator import config_from_params
+from piezo_sim.plant.config import config_from_params
 
 
 class Emulator:

@@ -34,7 +34,8 @@ from piezo_force_control.loop.control_loop import ControlLoop
 from piezo_force_control.loop.observer_loop import ObserverLoop
 from piezo_force_control.loop.protocol import CommandGate
 from piezo_force_control.resources import config_path
-from piezo_sim.plant.simulator import config_from_params, PiezoPlant
+from piezo_sim.plant.config import config_from_params
+from piezo_sim.plant.simulator import PiezoPlant
 
 SCENARIOS = ('nominal', 'deviation_20', 'disturbance_1hz', 'disturbance_20hz')
 """The paper's four scenarios; each has ``config/scenarios/<id>.yaml``."""

@@ -47,7 +47,7 @@ from piezo_force_control.evaluation.trace import Trace
 from piezo_force_control.loop.delayed_command import command_gate
 from piezo_force_control.resources import config_path
 from piezo_sim.offline.runner import load_system_params, merge_overrides, System
-from piezo_sim.plant.simulator import periods_between
+from piezo_sim.plant.ticks import periods_between
 
 EPOCH_NS = 1_700_000_000 * 1_000_000_000
 """ns: stamps of a twin run start here, like the system time that stamps real-time samples."""

@@ -67,8 +67,9 @@ from piezo_force_control.nodes.common import (diagnostic_array, diagnostics_publ
                                               stop_spin)
 from piezo_force_control.supervision.safety import Level
 from piezo_sim.plant import topics as sim_topics
-from piezo_sim.plant.simulator import (config_from_params, periods_between, PiezoPlant,
-                                       PlantSample)
+from piezo_sim.plant.config import config_from_params
+from piezo_sim.plant.simulator import PiezoPlant, PlantSample
+from piezo_sim.plant.ticks import periods_between
 from piezo_sim.plant.timing import TimingRecord
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration

@@ -21,7 +21,8 @@ from piezo_force_control import params
 from piezo_force_control.hysteresis import (FitReport, identify, PARAM_PREFIX,
                                             PrandtlIshlinskii, write_params_file)
 from piezo_force_control.resources import config_path
-from piezo_sim.plant.simulator import config_from_params, Environment, PiezoPlant, REFERENCE_PREFIX
+from piezo_sim.plant.config import config_from_params, Environment, REFERENCE_PREFIX
+from piezo_sim.plant.simulator import PiezoPlant
 
 
 def excitation(duration: float, rate: float, voltage_min: float, voltage_max: float,
