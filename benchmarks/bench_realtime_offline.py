@@ -30,7 +30,8 @@ import doc_blocks
 import numpy as np
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_sim.offline.runner import SCENARIOS
-from piezo_sim.offline.twin import run_realtime, Timing
+from piezo_sim.offline.schedule import Timing
+from piezo_sim.offline.twin import run_realtime
 
 CONDITIONS = (
     ('nominal', Timing(), 0),

@@ -17,7 +17,8 @@ import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_sim.offline.runner import simulate, System
-from piezo_sim.offline.twin import realtime_params, run_realtime, simulate_realtime, Timing
+from piezo_sim.offline.schedule import Timing
+from piezo_sim.offline.twin import realtime_params, run_realtime, simulate_realtime
 import pytest
 
 DURATION = 0.4  # s of a run: 400 periods at 1 kHz, through contact into the disturbance
