@@ -71,7 +71,8 @@ def node_run(port, rate, seconds):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-    from piezo_force_control.nodes.common import CONTROL_QOS, DIAGNOSTICS_QOS
+    from piezo_force_control.nodes.diagnostics import DIAGNOSTICS_QOS
+    from piezo_force_control.nodes.qos import CONTROL_QOS
     bridge = subprocess.Popen([sys.executable, '-m', 'piezo_force_control.nodes.bridge_node',
                                '--ros-args', '-p', f'port:={port}', '-p',
                                f'control_rate:={float(rate)}', '-p', 'command_timeout:=0.5'])

@@ -40,7 +40,8 @@ from piezo_sim.plant import topics as sim_topics
 ECHO = '''
 import rclpy
 from std_msgs.msg import Float64
-from piezo_force_control.nodes.common import CONTROL_QOS, make_executor
+from piezo_force_control.nodes.qos import CONTROL_QOS
+from piezo_force_control.nodes.spin import make_executor
 rclpy.init()
 node = rclpy.create_node('bench_echo')
 pub = node.create_publisher(Float64, 'bench_pong', CONTROL_QOS)
@@ -58,7 +59,8 @@ except KeyboardInterrupt:
 def round_trip(n: int = 3000) -> np.ndarray:
     """Return n round-trip times (s) of a Float64 ping-pong with another process."""
     import rclpy
-    from piezo_force_control.nodes.common import CONTROL_QOS, make_executor
+    from piezo_force_control.nodes.qos import CONTROL_QOS
+    from piezo_force_control.nodes.spin import make_executor
     from std_msgs.msg import Float64
     echo = subprocess.Popen([sys.executable, '-c', ECHO])
     rclpy.init()
@@ -111,7 +113,7 @@ class ContactMonitor:
     def __init__(self) -> None:
         import rclpy
         from piezo_force_control.messages import cdr
-        from piezo_force_control.nodes.common import qos
+        from piezo_force_control.nodes.qos import qos
         from rclpy.context import Context
         from rclpy.experimental import EventsExecutor
         from geometry_msgs.msg import WrenchStamped

@@ -107,7 +107,7 @@ class LockstepSource:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
 
-        from piezo_force_control.nodes.common import qos
+        from piezo_force_control.nodes.qos import qos
 
         self._rclpy = rclpy
         self.context = rclpy.Context()

@@ -7,7 +7,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from piezo_force_control import params
 from piezo_force_control.messages import cdr, topics
-from piezo_force_control.nodes.common import CONTROL_QOS, DIAGNOSTICS_QOS
+from piezo_force_control.nodes.diagnostics import DIAGNOSTICS_QOS
+from piezo_force_control.nodes.qos import CONTROL_QOS
 from piezo_force_control.nodes.recorder_node import RECORDED_TIME_QOS
 import rclpy
 from rclpy.context import Context

@@ -19,7 +19,8 @@ import time
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-from piezo_force_control.nodes.common import CONTROL_QOS, DIAGNOSTICS_QOS
+from piezo_force_control.nodes.diagnostics import DIAGNOSTICS_QOS
+from piezo_force_control.nodes.qos import CONTROL_QOS
 from piezo_sim.emulator.gcs_server import GcsDevice
 from piezo_sim.emulator.stage import Emulator
 import pytest

@@ -16,7 +16,7 @@ import time
 
 from piezo_force_control import params
 from piezo_force_control.messages import cdr, topics
-from piezo_force_control.nodes.common import CONTROL_QOS
+from piezo_force_control.nodes.qos import CONTROL_QOS
 from piezo_sim.bringup import processes
 from piezo_sim.offline.runner import ideal_sensors, params_files
 import pytest

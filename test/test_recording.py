@@ -156,7 +156,7 @@ def test_qos_time_converts_ns_and_infinity():
 
 
 def test_for_topic_is_what_the_nodes_offer():
-    from piezo_force_control.nodes.common import qos as node_qos
+    from piezo_force_control.nodes.qos import qos as node_qos
     for topic in topics.documented():
         ours, theirs = qos.for_topic(topic), qos.from_profile(node_qos(topic))
         # Not liveliness and durations: the nodes ask for the system default, which the

@@ -13,7 +13,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from piezo_force_control import params
 from piezo_force_control.messages import topics
-from piezo_force_control.nodes.common import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC
+from piezo_force_control.nodes.diagnostics import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC
 from piezo_sim.bringup import processes
 from piezo_sim.offline.runner import params_files
 import pytest

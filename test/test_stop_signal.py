@@ -20,7 +20,7 @@ pytestmark = pytest.mark.ros
 
 CHILD = r'''
 import sys
-from piezo_force_control.nodes import common
+from piezo_force_control.nodes import spin
 
 def lines_of_one_call():
     count = 0
@@ -30,7 +30,7 @@ def lines_of_one_call():
             count += 1
         return tracer
     sys.settrace(tracer)
-    common.stop_spin()
+    spin.stop_spin()
     sys.settrace(None)
     return count
 
@@ -43,11 +43,11 @@ for where in range(1, total + 1):
             seen += 1
             if seen == where:
                 sys.settrace(None)
-                common.stop_spin()  # the second signal's handler, nested at this line
+                spin.stop_spin()  # the second signal's handler, nested at this line
                 return None
         return tracer
     sys.settrace(tracer)
-    common.stop_spin()
+    spin.stop_spin()
     sys.settrace(None)
 print('nested at', total, 'lines')
 '''

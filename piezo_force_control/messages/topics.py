@@ -3,7 +3,7 @@ Topic names, message types and units of the system: the one list every node uses
 
 Names are relative, so the whole system can run under a namespace; ``/clock`` and
 ``/diagnostics`` are global by ROS convention. ROS-free: :func:`qos_of` says each topic's
-QoS, :mod:`piezo_force_control.nodes.common` makes the rclpy profiles of it.
+QoS, :mod:`piezo_force_control.nodes.qos` makes the rclpy profiles of it.
 """
 
 from __future__ import annotations

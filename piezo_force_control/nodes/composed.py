@@ -6,10 +6,10 @@ Several nodes of the package in one process and one executor (``bringup --compos
 
 Each ``--node NAME`` is followed by that node's own ROS arguments (params files, ``-p``): the
 nodes keep their names, parameters, services and topics (everything is still published, so a
-bag records the same), but share one process, one executor (:func:`.common.make_executor`)
-and one real-time setup (:func:`.common.start_realtime`: the highest ``realtime_priority`` of
-the nodes). Messages between them still go through the middleware (rclpy has no
-intra-process transport). Exit codes as :func:`.common.spin_node`.
+bag records the same), but share one process, one executor (:func:`.spin.make_executor`)
+and one real-time setup (:func:`.realtime_setup.start_realtime`: the highest
+``realtime_priority`` of the nodes). Messages between them still go through the middleware
+(rclpy has no intra-process transport). Exit codes as :func:`.spin.spin_node`.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ def split_arguments(argv: list[str]) -> list[tuple[str, list[str]]]:
 
 def main(args: list[str] | None = None) -> int:
     """Run the nodes named on the command line together; return an exit code."""
-    from piezo_force_control.nodes.common import spin_node
+    from piezo_force_control.nodes.spin import spin_node
     argv = sys.argv[1:] if args is None else args
     classes = _node_classes()
     try:

@@ -24,10 +24,12 @@ from piezo_force_control import params
 from piezo_force_control.estimation.observer import EstimateTerms
 from piezo_force_control.loop.control_loop import Answer, ControlLoop
 from piezo_force_control.messages import cdr, topics
-from piezo_force_control.nodes.common import (diagnostic_array, DIAGNOSTICS_PERIOD,
-                                              diagnostics_publisher, ParameterBinding, qos,
-                                              realtime_options, spin_node, subscribe_samples,
-                                              subscribe_setpoint)
+from piezo_force_control.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_PERIOD,
+                                                   diagnostics_publisher)
+from piezo_force_control.nodes.parameters import ParameterBinding
+from piezo_force_control.nodes.qos import qos, subscribe_samples, subscribe_setpoint
+from piezo_force_control.nodes.realtime_setup import realtime_options
+from piezo_force_control.nodes.spin import spin_node
 from piezo_force_control.supervision.safety import Level, Status, watchdog_tick
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node

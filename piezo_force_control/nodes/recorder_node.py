@@ -88,9 +88,9 @@ from piezo_force_control import params
 from piezo_force_control.loop.profiles import PARAMETERS as PROFILE
 from piezo_force_control.messages import topics
 from piezo_force_control.messages.cdr import stamp as stamp_of
-from piezo_force_control.nodes.common import (accept_stop_signals, ignore_stop_signals,
-                                              ParameterBinding)
-from piezo_force_control.nodes.common import qos as topic_qos
+from piezo_force_control.nodes.parameters import ParameterBinding
+from piezo_force_control.nodes.qos import qos as topic_qos
+from piezo_force_control.nodes.spin import accept_stop_signals, ignore_stop_signals
 from piezo_force_control.recording import qos as bag_qos
 from piezo_force_control.recording.executor import RecorderExecutor, taker
 from piezo_force_control.recording.selection import message_class, RecordedTopic, select

@@ -4,7 +4,7 @@ rosbags ``Qos`` records of offered QoS profiles, for a bag's ``offered_qos_profi
 One place for the conversion: ``bag_recorder`` stores the profiles its publishers offer
 (:func:`from_profile`), :func:`piezo_force_control.evaluation.bag.write_trace` the profiles
 the system's nodes offer (:func:`for_topic`, the same as
-:func:`piezo_force_control.nodes.common.qos`). ROS-free: a profile is read by its attributes.
+:func:`piezo_force_control.nodes.qos.qos`). ROS-free: a profile is read by its attributes.
 """
 
 from __future__ import annotations

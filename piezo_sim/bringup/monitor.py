@@ -20,7 +20,8 @@ import threading
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from piezo_force_control.messages import topics
-from piezo_force_control.nodes.common import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, qos
+from piezo_force_control.nodes.diagnostics import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC
+from piezo_force_control.nodes.qos import qos
 from piezo_sim.bringup.run_result import RunRecord
 import rclpy
 from rclpy.context import Context
