@@ -77,7 +77,6 @@ Stop and crash
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-import json
 from pathlib import Path
 import signal
 import sys
@@ -85,9 +84,9 @@ import time
 from typing import Any, cast
 
 from piezo_force_control import params
-from piezo_force_control.loop.profiles import PARAMETERS as PROFILE
 from piezo_force_control.messages import topics
 from piezo_force_control.messages.cdr import stamp as stamp_of
+from piezo_force_control.nodes.controller_notes import ControllerNotes
 from piezo_force_control.nodes.parameters import ParameterBinding
 from piezo_force_control.nodes.qos import qos as topic_qos
 from piezo_force_control.nodes.spin import accept_stop_signals, ignore_stop_signals
@@ -97,13 +96,11 @@ from piezo_force_control.recording.selection import message_class, RecordedTopic
 from piezo_force_control.recording.stamping import OWN, Progress, References
 from piezo_force_control.recording.storage import BagStorage, STORAGES
 from piezo_force_control.recording.writer import BagWriterThread
-from rcl_interfaces.msg import ParameterType
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 import rclpy.logging
 from rclpy.node import Node
-from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
@@ -195,13 +192,7 @@ class BagRecorder(Node):
                  lambda data, info, index=index: self._on_message(index, data, info)),
             self._subscription_qos(topic), raw=True) for index, topic in enumerate(self.recorded)]
         self._takers = [taker(s) for s in self.recording_subscriptions]
-        # The controller's mode (custom data `controller.mode`) and initial setpoint go into the
-        # bag's metadata, so that evaluate names the law that ran and needs no --setpoint
-        # (parameter changes during the run are not recorded).
-        self._controller = AsyncParameterClient(self, params.NODE_CONTROLLER)
-        self._controller_asked = False
-        self._sine: dict[str, float] = {}
-        self._controller_noted = False  # its answer is in (or it could not be read)
+        self.controller_notes = ControllerNotes(self, self.bag)  # what ran, into the metadata
         self.writer.start()
         if not self.writer.opened.wait(10.0) or self.writer.error is not None:
             raise ValueError(f'cannot open bag {self.bag_path}: {self.writer.error!r}')
@@ -304,56 +295,17 @@ class BagRecorder(Node):
                 out.append(f'{topic.name} {matched}/{graph}')
         return out
 
-    def _ask_controller(self) -> None:
-        if self._controller_asked or not self._controller.services_are_ready():
-            return
-        self._controller_asked = True
-        future = self._controller.get_parameters(['mode', 'force_setpoint', *PROFILE[2:]])
-        future.add_done_callback(self._on_controller_parameters)
-
-    def _on_controller_parameters(self, future: Any) -> None:
-        self._controller_noted = True
-        try:
-            mode, setpoint, *sine = future.result().values
-        except Exception as error:  # an older controller, or gone: nothing to note
-            self.get_logger().debug(f'controller parameters not read: {error!r}')
-            return
-        if mode.type == ParameterType.PARAMETER_STRING:
-            # What ran, from the controller itself; the parameter `controller` stays the label.
-            self.bag.set_custom_data('controller.mode', mode.string_value)
-            self.bag.set_custom_data('controller', mode.string_value, replace=False)
-        if setpoint.type == ParameterType.PARAMETER_DOUBLE:
-            self.bag.set_custom_data('force_setpoint', repr(setpoint.double_value))
-        # The breakpoint arrays apart: a controller that leaves an empty array parameter unset
-        # (older versions did) makes GetParameters answer nothing for the whole request.
-        self._sine = {name: value.double_value for name, value in zip(PROFILE[2:], sine)}
-        self._controller_noted = False  # noted once the profile is read too
-        self._controller.get_parameters(list(PROFILE[:2])).add_done_callback(self._on_profile)
-
-    def _on_profile(self, future: Any) -> None:
-        self._controller_noted = True
-        try:
-            arrays = future.result().values
-        except Exception as error:  # gone: nothing to note
-            self.get_logger().debug(f'controller profile not read: {error!r}')
-            return
-        shape = dict(self._sine, **{name: list(value.double_array_value)
-                                    for name, value in zip(PROFILE[:2], arrays)})
-        if shape.get('profile.times') or shape.get('profile.sine_amplitude'):
-            # The setpoint profile the controller plays (read_trace evaluates it by stamp).
-            self.bag.set_custom_data('profile', json.dumps(shape))
-
     def _on_timer(self) -> None:
         if self.writer.error is not None:
             raise RuntimeError(f'bag writer failed: {self.writer.error!r}')
-        self._ask_controller()
+        self.controller_notes.ask()
         self.pump()
         progress = self.progress.current()
         if progress is None:
             if len(self.references):
                 return
             unmatched = self.unmatched()
-            if (self.parameters.values['wait_for_controller'] and not self._controller_noted
+            if (self.parameters.values['wait_for_controller'] and not self.controller_notes.noted
                     and time.monotonic() - self._started < 10.0):
                 # Ready once the controller's setpoint is in the metadata, so that a short
                 # run cannot end before (the plant waits for this readiness).
