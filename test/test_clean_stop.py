@@ -22,7 +22,8 @@ import sys
 import time
 
 from piezo_force_control import params
-from piezo_force_control.supervision.safety import SafetyConfig, watchdog_tick
+from piezo_force_control.supervision.safety import SafetyConfig
+from piezo_force_control.supervision.watchdog import watchdog_tick
 from piezo_sim.bringup import launch_plan
 from piezo_sim.bringup.processes import process_command, start_node, stop
 from piezo_sim.bringup.run_result import RUN_STATUS

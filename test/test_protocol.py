@@ -677,7 +677,7 @@ def test_real_time_loop_with_constant_latency_never_trips_in_60_s():
 
 @pytest.mark.parametrize('frozen', [True, False], ids=['frozen-stamps', 'silent'])
 def test_real_time_loop_trips_the_watchdog_timeout_after_new_samples_stop(frozen):
-    # The rule (safety.Watchdog): stale when no value with a newer stamp has been received for
+    # The rule (watchdog.Watchdog): stale when no value with a newer stamp has been received for
     # longer than T = max(watchdog_periods / control_rate, watchdog_min_time). Samples that
     # keep coming with a frozen stamp are not new, so both cases stop at the same instant.
     system, values = realtime_system()

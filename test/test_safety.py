@@ -7,10 +7,12 @@ import numpy as np
 from piezo_force_control import params
 from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.laws.chain import PIForceController, RobustImpedanceController
+from piezo_force_control.laws.slew import SlewLimiter
 from piezo_force_control.model import Measurement
 from piezo_force_control.params import ParameterError
-from piezo_force_control.supervision.safety import (Level, SafetyConfig, SafetySupervisor,
-                                                    SlewLimiter, summarize, Watchdog, WATCHED)
+from piezo_force_control.supervision.safety import SafetyConfig, SafetySupervisor, WATCHED
+from piezo_force_control.supervision.status import Level, summarize
+from piezo_force_control.supervision.watchdog import Watchdog
 from piezo_sim.offline.runner import ideal_sensors, load_system_params, simulate, System
 import pytest
 

@@ -1,7 +1,7 @@
 """
 The watchdog rule on a stalled and on a slow-but-alive real-time loop (no ROS, fake clock).
 
-The rule (``safety.Watchdog``): an input is stale when no value with a newer stamp has been
+The rule (``watchdog.Watchdog``): an input is stale when no value with a newer stamp has been
 received for longer than T; in real time ``T = max(watchdog_periods / control_rate,
 watchdog_min_time)``, checked at every control step and every ``watchdog_tick(T)`` of wall
 time. ``config/realtime.yaml`` (1 kHz, 100 periods, floor 0.5 s): T = max(0.1 s, 0.5 s) =
@@ -18,7 +18,8 @@ from piezo_force_control import params
 from piezo_force_control.estimation.observer import EstimateTerms
 from piezo_force_control.loop.control_loop import ControlLoop
 from piezo_force_control.resources import config_path
-from piezo_force_control.supervision.safety import SafetyConfig, SafetySupervisor, Watchdog
+from piezo_force_control.supervision.safety import SafetyConfig, SafetySupervisor
+from piezo_force_control.supervision.watchdog import Watchdog
 import pytest
 
 T = 0.5  # s: max(100 periods / 1000 Hz, 0.5 s)

@@ -47,8 +47,8 @@ from piezo_force_control.loop.setpoint import SetpointSource
 from piezo_force_control.loop.terms import TermsBook
 from piezo_force_control.model import Measurement
 from piezo_force_control.supervision.contact import ContactSupervisor
-from piezo_force_control.supervision.safety import (SafetyConfig, SafetySupervisor, SETPOINT,
-                                                    Status, summarize)
+from piezo_force_control.supervision.safety import SafetyConfig, SafetySupervisor, SETPOINT
+from piezo_force_control.supervision.status import Status, summarize
 
 
 @dataclass(frozen=True)

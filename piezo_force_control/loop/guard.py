@@ -21,8 +21,8 @@ from collections.abc import Mapping
 from typing import Any
 
 from piezo_force_control.loop.timing import Timing
-from piezo_force_control.supervision.safety import (SafetyConfig, SafetySupervisor,
-                                                    watchdog_tick, WATCHED)
+from piezo_force_control.supervision.safety import SafetyConfig, SafetySupervisor, WATCHED
+from piezo_force_control.supervision.watchdog import watchdog_tick
 
 SAMPLE_PARTS = ('force', 'state')
 """The two messages of a sample (``force`` and ``joint_states``), in the step book."""

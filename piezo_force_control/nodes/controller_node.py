@@ -30,7 +30,8 @@ from piezo_force_control.nodes.parameters import ParameterBinding
 from piezo_force_control.nodes.qos import qos, subscribe_samples, subscribe_setpoint
 from piezo_force_control.nodes.realtime_setup import realtime_options
 from piezo_force_control.nodes.spin import spin_node
-from piezo_force_control.supervision.safety import Level, Status, watchdog_tick
+from piezo_force_control.supervision.status import Level, Status
+from piezo_force_control.supervision.watchdog import watchdog_tick
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64

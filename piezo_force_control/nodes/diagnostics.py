@@ -28,7 +28,7 @@ def diagnostic_array(node: Node, level: int, name: str, message: str,
     Return a ``diagnostic_msgs/DiagnosticArray`` with one status of ``node``.
 
     The status is named ``'<node name>: <name>'`` with :data:`HARDWARE_ID`; ``level`` is a
-    :class:`piezo_force_control.supervision.safety.Level` (0 OK, 1 WARN, 2 ERROR), ``values`` its
+    :class:`piezo_force_control.supervision.status.Level` (0 OK, 1 WARN, 2 ERROR), ``values`` its
     key-value pairs. The header is stamped with the node's clock.
     """
     array = DiagnosticArray()

@@ -25,7 +25,7 @@ from piezo_force_control.nodes.parameters import ParameterBinding
 from piezo_force_control.nodes.qos import qos, subscribe_samples
 from piezo_force_control.nodes.realtime_setup import realtime_options
 from piezo_force_control.nodes.spin import spin_node
-from piezo_force_control.supervision.safety import Level
+from piezo_force_control.supervision.status import Level
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 

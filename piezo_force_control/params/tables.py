@@ -117,7 +117,7 @@ CONTROLLER: tuple[ParamSpec, ...] = (
        low_open=True),
     _p('safe_voltage', -20.0, 'V', 'Voltage commanded while a fault is latched (default: full '
        'retract = voltage_min); inside [voltage_min, voltage_max]'),
-    # The watchdog rule (safety.Watchdog): an input (force, position, velocity, estimate) is
+    # The watchdog rule (watchdog.Watchdog): an input (force, position, velocity, estimate) is
     # stale when no value with a newer stamp has been received for longer than T, by receipt
     # time on the wall clock; T = watchdog_lockstep_timeout in lockstep, else
     # max(watchdog_periods / control_rate, watchdog_min_time).

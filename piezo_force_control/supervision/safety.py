@@ -1,21 +1,23 @@
 """
-The controller's safety layer: force limit, watchdog, fault latch and slew limit (ROS-free).
+The controller's safety layer: force limit, non-finite guard and fault latch (ROS-free).
 
 The paper's premise is that an uncontrolled force damages the object, so the controller must
-make it impossible in software whatever arrives on its topics. This module holds the whole
-decision logic; the node only feeds it values and times:
+make it impossible in software whatever arrives on its topics. The decision logic is ROS-free;
+the node only feeds it values and times:
 
-* :class:`SafetySupervisor` latches a fault (with its reason) when the measured force exceeds
-  ``force_limit``, when an input is not finite, or when an input stopped (no new value for
-  longer than the watchdog timeout). While latched the controller commands ``safe_voltage``
-  (default: full retract, ``voltage_min``) with every integrator reset. Only
+* :class:`SafetySupervisor` (here) latches a fault (with its reason) when the measured force
+  exceeds ``force_limit``, when an input is not finite, or when an input stopped (no new value
+  for longer than the watchdog timeout). While latched the controller commands
+  ``safe_voltage`` (default: full retract, ``voltage_min``) with every integrator reset. Only
   :meth:`SafetySupervisor.reset` clears the latch, and it refuses while a condition persists.
-* :class:`Watchdog` keeps, for each watched input, when its newest new finite value arrived:
-  an input is stale when no new value of it has arrived for longer than the timeout (the rule,
-  with the timeout of each mode, is in its docstring).
-* :class:`~piezo_force_control.laws.slew.SlewLimiter` (re-exported here) bounds the
-  voltage change per period (``slew_rate``, V/s; 0 = off).
-* :func:`summarize` turns the state into the OK / WARN / ERROR line of ``/diagnostics``.
+* :class:`~piezo_force_control.supervision.watchdog.Watchdog` keeps, for each watched input,
+  when its newest new finite value arrived: an input is stale when no new value of it has
+  arrived for longer than the timeout (the rule, with the timeout of each mode, is in its
+  docstring).
+* :class:`~piezo_force_control.laws.slew.SlewLimiter` (applied by ``ForceController``) bounds
+  the voltage change per period (``slew_rate``, V/s; 0 = off).
+* :func:`~piezo_force_control.supervision.status.summarize` turns the state into the OK /
+  WARN / ERROR line of ``/diagnostics``.
 
 Times are seconds on any monotonic base the caller chooses (the node uses its monotonic wall
 clock in both modes, since simulated time stops with a stalled lockstep loop); only
@@ -26,20 +28,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-import enum
 import math
 from typing import Any
 
-from piezo_force_control.laws.slew import SlewLimiter  # noqa: F401 (re-exported)
-
-
-class Level(enum.IntEnum):
-    """Severity of the safety state, numbered as ``diagnostic_msgs/DiagnosticStatus``."""
-
-    OK = 0
-    WARN = 1
-    ERROR = 2
-
+from piezo_force_control.supervision.watchdog import Watchdog, watchdog_timeout
 
 WATCHED = ('force', 'position', 'velocity', 'disturbance')
 """Inputs whose age the watchdog checks: the ones every control step reads."""
@@ -70,7 +62,7 @@ class SafetyConfig:
         Amplifier range (V).
     watchdog_timeout : float
         Longest wall time (s) without a new value of a watched input before the fault
-        latches (:class:`Watchdog`). > 0.
+        latches (:class:`~piezo_force_control.supervision.watchdog.Watchdog`). > 0.
 
     """
 
@@ -97,106 +89,12 @@ class SafetyConfig:
         """
         Build from the ``force_controller`` parameter set (see :mod:`.params`).
 
-        The watchdog timeout is :func:`watchdog_timeout` of the set.
+        The watchdog timeout is
+        :func:`~piezo_force_control.supervision.watchdog.watchdog_timeout` of the set.
         """
         timeout = watchdog_timeout(values)
         return cls(float(values['force_limit']), float(values['safe_voltage']),
                    float(values['voltage_min']), float(values['voltage_max']), timeout)
-
-
-def watchdog_timeout(values: Mapping[str, Any]) -> float:
-    """
-    Return the watchdog timeout T (s) of a ``force_controller`` parameter set.
-
-    Lockstep: ``T = watchdog_lockstep_timeout`` (wall time; simulated time stops when the loop
-    stops). Real time: ``T = max(watchdog_periods / control_rate, watchdog_min_time)``, so an
-    input is stale only after both at least ``watchdog_periods`` control periods and at least
-    ``watchdog_min_time`` of wall time without a new value (:class:`Watchdog`).
-    """
-    if values['lockstep']:
-        return float(values['watchdog_lockstep_timeout'])
-    return max(values['watchdog_periods'] / float(values['control_rate']),
-               float(values['watchdog_min_time']))
-
-
-def watchdog_tick(timeout: float) -> float:
-    """Return the period (s) of the wall-clock watchdog check for timeout T (s): T/2, 1-100 ms."""
-    return min(0.1, max(1e-3, 0.5 * timeout))
-
-
-class Watchdog:
-    """
-    When each watched input last brought a new finite value, and how long ago that is.
-
-    The rule: an input is stale at ``now`` when no new finite value of it has arrived for
-    longer than the timeout T (s), i.e. ``now - received > T``, where ``received`` is the
-    receipt time (s, the caller's wall clock) of its newest new value. A value is new when it
-    carries a stamp newer than every value of that input before (or no stamp): a re-sent or
-    out-of-order message, or a publisher whose stamps stopped, does not keep an input fresh.
-    How late a value arrives after its stamp does not count: a loop that runs slowly, or
-    whose messages come late but keep coming, is alive; only one whose messages stop is
-    stale. T is :func:`watchdog_timeout`: ``watchdog_lockstep_timeout`` in lockstep,
-    ``max(watchdog_periods / control_rate, watchdog_min_time)`` in real time. Checked at every
-    control step and every :func:`watchdog_tick` of wall time, an input that stops is found
-    stale between T and T plus one tick (plus the checking process's own scheduling delay)
-    after its last value arrived, while that process runs. Its own stalls are the caller's to
-    discount: the real-time controller judges nothing for half a tick after a gap of more
-    than two ticks between its own calls (:meth:`.ControlLoop.judging`), so that its queued
-    messages come first.
-
-    Parameters
-    ----------
-    names : iterable of str
-        The watched inputs.
-    timeout : float
-        T (s): the longest time without a new value that is not stale.
-
-    """
-
-    def __init__(self, names: Iterable[str], timeout: float) -> None:
-        self.names = tuple(names)
-        self.timeout = timeout
-        self._seen: dict[str, float | None] = {name: None for name in self.names}
-        self._stamps: dict[str, int | None] = {name: None for name in self.names}
-
-    def feed(self, name: str, time: float, stamp: int | None = None) -> bool:
-        """
-        Record a finite value of ``name`` received at ``time`` (s), stamped ``stamp`` (ns).
-
-        Returns
-        -------
-        bool
-            True if the value is new (no stamp, or newer than every stamp of ``name`` fed
-            before) and so refreshes the input; False if it does not (or is not watched).
-
-        """
-        if name not in self._seen:
-            return False
-        if stamp is not None:
-            newest = self._stamps[name]
-            if newest is not None and stamp <= newest:
-                return False
-            self._stamps[name] = stamp
-        self._seen[name] = time
-        return True
-
-    @property
-    def complete(self) -> bool:
-        """Return True once every watched input has arrived at least once."""
-        return all(seen is not None for seen in self._seen.values())
-
-    def missing(self) -> list[str]:
-        """Return the inputs that never arrived."""
-        return [name for name, seen in self._seen.items() if seen is None]
-
-    def ages(self, now: float) -> dict[str, float]:
-        """Return the time (s) since each input's newest new value at ``now``; ``inf``: none."""
-        return {name: math.inf if seen is None else now - seen
-                for name, seen in self._seen.items()}
-
-    def stale(self, now: float) -> list[tuple[str, float]]:
-        """Return ``[(name, age)]`` of the inputs without a new value for over T at ``now``."""
-        return [(name, age) for name, age in self.ages(now).items() if age > self.timeout]
 
 
 class SafetySupervisor:
@@ -205,9 +103,9 @@ class SafetySupervisor:
 
     The fault latches on the first of: a non-finite value on any input (it is never used), a
     measured force above ``force_limit``, or (once every watched input has arrived) a watched
-    input without a new value for longer than the watchdog timeout (:class:`Watchdog`: the
-    rule). The first reason is kept until
-    :meth:`reset` succeeds.
+    input without a new value for longer than the watchdog timeout
+    (:class:`~piezo_force_control.supervision.watchdog.Watchdog`: the rule). The first reason
+    is kept until :meth:`reset` succeeds.
 
     Parameters
     ----------
@@ -380,58 +278,3 @@ class SafetySupervisor:
         self.reason = ''
         self.latched_at = None
         return True, f'fault cleared (was: {cleared})'
-
-
-@dataclass(frozen=True)
-class Status:
-    """
-    One line of ``/diagnostics``.
-
-    Attributes
-    ----------
-    level : Level
-        OK, WARN or ERROR.
-    message : str
-        Human-readable state, with the reason of a fault or warning.
-
-    """
-
-    level: Level
-    message: str
-
-
-def summarize(supervisor: SafetySupervisor, steps: int, clamped: int, slew_limited: int,
-              notes: Iterable[str] = ()) -> Status:
-    """
-    Return the safety state over a reporting window.
-
-    Parameters
-    ----------
-    supervisor : SafetySupervisor
-        The latch and the inputs.
-    steps, clamped, slew_limited : int
-        Control steps in the window, and how many of them hit the amplifier range or the
-        slew limit.
-    notes : iterable of str
-        Further warnings of the window (an ignored setpoint, ...).
-
-    Returns
-    -------
-    Status
-        ERROR while a fault is latched, WARN when the window had clamped or slew-limited
-        steps, notes, or the inputs are incomplete, else OK.
-
-    """
-    if supervisor.latched:
-        return Status(Level.ERROR, f'fault latched, commanding safe_voltage '
-                                   f'{supervisor.config.safe_voltage:g} V: {supervisor.reason}')
-    warnings = list(notes)
-    if clamped:
-        warnings.append(f'voltage clamped to the amplifier range in {clamped} of {steps} steps')
-    if slew_limited:
-        warnings.append(f'voltage slew-limited in {slew_limited} of {steps} steps')
-    if not supervisor.armed:
-        warnings.append('waiting for inputs: ' + ', '.join(supervisor.watchdog.missing()))
-    if warnings:
-        return Status(Level.WARN, '; '.join(warnings))
-    return Status(Level.OK, f'controlling ({steps} steps)')

@@ -67,7 +67,7 @@ from piezo_force_control.nodes.parameters import ParameterBinding
 from piezo_force_control.nodes.qos import qos
 from piezo_force_control.nodes.realtime_setup import realtime_options
 from piezo_force_control.nodes.spin import spin_node, stop_spin
-from piezo_force_control.supervision.safety import Level
+from piezo_force_control.supervision.status import Level
 from piezo_sim.plant import topics as sim_topics
 from piezo_sim.plant.config import config_from_params
 from piezo_sim.plant.simulator import PiezoPlant, PlantSample
