@@ -47,12 +47,17 @@ def _tuned_pi(rate: float, delay: int) -> tuple[float, float]:
     return best.proportional_gain, best.integral_gain
 
 
-def pi_overrides(rate: float, delay: int = 0) -> dict[str, dict[str, Any]]:
-    """Return the PI gains that ``tune`` finds at ``rate`` (Hz) and ``delay`` (periods)."""
-    kp, ki = _tuned_pi(float(rate), int(delay))
+def pi_gains(kp: float, ki: float, rate: float) -> dict[str, dict[str, Any]]:
+    """Return the overrides of the PI gains ``kp``, ``ki`` (1/s) at ``rate`` (Hz), with Kb."""
     return {params.NODE_CONTROLLER: {
         'pi.proportional_gain': kp, 'pi.integral_gain': ki,
         'pi.antiwindup_gain': antiwindup_gain(kp, ki, rate)}}
+
+
+def pi_overrides(rate: float, delay: int = 0) -> dict[str, dict[str, Any]]:
+    """Return the PI gains that ``tune`` finds at ``rate`` (Hz) and ``delay`` (periods)."""
+    kp, ki = _tuned_pi(float(rate), int(delay))
+    return pi_gains(kp, ki, rate)
 
 
 def adrc_overrides(rate: float) -> dict[str, dict[str, Any]]:
