@@ -123,7 +123,9 @@ def test_retract_after_enabling_the_supervision_in_contact_leaves_the_object():
 
 def test_retract_refuses_without_a_position_out_of_contact():
     """In contact from the first sample (the simulated stage cannot start so): a refusal."""
-    supervisor = ContactSupervisor(ContactConfig(enabled=True), ActuatorModel(0.02, 4.5, 1e5))
+    config = ContactConfig.from_params(dict(params.defaults(params.NODE_CONTROLLER),
+                                            **{'contact.enabled': True}))
+    supervisor = ContactSupervisor(config, ActuatorModel(0.02, 4.5, 1e5))
     pressed = Measurement(1e-6, 0.0, 0.03, 0.0)  # 30 mN, above detect_force
     for _ in range(3):
         supervisor.update(pressed, 1e-4)

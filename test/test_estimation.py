@@ -12,6 +12,8 @@ from scipy.signal import cont2discrete
 
 MODEL = ActuatorModel(0.02, 2.0 * 0.05 * math.sqrt(0.02 * 1e5), 1e5)
 PERIOD = 1e-4
+TUNING = dict(position_noise=0.5e-9, force_noise=1e-5, disturbance_rate=30.0, bandwidth=2000.0)
+"""The estimators' tuning in these tests: the sensors of _trajectory, q_d = 30 N/s^0.5."""
 
 
 def _oracle_zoh(model, dt):
@@ -60,8 +62,8 @@ def test_kalman_gain_is_the_fixed_point_of_the_riccati_recursion():
 
 def test_kalman_velocity_converges_on_a_known_trajectory_and_beats_the_difference():
     states, measured, effort = _trajectory(10000, disturbance=0.3)
-    kalman = StateEstimator('kalman', MODEL, PERIOD)
-    difference = StateEstimator('difference', MODEL, PERIOD, bandwidth=5000.0)
+    kalman = StateEstimator('kalman', MODEL, PERIOD, **TUNING)
+    difference = StateEstimator('difference', MODEL, PERIOD, **dict(TUNING, bandwidth=5000.0))
     ve, vd, xe, de = [], [], [], []
     for k in range(len(measured)):
         u = effort[k - 1] if k else 0.0
@@ -78,7 +80,7 @@ def test_kalman_velocity_converges_on_a_known_trajectory_and_beats_the_differenc
     assert err_kalman < 0.01 * np.std(true_v)
     assert err_kalman < err_diff / 5.0
     # The unknown constant input is absorbed by the disturbance state (on average: with
-    # q = 1 N/s^0.5 its bandwidth is low and the noise makes it wander).
+    # q = 30 N/s^0.5 the noise makes it wander).
     assert np.mean(de[5000:]) == pytest.approx(0.3, rel=0.05)
     # The filtered position is closer to the truth than the measurement.
     assert np.std(np.array(xe)[tail] - states[tail, 0]) < np.std(measured[tail] - states[tail, 0])
@@ -86,7 +88,7 @@ def test_kalman_velocity_converges_on_a_known_trajectory_and_beats_the_differenc
 
 def test_difference_estimator_follows_the_first_order_step_response():
     speed, bandwidth = 1e-3, 1000.0
-    est = StateEstimator('difference', MODEL, PERIOD, bandwidth=bandwidth)
+    est = StateEstimator('difference', MODEL, PERIOD, **dict(TUNING, bandwidth=bandwidth))
     a = math.exp(-2 * math.pi * bandwidth * PERIOD)
     est.step(0.0, 0.0, 0.0, PERIOD)
     for n in range(1, 50):
@@ -95,7 +97,7 @@ def test_difference_estimator_follows_the_first_order_step_response():
 
 
 def test_measured_kind_passes_the_sensors_through_unchanged():
-    est = StateEstimator('measured', MODEL, PERIOD)
+    est = StateEstimator('measured', MODEL, PERIOD, **TUNING)
     assert est.step(1.25e-5, 0.1, 3.0, PERIOD, velocity=-2.5e-3) == (1.25e-5, -2.5e-3)
 
 
@@ -105,7 +107,8 @@ def test_measured_kind_passes_the_sensors_through_unchanged():
     ('measured', 'position'), ('measured', 'velocity')])
 def test_a_non_finite_input_holds_the_estimate(kind, bad):
     states, measured, effort = _trajectory(40)
-    held, twin = StateEstimator(kind, MODEL, PERIOD), StateEstimator(kind, MODEL, PERIOD)
+    held, twin = (StateEstimator(kind, MODEL, PERIOD, **TUNING),
+                  StateEstimator(kind, MODEL, PERIOD, **TUNING))
     for k in range(30):
         args = (measured[k], 0.0, effort[k - 1] if k else 0.0, PERIOD, states[k, 1])
         expected = twin.step(*args)
@@ -123,8 +126,8 @@ def test_a_non_finite_input_holds_the_estimate(kind, bad):
 
 def test_transport_delay_uses_the_effort_applied_over_the_last_period():
     states, measured, effort = _trajectory(60)
-    delayed = StateEstimator('kalman', MODEL, PERIOD, transport_delay=1)
-    direct = StateEstimator('kalman', MODEL, PERIOD)
+    delayed = StateEstimator('kalman', MODEL, PERIOD, **TUNING, transport_delay=1)
+    direct = StateEstimator('kalman', MODEL, PERIOD, **TUNING)
     line = EffortDelay(1)
     for k in range(60):
         computed = effort[k - 1] if k else 0.0

@@ -94,9 +94,11 @@ class StateEstimator:
     period : float
         Design control period (s), > 0.
     position_noise, force_noise, disturbance_rate : float
-        Kalman tuning: m, N, N/s^0.5 (see :func:`kalman_design`).
+        Kalman tuning: m, N, N/s^0.5 (see :func:`kalman_design`), validated for every kind.
+        No defaults here: the parameter table's ``estimator.*`` rows are their one place
+        (:meth:`from_params` takes a parameter set).
     bandwidth : float
-        ``difference``: low-pass cut-off f_c (Hz), > 0.
+        ``difference``: low-pass cut-off f_c (Hz), > 0 (``estimator.bandwidth``).
     transport_delay : int
         D (control periods) between the sample an effort is computed from and the period it
         is applied over.
@@ -114,9 +116,8 @@ class StateEstimator:
 
     """
 
-    def __init__(self, kind: str, model: ActuatorModel, period: float,
-                 position_noise: float = 0.5e-9, force_noise: float = 1e-5,
-                 disturbance_rate: float = 30.0, bandwidth: float = 2000.0,
+    def __init__(self, kind: str, model: ActuatorModel, period: float, position_noise: float,
+                 force_noise: float, disturbance_rate: float, bandwidth: float,
                  transport_delay: int = 0) -> None:
         if kind not in KINDS:
             raise ValueError(f'estimator.kind = {kind!r} must be one of {", ".join(KINDS)}')

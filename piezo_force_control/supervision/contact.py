@@ -46,7 +46,7 @@ PHASES = (APPROACH, CONTACT, RETRACT, RETRACTED)
 @dataclass(frozen=True)
 class ContactConfig:
     """
-    The ``contact.*`` parameters.
+    The ``contact.*`` parameters (no defaults here: the parameter table's are the ones).
 
     Attributes
     ----------
@@ -65,12 +65,12 @@ class ContactConfig:
 
     """
 
-    enabled: bool = False
-    approach_speed: float = 2e-3
-    detect_force: float = 5e-3
-    release_force: float = 1e-3
-    release_time: float = 5e-4
-    servo_bandwidth: float = 300.0
+    enabled: bool
+    approach_speed: float
+    detect_force: float
+    release_force: float
+    release_time: float
+    servo_bandwidth: float
 
     @classmethod
     def from_params(cls, values: Mapping[str, Any]) -> ContactConfig:
