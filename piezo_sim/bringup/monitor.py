@@ -8,7 +8,7 @@ and ``end_of_run`` (the stage ended the run) ends the record. ``bringup`` create
 has started the node processes: ``rclpy`` starts threads, and a process with threads must not
 fork (the nodes start through ``preexec_fn``); a fault latched before the monitor heard the
 controller is still seen, since the controller repeats its state every
-:data:`~piezo_force_control.nodes.common.DIAGNOSTICS_PERIOD` while latched. rclpy's signal
+:data:`~piezo_force_control.nodes.diagnostics.DIAGNOSTICS_PERIOD` while latched. rclpy's signal
 handlers are not installed: SIGINT and SIGTERM stay ``bringup``'s
 (:class:`piezo_sim.bringup.processes.stop_on_signals`).
 """
