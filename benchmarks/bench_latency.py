@@ -11,9 +11,9 @@ falls on all of them alike and the figures compare as ratios. Per configuration,
 its rounds, from the plant's end-of-run line
 (``piezo_sim.plant.timing.TimingRecord.report``): the achieved rate, the answer latency
 (command receipt minus the stamp of the sample it answers) p50 / p99 / max (max over rounds,
-percentiles the median of the rounds'), the share of periods held by the delayed command gate (misses) from the first applied command on (the start-up,
-before the controller answers, is not the loop's) and the late answers; the CPU time of each
-node
+percentiles the median of the rounds'), the share of periods held by the delayed command
+gate (misses) from the first applied command on (the start-up, before the controller
+answers, is not the loop's) and the late answers; the CPU time of each node
 (``PIEZO_CPU_REPORT``); the guard's demotions (``scheduling.realtime_guard``) and the faults
 latched.
 

@@ -25,7 +25,7 @@ PARAMS = (ParamSpec('toy.gain', 1.5, '', 'Toy law: effort per force error Kp', l
 
 
 class ProportionalLaw:
-    """``T = Kp (F_d - F_e)`` (N), a :class:`~piezo_force_control.laws.impedance.ForceLaw`."""
+    """``T = Kp (F_d - F_e)`` (N), a :class:`~piezo_force_control.laws.base.ForceLaw`."""
 
     def __init__(self, gain: float) -> None:
         self.gain = math.nan

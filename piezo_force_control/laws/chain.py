@@ -21,9 +21,10 @@ from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.laws import registry
 from piezo_force_control.laws.adrc import ActiveDisturbanceRejectionController  # noqa: F401
-from piezo_force_control.laws.impedance import (ForceLaw, ImpedanceLaw,  # noqa: F401
-                                                PIForceController, RobustImpedanceController,
-                                                StepLaw)
+from piezo_force_control.laws.base import ForceLaw, StepLaw
+from piezo_force_control.laws.impedance import (ImpedanceLaw,  # noqa: F401 (re-exported)
+                                                RobustImpedanceController)
+from piezo_force_control.laws.pi import PIForceController  # noqa: F401 (re-exported)
 from piezo_force_control.laws.registry import MODES  # noqa: F401 (re-exported)
 from piezo_force_control.laws.slew import SlewLimiter
 from piezo_force_control.laws.sliding import sat  # noqa: F401 (re-exported for callers)

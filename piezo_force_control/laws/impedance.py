@@ -1,12 +1,9 @@
 """
-The force laws: desired impedance (paper eqs. 17-20), robust impedance (eqs. 34-36), PI.
+The paper's force laws: desired impedance (eqs. 17-20) and robust impedance (eqs. 34-36).
 
-Every law maps one sample to a control effort T (N) of the hysteresis-compensated plant
-``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32) and implements :class:`ForceLaw`: run-time
-changes through explicit, validating setters (``retune`` with the law's own gain names,
-``set_model``), and ``start_from`` for a hand-over. :class:`~.chain.ForceController`
-chains the selected law with the hysteresis compensator. The laws' parameter rows
-(:data:`PARAMS`, :data:`PI_PARAMS`) and the paper form's sliding-rate bound
+Both map one sample to a control effort T (N) of the hysteresis-compensated plant
+``m x'' + c x' + k x = T - F_e + d`` (paper eq. 32) and implement :class:`~.base.ForceLaw`.
+Their parameter rows (:data:`PARAMS`) and the paper form's sliding-rate bound
 (:func:`check_sliding_rate`) are declared here; :mod:`.registry` names the laws.
 """
 
@@ -17,6 +14,7 @@ import math
 from typing import Any, Protocol
 
 from piezo_force_control.laws import sliding
+from piezo_force_control.laws.base import keep, positive
 from piezo_force_control.laws.sliding import robust_term, surface_for
 from piezo_force_control.laws.stability import sliding_stability_limit
 from piezo_force_control.model import ActuatorModel, Measurement
@@ -30,13 +28,6 @@ PARAMS: tuple[ParamSpec, ...] = (
 )
 """The desired impedance M_c (kg), C_c (N s/m) of :class:`ImpedanceLaw` (eqs. 19-20)."""
 
-PI_PARAMS: tuple[ParamSpec, ...] = (
-    _p('pi.proportional_gain', 1.0, '', 'PI baseline: effort per force error Kp', low=0.0),
-    _p('pi.integral_gain', 5000.0, '1/s', 'PI baseline: integral gain Ki', low=0.0),
-    _p('pi.antiwindup_gain', 1000.0, '1/s', 'PI baseline: back-calculation gain Kb', low=0.0),
-)
-"""The gains Kp (-), Ki, Kb (1/s) of :class:`PIForceController`; tuned in config/pi_tuned.yaml."""
-
 
 def check_sliding_rate(values: Mapping[str, Any], changed: frozenset[str]) -> None:
     """
@@ -47,63 +38,6 @@ def check_sliding_rate(values: Mapping[str, Any], changed: frozenset[str]) -> No
     """
     limit = sliding_stability_limit(1.0 / values['control_rate'])
     sliding.check_rate(values, changed, limit, f'2 * control_rate = {limit:g} 1/s (rate dt < 2)')
-
-
-def _positive(name: str, value: float, allow_zero: bool = False) -> float:
-    if not math.isfinite(value) or value < 0.0 or (value == 0.0 and not allow_zero):
-        raise ValueError(f'{name} = {value!r} must be finite and {">=" if allow_zero else ">"} 0')
-    return float(value)
-
-
-def _keep(value: float | None, current: float) -> float:
-    return current if value is None else value
-
-
-class StepLaw(Protocol):
-    """What one step needs of a law: the mode's, or the contact supervisor's approach servo."""
-
-    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
-             previous_effort: float, dt: float) -> float:
-        """
-        Return the commanded effort T (N) for this sample.
-
-        ``previous_effort`` is the effort really applied over the last period (after any
-        clamp) and ``dt`` the time since the last sample (s); both are ignored on the first
-        step after :meth:`reset`.
-        """
-
-    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
-        """Initialise the state so that the law takes over from ``effort`` (N) smoothly."""
-
-
-class ForceLaw(StepLaw, Protocol):
-    """
-    What :class:`ForceController` needs of a control law (a mode).
-
-    Run-time changes go through explicit setters: :meth:`retune` takes the law's own gain
-    names as keywords (validated, all or nothing), :attr:`gains` returns them in the same
-    form, and :meth:`set_model` gives a new identified model.
-    """
-
-    @property
-    def gains(self) -> dict[str, Any]:
-        """Return the run-time gains by their keyword names in :meth:`retune`."""
-
-    @property
-    def retune(self) -> Callable[..., None]:
-        """
-        Return the setter of the law's gains.
-
-        It takes the law's own gain names as keyword arguments, validates them and applies
-        them all, or raises and changes nothing (a property here: each law has its own
-        keyword-only signature).
-        """
-
-    def set_model(self, model: ActuatorModel) -> None:
-        """Use a new identified model from the next step on."""
-
-    def reset(self) -> None:
-        """Forget all state."""
 
 
 class ImpedanceLaw:
@@ -149,8 +83,8 @@ class ImpedanceLaw:
     def retune(self, *, desired_mass: float | None = None,
                desired_damping: float | None = None) -> None:
         """Set M_c (kg) and C_c (N s/m), both > 0; None keeps a value."""
-        mass = _positive('desired_mass', _keep(desired_mass, self.desired_mass))
-        damping = _positive('desired_damping', _keep(desired_damping, self.desired_damping))
+        mass = positive('desired_mass', keep(desired_mass, self.desired_mass))
+        damping = positive('desired_damping', keep(desired_damping, self.desired_damping))
         self.desired_mass, self.desired_damping = mass, damping
 
     def set_model(self, model: ActuatorModel) -> None:
@@ -190,7 +124,7 @@ class _DesiredEffort(Protocol):
 
     @property
     def retune(self) -> Callable[..., None]:
-        """Return the setter of its gains (keyword arguments, as :attr:`ForceLaw.retune`)."""
+        """Return the setter of its gains (keyword arguments, as :attr:`.base.ForceLaw.retune`)."""
 
     def set_model(self, model: ActuatorModel) -> None:
         """Use a new identified model."""
@@ -272,9 +206,9 @@ class RobustImpedanceController:
         ``desired``: the gains of T' by their names in ``impedance.retune``. All are checked
         before any changes.
         """
-        eta1 = _positive('sliding_gain', _keep(sliding_gain, self.sliding_gain), True)
-        eta2 = _positive('switching_gain', _keep(switching_gain, self.switching_gain), True)
-        eps = _positive('boundary_layer', _keep(boundary_layer, self.boundary_layer))
+        eta1 = positive('sliding_gain', keep(sliding_gain, self.sliding_gain), True)
+        eta2 = positive('switching_gain', keep(switching_gain, self.switching_gain), True)
+        eps = positive('boundary_layer', keep(boundary_layer, self.boundary_layer))
         if desired:
             self.impedance.retune(**desired)  # all or nothing, the last that can raise
         self.sliding_gain, self.switching_gain, self.boundary_layer = eta1, eta2, eps
@@ -324,81 +258,3 @@ class RobustImpedanceController:
         self._take_over = None
         self.sliding_surface = surface
         return effort
-
-
-class PIForceController:
-    """
-    Proportional-integral force control with back-calculation anti-windup (the baseline).
-
-    ::
-
-        e = F_d - F_e
-        T_cmd = Kp e + I
-        I'    = Ki e + Kb (T_applied - T_cmd)
-
-    Kp is dimensionless (N of effort per N of force error), Ki and Kb are in 1/s. The
-    integrator is advanced by forward Euler with the previous sample's values. The law has
-    no clamp of its own: the limit is the amplifier's, which :class:`ForceController`
-    applies, and ``T_applied`` is the effort it really applied (``previous_effort``), so the
-    back-calculation sees the amplifier's clamp and the slew limit alike.
-
-    Parameters
-    ----------
-    proportional_gain, integral_gain, antiwindup_gain : float
-        Kp (-), Ki (1/s), Kb (1/s); all >= 0.
-
-    """
-
-    def __init__(self, proportional_gain: float, integral_gain: float,
-                 antiwindup_gain: float) -> None:
-        self.proportional_gain = self.integral_gain = self.antiwindup_gain = math.nan
-        self.retune(proportional_gain=proportional_gain, integral_gain=integral_gain,
-                    antiwindup_gain=antiwindup_gain)
-        self.reset()
-
-    @classmethod
-    def from_params(cls, model: ActuatorModel, values: Mapping[str, Any]) -> PIForceController:
-        """Build from the ``force_controller`` values (:data:`PI_PARAMS`; model-free)."""
-        return cls(values['pi.proportional_gain'], values['pi.integral_gain'],
-                   values['pi.antiwindup_gain'])
-
-    @property
-    def gains(self) -> dict[str, Any]:
-        """Return ``proportional_gain`` (-), ``integral_gain`` and ``antiwindup_gain`` (1/s)."""
-        return {'proportional_gain': self.proportional_gain,
-                'integral_gain': self.integral_gain, 'antiwindup_gain': self.antiwindup_gain}
-
-    def retune(self, *, proportional_gain: float | None = None,
-               integral_gain: float | None = None,
-               antiwindup_gain: float | None = None) -> None:
-        """Set Kp (-), Ki (1/s), Kb (1/s), all >= 0; None keeps a value."""
-        kp = _positive('pi.proportional_gain', _keep(proportional_gain, self.proportional_gain),
-                       True)
-        ki = _positive('pi.integral_gain', _keep(integral_gain, self.integral_gain), True)
-        kb = _positive('pi.antiwindup_gain', _keep(antiwindup_gain, self.antiwindup_gain), True)
-        self.proportional_gain, self.integral_gain, self.antiwindup_gain = kp, ki, kb
-
-    def set_model(self, model: ActuatorModel) -> None:
-        """Model-free: nothing to change."""
-
-    def reset(self) -> None:
-        """Forget all state; the integrator starts at 0 N."""
-        self.integral = 0.0
-        self._last: tuple[float, float] | None = None  # (error, T_cmd)
-
-    def start_from(self, effort: float, measurement: Measurement, setpoint: float) -> None:
-        """Bumpless transfer: preset the integrator so that T equals ``effort`` now."""
-        self.integral = effort - self.proportional_gain * (setpoint - measurement.force)
-        self._last = None
-
-    def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
-             previous_effort: float, dt: float) -> float:
-        """Return the PI effort T (N); the disturbance estimate is not used."""
-        error = setpoint - measurement.force
-        if self._last is not None:
-            last_error, last_command = self._last
-            self.integral += dt * (self.integral_gain * last_error
-                                   + self.antiwindup_gain * (previous_effort - last_command))
-        command = self.proportional_gain * error + self.integral
-        self._last = (error, command)
-        return command

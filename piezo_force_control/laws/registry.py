@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import re
 from typing import Any, overload
 
-from piezo_force_control.laws import adrc, discrete_law, impedance, sliding, two_dof
-from piezo_force_control.laws.impedance import ForceLaw
+from piezo_force_control.laws import adrc, discrete_law, impedance, pi, sliding, two_dof
+from piezo_force_control.laws.base import ForceLaw
 from piezo_force_control.model import ActuatorModel
 from piezo_force_control.params.spec import ParamSpec
 
@@ -54,7 +54,7 @@ class LawEntry:
         What the law is, in one line (docs/parameters.md lists it).
     build : Build
         ``build(model, values)`` returns the law (a
-        :class:`~piezo_force_control.laws.impedance.ForceLaw`) from the identified model and
+        :class:`~piezo_force_control.laws.base.ForceLaw`) from the identified model and
         the validated ``force_controller`` values; it raises ``ValueError`` for a value the
         law refuses.
     params : tuple of ParamSpec
@@ -203,7 +203,7 @@ for _law in (
         LawEntry('impedance', 'The desired impedance alone (eqs. 17-20): no observer, no '
                  'robust term', impedance.ImpedanceLaw.from_params, impedance.PARAMS),
         LawEntry('pi', 'PI baseline with back-calculation anti-windup',
-                 impedance.PIForceController.from_params, impedance.PI_PARAMS),
+                 pi.PIForceController.from_params, pi.PARAMS),
         LawEntry('adrc', 'Linear ADRC baseline on the measured force (Gao 2003)',
                  adrc.ActiveDisturbanceRejectionController.from_params, adrc.PARAMS,
                  adrc.check),
