@@ -25,7 +25,18 @@ from typing import Any, Union
 
 from piezo_force_control.estimation.observer import DisturbanceObserver, EstimateTerms
 from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.params.spec import p as _p, ParamSpec
 from piezo_force_control.zoh import EffortDelay, ZohDesign, ZohModel
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('observer_gain', 8000.0, '1/s', 'Disturbance-observer bandwidth L (eq. 33)',
+       low=0.0, low_open=True),
+    _p('observer_form', 'continuous', '', 'continuous: the paper\'s eq. 33 (forward Euler); '
+       'zoh: its discrete form on the zero-order-hold model, aware of transport_delay',
+       choices=('continuous', 'zoh')),
+)
+"""The observer's rows: bandwidth L (1/s) and form (:func:`observer_from_params`)."""
 
 FORMS = ('continuous', 'zoh')
 """Names of the observer forms, as the parameter ``observer_form`` spells them."""

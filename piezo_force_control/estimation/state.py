@@ -28,8 +28,29 @@ from typing import Any
 
 import numpy as np
 from piezo_force_control.model import ActuatorModel
+from piezo_force_control.params.spec import p as _p, ParamSpec
 from piezo_force_control.zoh import EffortDelay, whole_periods, zoh_model, ZohModel
 from scipy.linalg import solve_discrete_are
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('estimator.kind', 'kalman', '', 'Position/velocity estimate fed to the observer and the '
+       'laws: kalman (steady-state Kalman filter on the ZOH m-c-k model with a disturbance '
+       'state), difference (backward difference + first-order low-pass), measured (the '
+       'sensor\'s own velocity; needs sensor.velocity_measured)',
+       choices=('kalman', 'difference', 'measured'), read_only=True),
+    _p('estimator.position_noise', 0.5e-9, 'm', 'Kalman: position-sensor noise assumed '
+       '(standard deviation, incl. quantisation)', low=1e-15, high=1e-3, read_only=True),
+    _p('estimator.force_noise', 1e-5, 'N', 'Kalman: force-sensor noise assumed (standard '
+       'deviation), enters as input noise', low=0.0, high=10.0, read_only=True),
+    _p('estimator.disturbance_rate', 1.0, 'N/s^0.5', 'Kalman: random-walk intensity of the '
+       'lumped disturbance state (larger: faster disturbance tracking, noisier velocity)',
+       low=1e-6, high=1e6, read_only=True),
+    _p('estimator.bandwidth', 2000.0, 'Hz', 'Difference: cut-off of the first-order low-pass '
+       'on the backward-difference velocity', low=1.0, high=1e6, read_only=True),
+)
+"""The ``estimator.*`` rows, shared by the observer and the controller (one estimator, same
+inputs)."""
 
 KINDS = ('kalman', 'difference', 'measured')
 """Names of the estimators, as the parameter ``estimator.kind`` spells them."""

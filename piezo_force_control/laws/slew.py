@@ -4,6 +4,14 @@ from __future__ import annotations
 
 import math
 
+from piezo_force_control.params.spec import p as _p, ParamSpec
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('slew_rate', 0.0, 'V/s', 'Largest slope of the voltage command (0: no limit)', low=0.0),
+)
+"""The slew limit (V/s) of :class:`SlewLimiter`."""
+
 
 class SlewLimiter:
     """

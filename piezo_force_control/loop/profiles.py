@@ -23,6 +23,22 @@ import math
 from typing import Any
 
 import numpy as np
+from piezo_force_control.params.spec import p as _p, ParamSpec
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('profile.times', [], 's', 'Setpoint profile breakpoint times from the first controlled '
+       'step (non-decreasing; equal neighbours make a step; empty: constant force_setpoint)',
+       low=0.0, group='profile'),
+    _p('profile.forces', [], 'N', 'Setpoint profile forces at profile.times (linear between, '
+       'end values held)', low=0.0, group='profile'),
+    _p('profile.sine_amplitude', 0.0, 'N', 'Sine added to the profile (alone: around '
+       'force_setpoint)', low=0.0),
+    _p('profile.sine_frequency', 0.0, 'Hz', 'Frequency of the profile sine', low=0.0),
+    _p('profile.max_rate', 5.0, 'N/s', 'Fastest force ramp the stage follows: a profile '
+       'ramping faster is rejected', low=0.0, low_open=True),
+)
+"""The ``profile.*`` rows of :func:`from_params`."""
 
 PARAMETERS = ('profile.times', 'profile.forces', 'profile.sine_amplitude',
               'profile.sine_frequency')

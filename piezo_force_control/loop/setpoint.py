@@ -14,6 +14,14 @@ from typing import Any
 
 from piezo_force_control.loop.profiles import from_params as profile_from_params
 from piezo_force_control.loop.profiles import Profile
+from piezo_force_control.params.spec import p as _p, ParamSpec
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    # The rows of force_controller that are no law's own (controller_specs adds those).
+    _p('force_setpoint', 0.05, 'N', 'Desired force F_d until a force_setpoint message arrives'),
+)
+"""The setpoint row of :class:`SetpointSource`."""
 
 Note = Callable[[str], None]
 """``note(text)``: report an ignored input or a changed setting."""

@@ -28,6 +28,17 @@ from collections.abc import Mapping
 import math
 from typing import Any
 
+from piezo_force_control.params.spec import p as _p, ParamSpec
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('plan_periods', 0, 'periods', 'Real time: each answer also carries the law\'s own '
+       'commands for this many periods after it (topic command_plan), which a stage plays '
+       'when an answer is late instead of holding the last command; only proposed_discrete '
+       'plans (0: no plan)', low=0, high=1000),
+)
+"""The plan row of :class:`RealTime`."""
+
 
 class Lockstep:
     """The plant advances one period only when the command for it has arrived."""

@@ -28,13 +28,11 @@ from piezo_force_control.params.registry import (defaults, NODES, nodes, registe
 from piezo_force_control.params.spec import (NODE_BRIDGE, NODE_CONTROLLER, NODE_EXCITE,
                                              NODE_OBSERVER, NODE_PLANT, NODE_RECORDER,
                                              ParameterError, ParamSpec, ParamValue)
-from piezo_force_control.params.tables import (AMPLIFIER, CONTROLLER, hysteresis_specs,
-                                               OBSERVER, REALTIME, SHARED)
+from piezo_force_control.params.tables import AMPLIFIER, hysteresis_specs, REALTIME, shared
 
 __all__ = [
-    'AMPLIFIER', 'BRIDGE', 'CONTROLLER', 'EXCITE', 'NODES', 'NODE_BRIDGE', 'NODE_CONTROLLER',
-    'NODE_EXCITE', 'NODE_OBSERVER', 'NODE_PLANT', 'NODE_RECORDER', 'OBSERVER', 'REALTIME',
-    'SHARED',
+    'AMPLIFIER', 'BRIDGE', 'EXCITE', 'NODES', 'NODE_BRIDGE', 'NODE_CONTROLLER',
+    'NODE_EXCITE', 'NODE_OBSERVER', 'NODE_PLANT', 'NODE_RECORDER', 'REALTIME', 'shared',
     'ParamSpec', 'ParamValue', 'ParameterError', 'check_hysteresis', 'cross_check',
     'defaults', 'groups', 'hysteresis_specs', 'load_params', 'markdown_table', 'nodes',
     'read_params_file', 'register_node', 'specs', 'unregister_node', 'validate',

@@ -60,14 +60,14 @@ def _build_nodes() -> None:
     from piezo_force_control.laws import registry as laws  # its laws import this package
     extensions.load()
     built = {node: build() for node, (build, _) in _REGISTERED.items()}
-    built[NODE_OBSERVER] = tables.SHARED + tables.OBSERVER + tables.REALTIME
+    built[NODE_OBSERVER] = tables.shared() + tables.observer() + tables.REALTIME
     built[NODE_RECORDER] = device_tables.recorder_specs()
-    built[NODE_CONTROLLER] = (tables.SHARED + tables.AMPLIFIER
+    built[NODE_CONTROLLER] = (tables.shared() + tables.AMPLIFIER
                               + tables.controller_specs(laws.MODES, laws.specs())
                               + tables.hysteresis_specs('Identified (compensation)')
                               + tables.REALTIME)
     built[NODE_BRIDGE] = device_tables.BRIDGE + tables.REALTIME
-    built[NODE_EXCITE] = (tuple(s for s in tables.SHARED if not s.name.startswith('model.'))
+    built[NODE_EXCITE] = (tuple(s for s in tables.shared() if not s.name.startswith('model.'))
                           + tables.AMPLIFIER + device_tables.EXCITE)
     for node, table in built.items():
         names = [spec.name for spec in table]

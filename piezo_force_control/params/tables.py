@@ -2,9 +2,12 @@
 The parameter tables of the control side: shared, amplifier, hysteresis, observer, controller.
 
 Rows are :func:`~.spec.p` calls (name, default, unit, description, range); a node's table is
-a concatenation of these tuples (:mod:`.registry`). The control laws' own rows are declared in
-their modules and reach the ``force_controller`` table through the law registry
-(:mod:`piezo_force_control.laws.registry`, :func:`controller_specs`).
+a concatenation of these tuples (:mod:`.registry`). A component's rows are declared next to
+it, as ``PARAMS`` of its module (the estimator, the observer, the safety layer, the watchdog,
+contact, the model check, the setpoint, its profile, the slew limit, the plan), and the
+control laws' own rows in their modules, which reach the ``force_controller`` table through
+the law registry (:mod:`piezo_force_control.laws.registry`, :func:`controller_specs`); what
+is left here is what several components share (rate, model, delay, amplifier, hysteresis).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ _MASS = 0.02
 _STIFFNESS = 1.0e5
 _DAMPING = 2.0 * 0.05 * math.sqrt(_MASS * _STIFFNESS)
 
-SHARED: tuple[ParamSpec, ...] = (
+_SHARED: tuple[ParamSpec, ...] = (
     _p('control_rate', 10000.0, 'Hz', 'Control (and lockstep simulation) rate', low=1.0,
        high=100000.0, read_only=True),
     _p('lockstep', True, '', 'Lockstep simulation: the plant advances one period only when the '
@@ -42,21 +45,13 @@ SHARED: tuple[ParamSpec, ...] = (
        'runner applies it, and so does the real-time plant_sim (>= 1: the answer to the '
        'sample this many periods old, the last one held when it is late; 0: the newest)',
        low=0, high=10, read_only=True),
-    _p('estimator.kind', 'kalman', '', 'Position/velocity estimate fed to the observer and the '
-       'laws: kalman (steady-state Kalman filter on the ZOH m-c-k model with a disturbance '
-       'state), difference (backward difference + first-order low-pass), measured (the '
-       'sensor\'s own velocity; needs sensor.velocity_measured)',
-       choices=('kalman', 'difference', 'measured'), read_only=True),
-    _p('estimator.position_noise', 0.5e-9, 'm', 'Kalman: position-sensor noise assumed '
-       '(standard deviation, incl. quantisation)', low=1e-15, high=1e-3, read_only=True),
-    _p('estimator.force_noise', 1e-5, 'N', 'Kalman: force-sensor noise assumed (standard '
-       'deviation), enters as input noise', low=0.0, high=10.0, read_only=True),
-    _p('estimator.disturbance_rate', 1.0, 'N/s^0.5', 'Kalman: random-walk intensity of the '
-       'lumped disturbance state (larger: faster disturbance tracking, noisier velocity)',
-       low=1e-6, high=1e6, read_only=True),
-    _p('estimator.bandwidth', 2000.0, 'Hz', 'Difference: cut-off of the first-order low-pass '
-       'on the backward-difference velocity', low=1.0, high=1e6, read_only=True),
 )
+
+
+def shared() -> tuple[ParamSpec, ...]:
+    """Return the rows of every loop node: rate, lockstep, axis, model, delay, estimator."""
+    from piezo_force_control.estimation import state
+    return _SHARED + state.PARAMS
 
 
 REALTIME: tuple[ParamSpec, ...] = (
@@ -100,86 +95,31 @@ AMPLIFIER: tuple[ParamSpec, ...] = (
     _p('voltage_max', 120.0, 'V', 'Highest amplifier output'),
 )
 
-OBSERVER: tuple[ParamSpec, ...] = (
-    _p('observer_gain', 8000.0, '1/s', 'Disturbance-observer bandwidth L (eq. 33)',
-       low=0.0, low_open=True),
-    _p('observer_form', 'continuous', '', 'continuous: the paper\'s eq. 33 (forward Euler); '
-       'zoh: its discrete form on the zero-order-hold model, aware of transport_delay',
-       choices=('continuous', 'zoh')),
-)
 
-CONTROLLER: tuple[ParamSpec, ...] = (
-    # The rows of force_controller that are no law's own (controller_specs adds those).
-    _p('force_setpoint', 0.05, 'N', 'Desired force F_d until a force_setpoint message arrives'),
-    # Safety layer (piezo_force_control/supervision/safety.py).
-    _p('force_limit', 0.5, 'N', 'Measured force above which the controller latches a fault and '
-       'commands safe_voltage until reset_fault; must exceed force_setpoint', low=0.0,
-       low_open=True),
-    _p('safe_voltage', -20.0, 'V', 'Voltage commanded while a fault is latched (default: full '
-       'retract = voltage_min); inside [voltage_min, voltage_max]'),
-    # The watchdog rule (watchdog.Watchdog): an input (force, position, velocity, estimate) is
-    # stale when no value with a newer stamp has been received for longer than T, by receipt
-    # time on the wall clock; T = watchdog_lockstep_timeout in lockstep, else
-    # max(watchdog_periods / control_rate, watchdog_min_time).
-    _p('watchdog_periods', 100, 'periods', 'Real time: a force, position, velocity or estimate '
-       'with no new message (newer stamp, by receipt time) for both this many control periods '
-       'and watchdog_min_time latches the fault: T = max(watchdog_periods / control_rate, '
-       'watchdog_min_time) s; late messages that keep coming are not stale',
-       low=1, high=1000000),
-    _p('watchdog_min_time', 0.5, 's', 'Real time: wall-time floor of the watchdog timeout T '
-       '(see watchdog_periods), above the process stalls the loop rides through; a stopped '
-       'input is found between T and T plus one watchdog check interval (T / 2 within '
-       '[1 ms, 0.1 s]) after its last message arrived, while the controller runs (0: '
-       'periods only)',
-       low=0.0, high=3600.0),
-    _p('watchdog_lockstep_timeout', 2.0, 's', 'Lockstep: wall time without a new message (newer '
-       'stamp, by receipt time) of an input after which the fault latches (sim time stops '
-       'with the loop); keep it above the plant\'s resend_timeout', low=0.0, low_open=True,
-       high=3600.0),
-    _p('slew_rate', 0.0, 'V/s', 'Largest slope of the voltage command (0: no limit)', low=0.0),
-    # Model check (piezo_force_control/supervision/fallback.py): a failed model hands over to
-    # fallback.mode (controller_specs).
-    _p('fallback.threshold', 0.25, 'N', 'Model check: RMS change of the disturbance estimate '
-       'per period, over fallback.window periods, above which the model counts as failed',
-       low=0.0, low_open=True),
-    _p('fallback.window', 10, 'periods', 'Model check: periods of that RMS', low=2,
-       high=100000),
-    _p('plan_periods', 0, 'periods', 'Real time: each answer also carries the law\'s own '
-       'commands for this many periods after it (topic command_plan), which a stage plays '
-       'when an answer is late instead of holding the last command; only proposed_discrete '
-       'plans (0: no plan)', low=0, high=1000),
-    # Approach and contact supervision (piezo_force_control/supervision/contact.py).
-    _p('contact.enabled', False, '', 'Approach at a limited speed, detect contact, hand over to '
-       'the force law, re-approach after a contact loss, retract on command (false: the force '
-       'law from the first step)'),
-    _p('contact.approach_speed', 2e-3, 'm/s', 'Approach, re-approach and retract speed',
-       low=0.0, low_open=True),
-    _p('contact.detect_force', 5e-3, 'N', 'Measured force that declares contact (must lie '
-       'below force_setpoint)', low=0.0, low_open=True),
-    _p('contact.release_force', 1e-3, 'N', 'Force below which, for contact.release_time, '
-       'contact counts as lost (below contact.detect_force: hysteresis)', low=0.0),
-    _p('contact.release_time', 5e-4, 's', 'Time below contact.release_force that declares a '
-       'contact loss', low=0.0),
-    _p('contact.servo_bandwidth', 300.0, 'Hz', 'Bandwidth of the approach/retract position '
-       'servo', low=0.0, low_open=True),
-    # Setpoint profile (piezo_force_control/loop/profiles.py).
-    _p('profile.times', [], 's', 'Setpoint profile breakpoint times from the first controlled '
-       'step (non-decreasing; equal neighbours make a step; empty: constant force_setpoint)',
-       low=0.0, group='profile'),
-    _p('profile.forces', [], 'N', 'Setpoint profile forces at profile.times (linear between, '
-       'end values held)', low=0.0, group='profile'),
-    _p('profile.sine_amplitude', 0.0, 'N', 'Sine added to the profile (alone: around '
-       'force_setpoint)', low=0.0),
-    _p('profile.sine_frequency', 0.0, 'Hz', 'Frequency of the profile sine', low=0.0),
-    _p('profile.max_rate', 5.0, 'N/s', 'Fastest force ramp the stage follows: a profile '
-       'ramping faster is rejected', low=0.0, low_open=True),
-)
+def observer() -> tuple[ParamSpec, ...]:
+    """Return the observer's own rows (declared in :mod:`~piezo_force_control.estimation`)."""
+    from piezo_force_control.estimation import observer_zoh
+    return observer_zoh.PARAMS
+
+
+def controller() -> tuple[ParamSpec, ...]:
+    """
+    Return the rows of ``force_controller`` that are no law's own, each declared by its owner.
+
+    The owners import :mod:`.spec`, so they are imported here when the tables are built, not
+    when this module is (:func:`controller_specs` adds the laws' rows).
+    """
+    from piezo_force_control.laws import slew
+    from piezo_force_control.loop import profiles, setpoint, timing
+    from piezo_force_control.supervision import contact, fallback, safety, watchdog
+    return (setpoint.PARAMS + safety.PARAMS + watchdog.PARAMS + slew.PARAMS + fallback.PARAMS
+            + timing.PARAMS + contact.PARAMS + profiles.PARAMS)
 
 
 def controller_specs(modes: Sequence[str],
                      law_specs: Sequence[ParamSpec]) -> tuple[ParamSpec, ...]:
     """
-    Return the ``force_controller`` rows: the law selectors, the laws' rows, :data:`CONTROLLER`.
+    Return the ``force_controller`` rows: the law selectors, the laws' rows, :func:`controller`.
 
     Parameters
     ----------
@@ -199,4 +139,4 @@ def controller_specs(modes: Sequence[str],
            'model check fails, until mode or a fallback parameter is set again (none: no check)',
            choices=(NO_FALLBACK,) + modes),
         *law_specs,
-    ) + CONTROLLER
+    ) + controller()

@@ -34,6 +34,25 @@ import math
 from typing import Any
 
 from piezo_force_control.model import ActuatorModel, Measurement
+from piezo_force_control.params.spec import p as _p, ParamSpec
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('contact.enabled', False, '', 'Approach at a limited speed, detect contact, hand over to '
+       'the force law, re-approach after a contact loss, retract on command (false: the force '
+       'law from the first step)'),
+    _p('contact.approach_speed', 2e-3, 'm/s', 'Approach, re-approach and retract speed',
+       low=0.0, low_open=True),
+    _p('contact.detect_force', 5e-3, 'N', 'Measured force that declares contact (must lie '
+       'below force_setpoint)', low=0.0, low_open=True),
+    _p('contact.release_force', 1e-3, 'N', 'Force below which, for contact.release_time, '
+       'contact counts as lost (below contact.detect_force: hysteresis)', low=0.0),
+    _p('contact.release_time', 5e-4, 's', 'Time below contact.release_force that declares a '
+       'contact loss', low=0.0),
+    _p('contact.servo_bandwidth', 300.0, 'Hz', 'Bandwidth of the approach/retract position '
+       'servo', low=0.0, low_open=True),
+)
+"""The ``contact.*`` rows of :class:`ContactConfig`."""
 
 APPROACH = 'approach'
 CONTACT = 'contact'

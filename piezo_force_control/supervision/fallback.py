@@ -20,6 +20,18 @@ from collections.abc import Mapping
 import math
 from typing import Any
 
+from piezo_force_control.params.spec import p as _p, ParamSpec
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('fallback.threshold', 0.25, 'N', 'Model check: RMS change of the disturbance estimate '
+       'per period, over fallback.window periods, above which the model counts as failed',
+       low=0.0, low_open=True),
+    _p('fallback.window', 10, 'periods', 'Model check: periods of that RMS', low=2,
+       high=100000),
+)
+"""The model check's rows (``fallback.mode`` is the law registry's: its choices are the laws)."""
+
 OFF = 'none'
 """``fallback.mode`` that turns the check off."""
 

@@ -31,7 +31,18 @@ from dataclasses import dataclass
 import math
 from typing import Any
 
+from piezo_force_control.params.spec import p as _p, ParamSpec
 from piezo_force_control.supervision.watchdog import Watchdog, watchdog_timeout
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    _p('force_limit', 0.5, 'N', 'Measured force above which the controller latches a fault and '
+       'commands safe_voltage until reset_fault; must exceed force_setpoint', low=0.0,
+       low_open=True),
+    _p('safe_voltage', -20.0, 'V', 'Voltage commanded while a fault is latched (default: full '
+       'retract = voltage_min); inside [voltage_min, voltage_max]'),
+)
+"""The force limit (N) and the safe voltage (V) of :class:`SafetyConfig`."""
 
 WATCHED = ('force', 'position', 'velocity', 'disturbance')
 """Inputs whose age the watchdog checks: the ones every control step reads."""

@@ -13,6 +13,32 @@ from collections.abc import Iterable, Mapping
 import math
 from typing import Any
 
+from piezo_force_control.params.spec import p as _p, ParamSpec
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    # The watchdog rule (watchdog.Watchdog): an input (force, position, velocity, estimate) is
+    # stale when no value with a newer stamp has been received for longer than T, by receipt
+    # time on the wall clock; T = watchdog_lockstep_timeout in lockstep, else
+    # max(watchdog_periods / control_rate, watchdog_min_time).
+    _p('watchdog_periods', 100, 'periods', 'Real time: a force, position, velocity or estimate '
+       'with no new message (newer stamp, by receipt time) for both this many control periods '
+       'and watchdog_min_time latches the fault: T = max(watchdog_periods / control_rate, '
+       'watchdog_min_time) s; late messages that keep coming are not stale',
+       low=1, high=1000000),
+    _p('watchdog_min_time', 0.5, 's', 'Real time: wall-time floor of the watchdog timeout T '
+       '(see watchdog_periods), above the process stalls the loop rides through; a stopped '
+       'input is found between T and T plus one watchdog check interval (T / 2 within '
+       '[1 ms, 0.1 s]) after its last message arrived, while the controller runs (0: '
+       'periods only)',
+       low=0.0, high=3600.0),
+    _p('watchdog_lockstep_timeout', 2.0, 's', 'Lockstep: wall time without a new message (newer '
+       'stamp, by receipt time) of an input after which the fault latches (sim time stops '
+       'with the loop); keep it above the plant\'s resend_timeout', low=0.0, low_open=True,
+       high=3600.0),
+)
+"""The watchdog's rows (:func:`watchdog_timeout`)."""
+
 
 def watchdog_timeout(values: Mapping[str, Any]) -> float:
     """

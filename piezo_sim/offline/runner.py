@@ -96,7 +96,7 @@ class System:
         controller_values = values[params.NODE_CONTROLLER]
         rate = controller_values['control_rate']
         plant_values = values[params.NODE_PLANT]
-        shared = [spec.name for spec in params.SHARED
+        shared = [spec.name for spec in params.shared()
                   if spec.name in ('control_rate', 'transport_delay')
                   or spec.name.startswith('estimator.')]
         for name in shared:

@@ -104,7 +104,7 @@ PLANT: tuple[ParamSpec, ...] = (
 
 def plant_table() -> tuple[ParamSpec, ...]:
     """Return the ``plant_sim`` table: shared, amplifier, plant and both hysteresis sets."""
-    return (params.SHARED + params.AMPLIFIER + PLANT + params.hysteresis_specs('True stage')
+    return (params.shared() + params.AMPLIFIER + PLANT + params.hysteresis_specs('True stage')
             + params.hysteresis_specs('Ground truth only: the controller\'s identified',
                                       'reference_hysteresis', empty=True)
             + params.REALTIME)
