@@ -332,7 +332,10 @@ class ControlLoop:
 
     def diagnostic_values(self, now: float) -> dict[str, str]:
         """Return the key-values of a ``/diagnostics`` report at ``now`` (s)."""
-        return report_values(self, now)
+        last = self.last
+        return report_values(self.safety, None if last is None else last.command.voltage,
+                             self.book.counts, self.report, self.controller.mode,
+                             self.setpoint, self.task_state(), now)
 
     def _hold(self) -> Command:
         """Return the safe command; every integrator is reset (ForceController.hold)."""

@@ -9,12 +9,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 from piezo_force_control.laws.chain import Command
-
-if TYPE_CHECKING:
-    from piezo_force_control.loop.control_loop import ControlLoop
+from piezo_force_control.loop.protocol import Counts
+from piezo_force_control.supervision.safety import SafetySupervisor
 
 MAX_NOTES = 3
 """Notes kept per window (the first ones; later ones are only logged)."""
@@ -68,21 +66,25 @@ class LoopReport:
         self.notes = []
 
 
-def report_values(loop: ControlLoop, now: float) -> dict[str, str]:
-    """Return the key-values of a ``/diagnostics`` report at ``now`` (s)."""
-    safety = loop.safety
-    last = loop.last
-    counts = loop.book.counts
-    window = loop.window
+def report_values(safety: SafetySupervisor, voltage: float | None, counts: Counts,
+                  report: LoopReport, mode: str, setpoint: float, task: dict[str, str],
+                  now: float) -> dict[str, str]:
+    """
+    Return the key-values of a ``/diagnostics`` report at ``now`` (s).
+
+    ``voltage`` (V) is the last one sent (None before the first answer), ``counts`` the step
+    book's, ``mode`` the law in charge, ``setpoint`` F_d (N) and ``task`` the task state.
+    """
+    window = report.window
     values = {
         'fault': str(safety.latched).lower(),
         'reason': safety.reason,
         'faults': str(safety.faults),
-        'mode': loop.controller.mode,
-        'force_setpoint_N': f'{loop.setpoint:.6g}',
+        'mode': mode,
+        'force_setpoint_N': f'{setpoint:.6g}',
         'force_limit_N': f'{safety.config.force_limit:g}',
         'safe_voltage_V': f'{safety.config.safe_voltage:g}',
-        'voltage_V': '' if last is None else f'{last.command.voltage:.6g}',
+        'voltage_V': '' if voltage is None else f'{voltage:.6g}',
         'steps': str(window.steps),
         'clamped_steps': str(window.clamped),
         'slew_limited_steps': str(window.slew_limited),
@@ -91,7 +93,7 @@ def report_values(loop: ControlLoop, now: float) -> dict[str, str]:
         'duplicate_messages': str(counts.duplicate),
         'late_messages': str(counts.late),
     }
-    values.update(loop.task_state())
+    values.update(task)
     for name, age in safety.watchdog.ages(now).items():
         values[f'age_{name}_ms'] = f'{age * 1e3:.4g}'
     return values
