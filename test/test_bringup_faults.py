@@ -38,12 +38,24 @@ def test_a_fault_first_heard_in_a_periodic_report_is_recorded():
     assert record.faults == [LATCHED['reason']]
 
 
-def test_a_latch_after_the_end_of_the_run_is_not_the_runs():
+def test_a_latch_while_bringup_stops_the_nodes_is_not_the_runs():
     record = RunRecord()
     record.on_status(SAFETY_STATUS, LATCHED)
     record.end()
+    record.close()
     record.on_status(SAFETY_STATUS, {'fault': 'true', 'faults': '2', 'reason': 'stale force'})
     assert record.faults == [LATCHED['reason']]
+
+
+def test_a_latch_first_heard_after_the_end_is_the_runs():
+    # a short run: the monitor matched the controller only after the stage ended the run;
+    # the report bringup waits for (reports_after_end) carries the run's count
+    record = RunRecord()
+    record.on_status(SAFETY_STATUS, {'fault': 'false', 'faults': '0', 'reason': ''})
+    record.end()
+    assert record.reports_after_end == 0
+    record.on_status(SAFETY_STATUS, LATCHED)
+    assert record.faults == [LATCHED['reason']] and record.reports_after_end == 1
 
 
 def test_other_statuses_and_other_nodes_faults_are_not_controller_faults():

@@ -161,11 +161,14 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
             result.error = f'plant_sim exited with {plant.returncode}'
         elif plant.returncode == 0:
             result.sim_time = float(duration)
+            if not result.error and not monitor.settle():
+                result.error = ('force_controller sent no /diagnostics report after the run '
+                                'ended: its faults are unknown')
     except Stop as stopped:
-        record.end()
         result.stopped = str(stopped)
     finally:
         result.wall_time = time.monotonic() - start
+        record.close()
         with signals_deferred():
             result.returncodes = stop(procs)
             if monitor is not None:

@@ -6,9 +6,10 @@ thread; it feeds every status it hears to a
 :class:`piezo_sim.bringup.run_result.RunRecord` (faults, the plant's sim time, loop closed),
 and ``end_of_run`` (the stage ended the run) ends the record. ``bringup`` creates it after it
 has started the node processes: ``rclpy`` starts threads, and a process with threads must not
-fork (the nodes start through ``preexec_fn``); a fault latched before the monitor heard the
-controller is still seen, since the controller repeats its state every
-:data:`~piezo_force_control.nodes.diagnostics.DIAGNOSTICS_PERIOD` while latched. rclpy's signal
+fork (the nodes start through ``preexec_fn``). A fault latched before the monitor heard the
+controller is still seen: the controller reports its count of latched faults every
+:data:`~piezo_force_control.nodes.diagnostics.DIAGNOSTICS_PERIOD`, and at the end of a run
+``bringup`` waits for one report sent after it (:meth:`RunMonitor.settle`). rclpy's signal
 handlers are not installed: SIGINT and SIGTERM stay ``bringup``'s
 (:class:`piezo_sim.bringup.processes.stop_on_signals`).
 """
@@ -16,6 +17,7 @@ handlers are not installed: SIGINT and SIGTERM stay ``bringup``'s
 from __future__ import annotations
 
 import threading
+import time
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
@@ -34,6 +36,8 @@ NODE_NAME = 'bringup'
 
 QUEUE = 100
 """Depth of the ``/diagnostics`` subscription: the statuses of every node while they stop."""
+SETTLE_TIMEOUT = 10.0
+"""Wall time (s) :meth:`RunMonitor.settle` waits for the controller's report after the end."""
 
 
 class RunMonitor:
@@ -86,9 +90,20 @@ class RunMonitor:
             if self._received == received:
                 break
 
-    def end(self) -> None:
-        """End the run here (``bringup`` ends it): later faults are not the run's."""
+    def settle(self, timeout: float = SETTLE_TIMEOUT) -> bool:
+        """
+        Wait until the controller has reported after the run's end; False after ``timeout`` s.
+
+        Its report's count of latched faults covers the whole run (its watchdog rests once
+        the stage ended the run, so no fault of the stopping comes in between).
+        """
         self.record.end()
+        deadline = time.monotonic() + timeout
+        while self.record.reports_after_end == 0:
+            if time.monotonic() > deadline or not self._thread.is_alive():
+                return False
+            time.sleep(0.01)
+        return True
 
     def close(self) -> RunRecord:
         """Take what has arrived, stop the thread, destroy the node; return the record."""

@@ -8,7 +8,10 @@ the wording of a message or a log line:
 - ``force_controller: safety`` (the controller's, docs/safety.md): ``fault`` (``true`` while
   one is latched), ``faults`` (how many latched since the start) and ``reason``. A report with
   ``fault`` true and a higher count than any before is a new latch; its ``reason`` is
-  recorded, unless the run has already ended (:meth:`RunRecord.end`).
+  recorded until ``bringup`` starts stopping the nodes (:meth:`RunRecord.close`). After the
+  run ended (:meth:`RunRecord.end`) a controller report is still awaited
+  (:attr:`RunRecord.reports_after_end`): the count it carries covers every latch of the run,
+  also one whose first report the monitor missed (it joined late, the run was short).
 - ``plant_sim: run``: ``sim_time_s``, the sim time (s) the plant has reached, reported when its
   run starts, when it reaches ``end_time`` and when it leaves (also on a signal).
 - ``stage_bridge: stage``: ``loop_closed`` (``true`` from the first accepted command other than
@@ -45,8 +48,12 @@ class RunRecord:
     loop_closed : bool
         ``stage_bridge`` reported that the loop closed.
     ended : bool
-        The run has ended (``end_of_run``, or ``bringup`` ended it): later latches are not
-        the run's (a controller whose inputs stop as the nodes are stopped).
+        The run has ended (``end_of_run``, the plant left, or ``bringup`` ended it).
+    closed : bool
+        ``bringup`` stops the nodes: later latches are not the run's (a controller whose
+        inputs stop as the nodes are stopped).
+    reports_after_end : int
+        How many controller reports came after :meth:`end`.
 
     """
 
@@ -55,23 +62,30 @@ class RunRecord:
         self.sim_time: float | None = None
         self.loop_closed = False
         self.ended = False
+        self.closed = False
+        self.reports_after_end = 0
         self._latched = 0  # the controller's count of latched faults, as last reported
 
     def on_status(self, name: str, values: Mapping[str, str]) -> None:
         """Take one ``/diagnostics`` status: its name and its key-value pairs."""
-        if name == SAFETY_STATUS:
+        if name == SAFETY_STATUS and not self.closed:
             count = int(values.get('faults', '0'))
-            if values.get('fault') == 'true' and count > self._latched and not self.ended:
+            if values.get('fault') == 'true' and count > self._latched:
                 self.faults.append(values.get('reason', ''))
             self._latched = max(self._latched, count)
+            self.reports_after_end += self.ended
         elif name == RUN_STATUS and 'sim_time_s' in values:
             self.sim_time = float(values['sim_time_s'])
         elif name == STAGE_STATUS and values.get('loop_closed') == 'true':
             self.loop_closed = True
 
     def end(self) -> None:
-        """End the run: faults latched from now on are not recorded."""
+        """End the run: the controller's next report tells every fault of the run."""
         self.ended = True
+
+    def close(self) -> None:
+        """Take no more controller reports: ``bringup`` stops the nodes now."""
+        self.ended = self.closed = True
 
 
 @dataclass

@@ -144,7 +144,7 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
                 raise _Failed(f'process(es) died: {dead}')
             if run_timeout is not None and time.monotonic() - start > run_timeout:
                 raise _Failed(f'run did not finish within {run_timeout:g} s')
-        monitor.end()
+        monitor.record.close()
         result.sim_time = float(duration)
         if progress:
             label = launch_plan.resolved_mode(files, controller.parameters)
@@ -154,7 +154,7 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
         result.error = str(failed)
     except Stop as stopped:
         if monitor is not None:
-            monitor.end()
+            monitor.record.close()
         result.stopped = str(stopped)
         if closed is not None:
             result.sim_time = time.monotonic() - closed
