@@ -161,7 +161,7 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
             result.error = f'plant_sim exited with {plant.returncode}'
         elif plant.returncode == 0:
             result.sim_time = float(duration)
-            if not result.error and not monitor.settle():
+            if params.NODE_CONTROLLER in procs and not monitor.settle():
                 result.error = ('force_controller sent no /diagnostics report after the run '
                                 'ended: its faults are unknown')
     except Stop as stopped:
