@@ -90,7 +90,7 @@ class ControlLoop:
         self.timing = timing.from_params(values)
         self.lockstep: bool = self.timing.lockstep
         self.period: float = 1.0 / float(values['control_rate'])  # s
-        self.step = ControlStep(values, self.lockstep)
+        self.step = ControlStep(values, self.lockstep, self.note, self._trip_now)
         self.guard = InputGuard(values, self.timing)
         self.source = SetpointSource(values)
         self.plan_periods = self.timing.plan_periods(values)
@@ -288,8 +288,7 @@ class ControlLoop:
         estimate = 0.0 if terms is None else terms.at(velocity)
         self.source.setpoint = self.source.at(stamp)
         command = self.step.control(Measurement(position, velocity, force, applied),
-                                    self.source.setpoint, estimate, dt, self.note,
-                                    lambda reason: self.trip(reason, math.nan),
+                                    self.source.setpoint, estimate, dt,
                                     self.safety.config.safe_voltage)
         return self._send(stamp, command, estimate)
 
@@ -316,13 +315,10 @@ class ControlLoop:
 
     def task_state(self) -> dict[str, str]:
         """Return the task state for ``/diagnostics``: contact phase and counts, profile."""
-        state = self.step.task_state()
         source = self.source
         profile = 'off' if source.profile is None else (
             'waiting' if source.profile_start is None else 'playing')
-        return {'contact_phase': state['contact_phase'], 'contacts': state['contacts'],
-                'contact_losses': state['contact_losses'], 'profile': profile,
-                'law': state['law'], 'fallback': state['fallback']}
+        return {**self.step.contact_state(), 'profile': profile, **self.step.law_state()}
 
     def status(self) -> Status:
         """Return the safety level and message of the current ``/diagnostics`` window."""
@@ -354,6 +350,10 @@ class ControlLoop:
         if self.safety.trip(reason, now) is None:
             return []
         return self._tripped(reason)
+
+    def _trip_now(self, reason: str) -> None:
+        """Latch the fault of a non-finite controller output (:class:`ControlStep`)."""
+        self.trip(reason, math.nan)
 
     def _tripped(self, reason: str) -> list[Answer]:
         self._notify('error', self.guard.latched_text())

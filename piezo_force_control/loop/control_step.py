@@ -38,10 +38,17 @@ class ControlStep:
         The ``force_controller`` parameter set.
     lockstep : bool
         True: the plant waits for every command (no stalls to watch).
+    note : callable
+        Reports the model check's hand-over.
+    trip : callable
+        Latches a fault (a non-finite controller output).
 
     """
 
-    def __init__(self, values: Mapping[str, Any], lockstep: bool) -> None:
+    def __init__(self, values: Mapping[str, Any], lockstep: bool, note: Note,
+                 trip: Trip) -> None:
+        self._note = note
+        self._trip = trip
         self.controller = ForceController.from_params(values)
         # The same estimator as the observer's loop, on the same inputs (the estimator.*
         # parameters are shared).
@@ -95,7 +102,7 @@ class ControlStep:
         self._last_effort = effort
 
     def control(self, measurement: Measurement, setpoint: float, estimate: float, dt: float,
-                note: Note, trip: Trip, safe_voltage: float) -> Command:
+                safe_voltage: float) -> Command:
         """
         Return the command for ``measurement`` at F_d = ``setpoint`` (N) and d_hat (N).
 
@@ -117,15 +124,16 @@ class ControlStep:
                 mode = self.controller.mode
                 self.controller.mode = check.mode  # bumpless, from this step
                 self.fallback = reason
-                note(f'{reason}: {check.mode} takes over from {mode} until mode is set again')
+                self._note(f'{reason}: {check.mode} takes over from {mode} until mode is set '
+                           'again')
         try:
             command = self.controller.step(measurement, setpoint, estimate, dt, law)
         except ValueError as error:  # the compensator refuses a non-finite effort
-            trip(f'controller output not finite ({error})')
+            self._trip(f'controller output not finite ({error})')
             return self.hold(safe_voltage)
         if not (math.isfinite(command.voltage) and math.isfinite(command.effort)):
-            trip(f'controller output not finite (voltage {command.voltage!r} V, '
-                 f'effort {command.effort!r} N)')
+            self._trip(f'controller output not finite (voltage {command.voltage!r} V, '
+                       f'effort {command.effort!r} N)')
             return self.hold(safe_voltage)
         return command
 
@@ -138,13 +146,18 @@ class ControlStep:
         """Return the law's commands for the ``periods`` after the last step (may be empty)."""
         return self.controller.plan(periods)
 
-    def task_state(self) -> dict[str, str]:
-        """Return contact phase and counts, the law and the model check's state."""
+    def contact_state(self) -> dict[str, str]:
+        """Return the contact phase and counts (``/diagnostics``)."""
         contact = self.contact
         return {
             'contact_phase': (contact.phase or 'starting') if contact.config.enabled else 'off',
             'contacts': str(contact.contacts),
             'contact_losses': str(contact.losses),
+        }
+
+    def law_state(self) -> dict[str, str]:
+        """Return the law in charge and the model check's state (``/diagnostics``)."""
+        return {
             'law': self.controller.mode,
             'fallback': self.fallback or ('watching' if self.model_check.enabled else 'off'),
         }
