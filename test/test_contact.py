@@ -41,8 +41,20 @@ def test_without_supervision_the_impedance_law_hits_faster_than_the_limit():
     assert trace.velocity[first] > 2 * SPEED
 
 
-def test_a_lost_contact_is_detected_and_re_approached_at_the_limited_speed():
-    system = _system('contact_loss', 'proposed_2dof')
+def _catch_speed(stiffness, bandwidth, latency):
+    """
+    Return the re-contact speed without overshoot (critically damped loop on the object).
+
+    On ``M_c s^2 + C_c s + k_e`` at zeta = 1 the response to the contact met at speed v with
+    x_f = (F_d - detect) / k_e of indentation left has no overshoot while v <= w_n x_f; the tip
+    goes on at v for the latency before the law acts: v (latency + 1 / w_n) = x_f.
+    """
+    margin = F_D - params.defaults(params.NODE_CONTROLLER)['contact.detect_force']
+    return margin / stiffness / (latency + 1.0 / (2 * np.pi * bandwidth))
+
+
+def test_a_lost_contact_is_re_approached_at_the_approach_speed_by_a_law_without_a_model():
+    system = _system('contact_loss', 'pi')
     trace = simulate(system, 0.45)
     contact = system.control_loop.contact
     assert (contact.contacts, contact.losses, contact.phase) == (2, 1, 'contact')
@@ -51,6 +63,75 @@ def test_a_lost_contact_is_detected_and_re_approached_at_the_limited_speed():
     assert abs(trace.velocity[second] - SPEED) < 0.05 * SPEED
     assert trace.contact_force[trace.time > 0.33].max() <= 1.1 * F_D
     assert trace.contact_force[-1] == pytest.approx(F_D, rel=1e-3)
+
+
+def test_proposed_2dof_re_approaches_at_the_speed_it_can_catch_without_overshoot():
+    """The object (2000 N/m, still while away) is met at the speed of the derivation."""
+    system = _system('contact_loss', 'proposed_2dof')
+    trace = simulate(system, 0.45)
+    contact = system.control_loop.contact
+    assert (contact.contacts, contact.losses, contact.phase) == (2, 1, 'contact')
+    values = load_system_params('contact_loss', 'proposed_2dof')[params.NODE_CONTROLLER]
+    expected = _catch_speed(2000.0, values['proposed_2dof.bandwidth'],
+                            1.0 / values['control_rate'])
+    again = (trace.time > 0.321) & (trace.contact_force > 0.0)
+    second = int(np.flatnonzero(again)[0])
+    assert trace.velocity[second] == pytest.approx(expected, rel=0.02)
+    assert expected > 5 * SPEED  # far faster than the first approach
+    before_push = (trace.time > 0.321) & (trace.time < 0.45)
+    assert trace.contact_force[before_push].max() <= 1.01 * F_D  # no overshoot
+    assert trace.contact_force[-1] == pytest.approx(F_D, rel=1e-3)
+
+
+def test_a_re_approach_at_twice_the_catch_speed_overshoots():
+    """The other side of the derivation: the speed limit is not loose."""
+    values = load_system_params('contact_loss', 'proposed_2dof')[params.NODE_CONTROLLER]
+    speed = 2 * _catch_speed(2000.0, values['proposed_2dof.bandwidth'],
+                             1.0 / values['control_rate'])
+    system = _system('contact_loss', 'proposed_2dof', **{'contact.reapproach_speed': speed})
+    trace = simulate(system, 0.45)
+    before_push = (trace.time > 0.321) & (trace.time < 0.45)
+    assert trace.contact_force[before_push].max() > 1.05 * F_D
+
+
+def _supervisor(catch, **contact):
+    values = dict(params.defaults(params.NODE_CONTROLLER), **{'contact.enabled': True},
+                  **contact)
+    return ContactSupervisor(ContactConfig.from_params(values), ActuatorModel(0.02, 4.5, 1e5),
+                             catch_speed=catch)
+
+
+def _lose_contact(supervisor):
+    """Press, then no force for longer than the release time; return the asked latency."""
+    supervisor.update(Measurement(1e-6, 0.0, 0.03, 0.0), F_D, 1e-4)
+    for _ in range(10):
+        supervisor.update(Measurement(1e-6, 0.0, 0.0, 0.0), F_D, 1e-4)
+    assert (supervisor.phase, supervisor.losses) == ('approach', 1)
+
+
+@pytest.mark.parametrize('law_speed, contact, expected', [
+    (None, {}, SPEED),  # no object model: the approach speed
+    (0.015, {}, 0.015),  # the law's speed
+    (0.001, {}, SPEED),  # never below the approach speed
+    (0.015, {'contact.reapproach_speed': 0.004}, 0.004),  # the user's speed
+])
+def test_the_re_approach_speed_after_a_loss(law_speed, contact, expected):
+    asked = []
+
+    def catch(margin, latency):
+        asked.append((margin, latency))
+        return law_speed
+
+    supervisor = _supervisor(catch, transport_delay=2, **contact)
+    _lose_contact(supervisor)
+    assert supervisor.servo.speed == pytest.approx(expected)
+    margin, latency = asked[-1]
+    assert margin == pytest.approx(F_D - 5e-3) and latency == pytest.approx(3e-4)
+    supervisor.update(Measurement(2e-6, 0.0, 0.03, 0.0), F_D, 1e-4)  # contact again
+    supervisor.retract()
+    supervisor.update(Measurement(2e-6, 0.0, 0.0, 0.0), F_D, 1e-4)
+    supervisor.approach()  # a new approach, not a re-approach: the approach speed
+    assert supervisor.servo.speed == pytest.approx(SPEED)
 
 
 def test_retract_goes_home_and_approach_comes_back():
@@ -128,11 +209,11 @@ def test_retract_refuses_without_a_position_out_of_contact():
     supervisor = ContactSupervisor(config, ActuatorModel(0.02, 4.5, 1e5))
     pressed = Measurement(1e-6, 0.0, 0.03, 0.0)  # 30 mN, above detect_force
     for _ in range(3):
-        supervisor.update(pressed, 1e-4)
+        supervisor.update(pressed, 0.05, 1e-4)
     assert supervisor.phase == 'contact' and supervisor.home is None
     assert 'nowhere to retract to' in supervisor.retract()
     assert supervisor.phase == 'contact'
-    supervisor.update(Measurement(-1e-6, 0.0, 0.0, 0.0), 1e-4)  # out of contact once: a home
+    supervisor.update(Measurement(-1e-6, 0.0, 0.0, 0.0), 0.05, 1e-4)  # out of contact once: a home
     assert supervisor.retract() == 'retracting'
     assert supervisor.home == -1e-6
 

@@ -31,7 +31,7 @@ def test_stiffness_estimate_recovers_k_e_and_ignores_the_damping_term():
         estimate = estimator.update(Measurement(x, v, k_e * (x - x_c) + c_e * v), dt)
     assert estimate == pytest.approx(k_e, rel=1e-6)
     held = estimator.update(Measurement(x, 0.0, 0.0), dt)  # out of contact: keeps it
-    assert held == estimate
+    assert held == pytest.approx(k_e, rel=1e-6)  # (as learnt one or two time constants ago)
 
 
 def _oscillation(k_e, x_c, steps, dt, rng=None, start=0):
@@ -85,6 +85,23 @@ def test_a_new_contact_on_a_moved_object_is_learnt_afresh():
     for measurement in _oscillation(3000.0, 60e-6, 20, 1e-4):  # 40 um further on, softer
         estimate = estimator.update(measurement, 1e-4)
     assert estimate == pytest.approx(3000.0, rel=1e-6)
+
+
+def test_an_object_knocked_away_does_not_teach_a_stiffness():
+    """
+    The force falls to 0 in 0.5 ms with the tip still (the object moves away, not the tip).
+
+    The still-object model reads that as a very stiff object; once the contact has ended the
+    estimate is the object's again (5000 N/m, learnt before the knock).
+    """
+    estimator = StiffnessEstimator(2000.0, 0.005)
+    samples = _oscillation(5000.0, 20e-6, 400, 1e-4)
+    for measurement in samples:
+        estimator.update(measurement, 1e-4)
+    last = samples[-1]
+    for k in range(1, 6):  # the knock: 5 samples of a falling force at the last position
+        estimator.update(Measurement(last.position, 0.0, last.force * (1 - k / 5)), 1e-4)
+    assert estimator.stiffness == pytest.approx(5000.0, rel=1e-6)
 
 
 def test_prefilter_is_critically_damped():

@@ -74,3 +74,17 @@ class ForceLaw(StepLaw, Protocol):
 
     def reset(self) -> None:
         """Forget all state."""
+
+
+class CatchesContact(Protocol):
+    """A law that knows the object it presses on, and so how fast it may meet it again."""
+
+    def catch_speed(self, margin: float, latency: float) -> float:
+        """
+        Return the largest speed (m/s) at which the tip may meet the object again.
+
+        At that speed, with the contact declared ``margin`` (N) below the setpoint and the
+        law's effort acting ``latency`` (s) after the sample that shows the contact, the
+        contact force reaches the setpoint without overshooting it (on the object the law
+        last knew).
+        """

@@ -21,7 +21,7 @@ from piezo_force_control.hysteresis import from_params as hysteresis_from_params
 from piezo_force_control.hysteresis import HysteresisCompensator
 from piezo_force_control.laws import registry
 from piezo_force_control.laws.adrc import ActiveDisturbanceRejectionController  # noqa: F401
-from piezo_force_control.laws.base import ForceLaw, StepLaw
+from piezo_force_control.laws.base import CatchesContact, ForceLaw, StepLaw
 from piezo_force_control.laws.impedance import (ImpedanceLaw,  # noqa: F401 (re-exported)
                                                 RobustImpedanceController)
 from piezo_force_control.laws.pi import PIForceController  # noqa: F401 (re-exported)
@@ -194,6 +194,18 @@ class ForceController:
         they have a robust term; ``impedance`` is static and starts at its own T'.
         """
         self._handover = True
+
+    def catch_speed(self, margin: float, latency: float) -> float | None:
+        """
+        Return the active law's re-contact speed (m/s), or None if it has no object model.
+
+        :meth:`~.base.CatchesContact.catch_speed` of the mode's law, with ``margin`` (N) and
+        ``latency`` (s).
+        """
+        law = self.laws[self._mode]
+        if not hasattr(law, 'catch_speed'):
+            return None
+        return cast(CatchesContact, law).catch_speed(margin, latency)
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
              dt: float, law: StepLaw | None = None) -> Command:

@@ -97,8 +97,12 @@ class StiffnessEstimator:
     measured position's noise (of the order of a nanometre) is small against the
     micrometres the tip travels while the force changes, but as large as one sample's
     increment, which would bias an increment regression toward zero stiffness. Only samples
-    in contact (F above ``min_force``) count; a sample out of contact forgets the data (not the
-    estimate), since the next contact may be on a moved object. The estimate moves only while
+    in contact (F above ``min_force``) count; a sample out of contact forgets the data, since the
+    next contact may be on a moved object, and takes back what the last one to two
+    ``time_constant`` taught: a contact that ends by the object moving away shows a force
+    falling with the tip still, which the still-object model reads as a stiff object (the
+    estimate is a checkpoint taken every ``time_constant``, so the one kept predates the
+    separation's last ``time_constant``). The estimate moves only while
     the weighted spreads of the positions and of the forces exceed ``min_spread`` (m) and
     ``min_force_spread`` (N): a tip held still (noise alone) keeps the last estimate, and so
     does a force held constant while the object moves (the tip's motion then says nothing
@@ -138,7 +142,9 @@ class StiffnessEstimator:
         self.forget()
 
     def forget(self) -> None:
-        """Forget the data, keep the estimate."""
+        """Forget the data, keep the estimate (:meth:`update` rolls it back first)."""
+        self._checkpoints = [self.stiffness, self.stiffness]  # older, newer
+        self._since_checkpoint = 0.0  # time (s) in contact since the newer checkpoint
         self._origin: float | None = None  # x of the first contact sample (m), for conditioning
         # Weighted sums of 1, x, v, F, x^2, x v, v^2, x F, v F, F^2 (x from the origin).
         self._sums = [0.0] * 10
@@ -150,10 +156,15 @@ class StiffnessEstimator:
             return self.stiffness
         if force < self.min_force:
             if self._origin is not None:
+                self.stiffness = self._checkpoints[0]  # what the separation taught is undone
                 self.forget()  # out of contact: the next contact may be on a moved object
             return self.stiffness
         if self._origin is None:
             self._origin = x
+        self._since_checkpoint += dt
+        if self._since_checkpoint >= self.time_constant:
+            self._checkpoints = [self._checkpoints[1], self.stiffness]
+            self._since_checkpoint = 0.0
         x -= self._origin
         keep = math.exp(-dt / self.time_constant)
         sums = self._sums
@@ -271,6 +282,22 @@ class ReferenceImpedanceLaw:
         return (self.environment_stiffness if self.estimator is None
                 else self.estimator.stiffness)
 
+    def catch_speed(self, margin: float, latency: float) -> float:
+        """
+        Return the speed (m/s) at which an impact ``margin`` (N) below F_d does not overshoot.
+
+        On the object the closed loop is ``M_c s^2 + C_c s + k_e_hat`` (eq. 23). Met at speed
+        v with x_f = ``margin`` / k_e_hat of indentation left to the setpoint, its response
+        from rest at the contact to x_f does not overshoot while ``v <= p x_f``, p the fast
+        pole ``w_n (zeta + sqrt(zeta^2 - 1))`` (the slow mode's coefficient keeps its sign;
+        for zeta < 1 the decay rate ``zeta w_n`` is used). The tip goes on at v for the
+        ``latency`` (s) before the law acts, so ``v (latency + 1 / p) = x_f``.
+        """
+        w = 2.0 * math.pi * self.bandwidth
+        zeta = self.damping_ratio
+        pole = w * (zeta + math.sqrt(zeta * zeta - 1.0)) if zeta >= 1.0 else w * zeta
+        return max(0.0, margin) / self.stiffness / (max(0.0, latency) + 1.0 / pole)
+
     def advance(self, setpoint: float, measurement: Measurement, dt: float) -> None:
         """Advance the k_e estimate and the prefilter toward ``setpoint`` (N) by ``dt`` (s)."""
         measured_force = measurement.force
@@ -354,6 +381,10 @@ class TwoDofController:
         """Hand over: the prefilter starts at the measured force, S so that T = ``effort``."""
         self.reference.start_from(measurement.force)
         self.robust.start_from(effort, measurement, setpoint)
+
+    def catch_speed(self, margin: float, latency: float) -> float:
+        """Return :meth:`ReferenceImpedanceLaw.catch_speed` (m/s) on k_e_hat."""
+        return self.reference.catch_speed(margin, latency)
 
     def step(self, measurement: Measurement, setpoint: float, disturbance_estimate: float,
              previous_effort: float, dt: float) -> float:

@@ -56,7 +56,8 @@ class ControlStep:
         self._last_force = math.nan   # F_{k-1} (N), the estimator's input
         self._last_effort = 0.0       # T_{k-1} (N), the estimator's input
         self.contact = ContactSupervisor(ContactConfig.from_params(values),
-                                         self.controller.model)
+                                         self.controller.model,
+                                         catch_speed=self.controller.catch_speed)
         self.model_check = ModelCheck.from_params(values)
         self.fallback = ''  # while the fallback law runs: why the model check failed
         self.stall = StallWatch(int(values['transport_delay']), not lockstep)
@@ -81,7 +82,8 @@ class ControlStep:
                 self.contact.configure(contact, self.controller.model)  # the phase goes on
             else:
                 self.contact = ContactSupervisor(contact, self.controller.model,
-                                                 self.contact.home)
+                                                 self.contact.home,
+                                                 self.controller.catch_speed)
 
     def estimate(self, position: float, velocity: float, force: float, dt: float,
                  applied: float) -> tuple[float, float]:
@@ -110,7 +112,7 @@ class ControlStep:
         command at ``safe_voltage`` (V).
         """
         contact = self.contact
-        if contact.update(measurement, dt):
+        if contact.update(measurement, setpoint, dt):
             self.controller.hand_over()  # contact detected: the force law takes over
         if self.stall.stalled(measurement.applied_effort):
             # The law restarts from what the stage applies (bumpless), so it does not wind up.

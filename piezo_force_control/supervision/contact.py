@@ -12,8 +12,13 @@ law, stepped by :class:`~piezo_force_control.loop.control_loop.ControlLoop` with
   takes over from the servo's applied effort (``ForceController.hand_over``: PI presets its
   integrator, the robust laws preset S so that their first effort is that effort);
 * contact loss: a force below ``contact.release_force`` (below ``detect_force``: hysteresis)
-  for ``contact.release_time`` goes back to ``approach`` from where the tip is, at the limited
-  speed (no full-speed impact on re-contact);
+  for ``contact.release_time`` goes back to ``approach`` from where the tip is, at the
+  re-approach speed: ``contact.reapproach_speed``, or with 0 the speed at which the force law
+  can meet the object it just lost without overshooting the setpoint (a law with an object
+  model, :meth:`~piezo_force_control.laws.chain.ForceController.catch_speed`, with the margin
+  ``F_d - contact.detect_force`` and a latency of ``1 + transport_delay`` periods), never
+  below ``contact.approach_speed``; a law without an object model re-approaches at
+  ``contact.approach_speed``;
 * ``retract``: on command the servo backs away at the approach speed to ``home``, the first
   position out of contact (force below ``contact.release_force``) seen since the loop
   started, also while the supervision was off; ``retracted`` holds it until an approach
@@ -28,7 +33,7 @@ disturbance estimate subtracted as in eq. 34::
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 import math
 from typing import Any
@@ -49,6 +54,10 @@ PARAMS: tuple[ParamSpec, ...] = (
        'contact counts as lost (below contact.detect_force: hysteresis)', low=0.0),
     _p('contact.release_time', 5e-4, 's', 'Time below contact.release_force that declares a '
        'contact loss', low=0.0),
+    _p('contact.reapproach_speed', 0.0, 'm/s', 'Speed of the re-approach after a contact '
+       'loss (0: the speed at which the force law meets the object it lost without '
+       'overshooting the setpoint, if it has an object model, else contact.approach_speed; '
+       'never below contact.approach_speed)', low=0.0),
     _p('contact.servo_bandwidth', 300.0, 'Hz', 'Bandwidth of the approach/retract position '
        'servo', low=0.0, low_open=True),
 )
@@ -60,6 +69,9 @@ RETRACT = 'retract'
 RETRACTED = 'retracted'
 PHASES = (APPROACH, CONTACT, RETRACT, RETRACTED)
 """Phase names, as ``/diagnostics`` shows them."""
+
+CatchSpeed = Callable[[float, float], 'float | None']
+"""``catch_speed(margin N, latency s)``: a force law's re-contact speed (m/s) or None."""
 
 
 @dataclass(frozen=True)
@@ -81,6 +93,11 @@ class ContactConfig:
         Time (s) the force must stay below ``release_force``.
     servo_bandwidth : float
         Bandwidth w / (2 pi) (Hz) of the approach servo, > 0.
+    reapproach_speed : float
+        Speed (m/s) after a contact loss; 0: from the force law's model (module docstring).
+    transport_delay : int
+        Periods between a sample and the period its command acts over (the shared
+        ``transport_delay``).
 
     """
 
@@ -90,13 +107,16 @@ class ContactConfig:
     release_force: float
     release_time: float
     servo_bandwidth: float
+    reapproach_speed: float
+    transport_delay: int
 
     @classmethod
     def from_params(cls, values: Mapping[str, Any]) -> ContactConfig:
         """Build from the ``force_controller`` parameter set."""
         return cls(bool(values['contact.enabled']), float(values['contact.approach_speed']),
                    float(values['contact.detect_force']), float(values['contact.release_force']),
-                   float(values['contact.release_time']), float(values['contact.servo_bandwidth']))
+                   float(values['contact.release_time']), float(values['contact.servo_bandwidth']),
+                   float(values['contact.reapproach_speed']), int(values['transport_delay']))
 
 
 def check(values: Mapping[str, Any]) -> str | None:
@@ -160,14 +180,20 @@ class ContactSupervisor:
         Identified m, c, k (for the servo).
     home : float, optional
         A position out of contact already seen (m), kept when the supervisor is rebuilt.
+    catch_speed : callable, optional
+        ``catch_speed(margin N, latency s)``: the force law's re-contact speed (m/s), or None
+        without an object model (:meth:`~piezo_force_control.laws.chain.ForceController.
+        catch_speed`).
 
     """
 
     def __init__(self, config: ContactConfig, model: ActuatorModel,
-                 home: float | None = None) -> None:
+                 home: float | None = None, catch_speed: CatchSpeed | None = None) -> None:
         self.config = config
         self.servo = ApproachServo(model, config.servo_bandwidth)
         self.home = home  # the first position out of contact seen (m), kept by restart()
+        self.catch_speed = catch_speed
+        self.law_speed: float | None = None  # the law's speed found at the last loss (m/s)
         self.restart()
         self.contacts = 0
         self.losses = 0
@@ -177,7 +203,7 @@ class ContactSupervisor:
         self.config = config
         self.servo.model, self.servo.bandwidth = model, config.servo_bandwidth
         if self.phase == APPROACH:
-            self.servo.speed = config.approach_speed
+            self.servo.speed = self.approach_speed
         elif self.phase == RETRACT:
             self.servo.speed = -config.approach_speed
 
@@ -186,6 +212,26 @@ class ContactSupervisor:
         self.phase: str | None = None
         self._below = 0.0  # time (s) the force has stayed below release_force
         self._enter = False
+        self._reapproach = False  # the approach follows a contact loss
+
+    @property
+    def approach_speed(self) -> float:
+        """Return the speed (m/s) of the approach now: first approach or re-approach."""
+        cfg = self.config
+        if not self._reapproach:
+            return cfg.approach_speed
+        if cfg.reapproach_speed > 0.0:
+            return cfg.reapproach_speed
+        speed = self.law_speed
+        if speed is None or not math.isfinite(speed):
+            return cfg.approach_speed
+        return max(cfg.approach_speed, speed)
+
+    def _find_law_speed(self, setpoint: float, dt: float) -> None:
+        """Ask the force law how fast it may meet the object it just lost."""
+        cfg = self.config
+        self.law_speed = None if self.catch_speed is None else self.catch_speed(
+            setpoint - cfg.detect_force, (1 + cfg.transport_delay) * dt)
 
     @property
     def servo_active(self) -> bool:
@@ -210,13 +256,16 @@ class ContactSupervisor:
             return 'contact supervision is off (contact.enabled false)'
         if self.phase in (RETRACT, RETRACTED):
             self.phase = APPROACH
+            self._reapproach = False
             self.servo.speed = self.config.approach_speed
             return 'approaching'
         return f'already in phase {self.phase}'
 
-    def update(self, measurement: Measurement, dt: float) -> bool:
+    def update(self, measurement: Measurement, setpoint: float, dt: float) -> bool:
         """
         Advance the phase with one sample; return True when the force law takes over now.
+
+        ``setpoint`` is F_d (N) of this sample (it sizes the re-approach speed at a loss).
 
         The servo reference advances with the phase's speed; the caller steps the servo while
         :attr:`servo_active`, else the force law (handed over when this returns True).
@@ -235,6 +284,7 @@ class ContactSupervisor:
         if self.phase == APPROACH:
             if force >= cfg.detect_force:
                 self.phase = CONTACT
+                self._reapproach = False
                 self.contacts += 1
                 self._below = 0.0
                 return True
@@ -244,7 +294,9 @@ class ContactSupervisor:
             if self._below >= cfg.release_time:
                 self.phase = APPROACH
                 self.losses += 1
-                servo.position, servo.speed = measurement.position, cfg.approach_speed
+                self._reapproach = True
+                self._find_law_speed(setpoint, dt)
+                servo.position, servo.speed = measurement.position, self.approach_speed
         elif self.phase == RETRACT and self.home is not None:  # retract() needs a home
             if self._enter:
                 servo.position, servo.speed = measurement.position, -cfg.approach_speed

@@ -51,7 +51,14 @@ TASK_DURATION = 0.6
 TASK_CONTROLLERS = ('proposed', 'proposed_2dof', 'pi')
 """Controllers the report compares on the task scenarios."""
 
-ALL_SCENARIOS = SCENARIOS + TASK_SCENARIOS
+SEPARATION_SCENARIOS = ('contact_loss', 'separation_fast', 'separation_slow', 'separation_large',
+                        'separation_out_of_reach', 'separation_harder', 'separation_softer')
+"""Contact lost and regained (the object moves away and back; contact supervision on)."""
+
+SEPARATION_CONTROLLERS = ('proposed', 'proposed_discrete', 'proposed_2dof', 'pi', 'adrc')
+"""Controllers the report compares on the separation scenarios."""
+
+ALL_SCENARIOS = SCENARIOS + TASK_SCENARIOS + SEPARATION_SCENARIOS[1:]
 """Every scenario file under ``config/scenarios/``."""
 
 BASE_FILES = ('hysteresis_identified.yaml', 'pi_tuned.yaml', 'adrc_tuned.yaml',
@@ -249,7 +256,7 @@ def simulate(system: System, duration: float) -> Trace:
 
 def default_duration(scenario: str) -> float:
     """Return the sim time (s) of a run of ``scenario``: 2 s (paper) or :data:`TASK_DURATION`."""
-    return TASK_DURATION if scenario in TASK_SCENARIOS else 2.0
+    return TASK_DURATION if scenario in TASK_SCENARIOS + SEPARATION_SCENARIOS else 2.0
 
 
 def run_scenario(scenario: str, mode: str, duration: float = 2.0,

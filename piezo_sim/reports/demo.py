@@ -360,6 +360,11 @@ def main(argv: list[str] | None = None) -> int:
         _say('[8/8] force-task scenarios (offline, and a few through the nodes)')
         lines, tasks_ok = task_report.section(out, _say)
         extra += lines
+        from piezo_sim.reports import separation
+        _say('      separation scenarios (offline: the proposed family, PI and ADRC)')
+        lines, separation_ok = separation.section(out)
+        extra += lines
+        tasks_ok = tasks_ok and separation_ok
     stage_ok = True
     if not args.no_emulator:
         stage_lines, stage_ok = emulator_leg(out)
