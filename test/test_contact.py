@@ -83,12 +83,13 @@ def test_proposed_2dof_re_approaches_at_the_speed_it_can_catch_without_overshoot
     assert trace.contact_force[-1] == pytest.approx(F_D, rel=1e-3)
 
 
-def test_a_re_approach_at_twice_the_catch_speed_overshoots():
-    """The other side of the derivation: the speed limit is not loose."""
+def test_a_re_approach_at_twice_the_catch_speed_overshoots_at_w_n():
+    """The other side of the derivation: the speed limit of the loop at w_n is not loose."""
     values = load_system_params('contact_loss', 'proposed_2dof')[params.NODE_CONTROLLER]
     speed = 2 * _catch_speed(2000.0, values['proposed_2dof.bandwidth'],
                              1.0 / values['control_rate'])
-    system = _system('contact_loss', 'proposed_2dof', **{'contact.reapproach_speed': speed})
+    no_catch = {'contact.reapproach_speed': speed, 'proposed_2dof.catch_ratio': 1.0}
+    system = _system('contact_loss', 'proposed_2dof', **no_catch)
     trace = simulate(system, 0.45)
     before_push = (trace.time > 0.321) & (trace.time < 0.45)
     assert trace.contact_force[before_push].max() > 1.05 * F_D

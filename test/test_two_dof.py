@@ -106,7 +106,8 @@ def test_an_object_knocked_away_does_not_teach_a_stiffness():
 
 def test_prefilter_is_critically_damped():
     """The prefilter r'' = w^2 (F_d - r) - 2 w r' reaches F_d as 1 - (1 + w t) e^(-w t)."""
-    law = ReferenceImpedanceLaw(ActuatorModel(0.02, 4.47, 1e5), 2000.0, 150.0, 1.0, 100.0, 0.0)
+    law = ReferenceImpedanceLaw(ActuatorModel(0.02, 4.47, 1e5), 2000.0, 150.0, 1.0, 100.0, 0.0,
+                                1.0)
     law.start_from(0.0)
     w, dt = 2 * math.pi * 100.0, 1e-5
     values = []

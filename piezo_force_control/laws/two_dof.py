@@ -26,6 +26,13 @@ T' then enters eq. 34 unchanged: ``T = T' - d_hat - eta1 S - eta2 sat(S / eps)``
    exponentially weighted least squares of the force on the position and velocity while in
    contact and moving), so M_c, C_c and the reference motion track a stiffening or softening
    object.
+5. the catch: after a hand-over (a contact met again), while the tip still moves toward the
+   object at a speed v that the loop at w_n cannot stop within the indentation left to the
+   setpoint, ``w_need = v k_e_hat / (F_d - F_e)`` above :data:`CATCH_START` w_n, the natural
+   frequency of step 3 is ``min(w_need, proposed_2dof.catch_ratio w_n)``; it is w_n again from
+   the first sample the tip is slow enough or moves back. An object met again stiffer than
+   the last one is then stopped before the force overshoots; on an object like the last one,
+   met at :meth:`ReferenceImpedanceLaw.catch_speed`, the loop at w_n stops the tip by itself.
 
 Its parameter rows are :data:`PARAMS` (the robust term's are :data:`.sliding.PARAMS`).
 """
@@ -52,8 +59,14 @@ PARAMS: tuple[ParamSpec, ...] = (
     _p('proposed_2dof.estimator_time', 0.005, 's', 'proposed_2dof: forgetting time constant '
        'of the online k_e estimate (0: k_e_hat stays proposed_2dof.environment_stiffness)',
        low=0.0),
+    _p('proposed_2dof.catch_ratio', 3.0, '', 'proposed_2dof: largest natural frequency of the '
+       'catch after a hand-over, relative to proposed_2dof.bandwidth (1: no catch)', low=1.0),
 )
 """The gains of :class:`ReferenceImpedanceLaw`; tuned in config/two_dof_tuned.yaml."""
+
+
+CATCH_START = 1.5
+"""The catch starts when the natural frequency needed to stop the tip exceeds this times w_n."""
 
 
 def _positive(name: str, value: float) -> float:
@@ -204,19 +217,21 @@ class ReferenceImpedanceLaw:
         w_f / (2 pi) (Hz), > 0.
     estimator_time : float
         Forgetting time constant (s) of the online k_e estimate; 0: k_e_hat stays the prior.
+    catch_ratio : float
+        Largest natural frequency of the catch (step 5) relative to w_n, >= 1 (1: none).
 
     """
 
     def __init__(self, model: ActuatorModel, environment_stiffness: float, bandwidth: float,
                  damping_ratio: float, prefilter_bandwidth: float,
-                 estimator_time: float) -> None:
+                 estimator_time: float, catch_ratio: float) -> None:
         self.model = model
         self.environment_stiffness = self.bandwidth = math.nan
-        self.damping_ratio = self.prefilter_bandwidth = math.nan
+        self.damping_ratio = self.prefilter_bandwidth = self.catch_ratio = math.nan
         self.estimator: StiffnessEstimator | None = None
         self.retune(environment_stiffness=environment_stiffness, bandwidth=bandwidth,
                     damping_ratio=damping_ratio, prefilter_bandwidth=prefilter_bandwidth,
-                    estimator_time=estimator_time)
+                    estimator_time=estimator_time, catch_ratio=catch_ratio)
         self.reset()
 
     @property
@@ -230,14 +245,14 @@ class ReferenceImpedanceLaw:
         return {'environment_stiffness': self.environment_stiffness,
                 'bandwidth': self.bandwidth, 'damping_ratio': self.damping_ratio,
                 'prefilter_bandwidth': self.prefilter_bandwidth,
-                'estimator_time': self.estimator_time}
+                'estimator_time': self.estimator_time, 'catch_ratio': self.catch_ratio}
 
     def retune(self, *, environment_stiffness: float | None = None,
                bandwidth: float | None = None, damping_ratio: float | None = None,
                prefilter_bandwidth: float | None = None,
-               estimator_time: float | None = None) -> None:
+               estimator_time: float | None = None, catch_ratio: float | None = None) -> None:
         """
-        Set k_e_hat (N/m), w_n / 2 pi and w_f / 2 pi (Hz), zeta, the estimator time (s).
+        Set k_e_hat (N/m), w_n / 2 pi and w_f / 2 pi (Hz), zeta, estimator time (s), catch.
 
         None keeps a value; all are validated before any is applied. The k_e estimate and
         the prefilter state are kept unless the prior or the estimator time changes, which
@@ -253,11 +268,15 @@ class ReferenceImpedanceLaw:
         time = _keep(estimator_time, self.estimator_time)
         if not (math.isfinite(time) and time >= 0.0):
             raise ValueError(f'proposed_2dof.estimator_time = {time!r} must be finite and >= 0')
+        ratio = _keep(catch_ratio, self.catch_ratio)
+        if not (math.isfinite(ratio) and ratio >= 1.0):
+            raise ValueError(f'proposed_2dof.catch_ratio = {ratio!r} must be finite and >= 1')
         estimator = self.estimator
         if prior != self.environment_stiffness or time != self.estimator_time:
             estimator = StiffnessEstimator(prior, time) if time > 0.0 else None
         self.environment_stiffness = prior
         self.bandwidth, self.damping_ratio, self.prefilter_bandwidth = checked
+        self.catch_ratio = ratio
         self.estimator = estimator
 
     def set_model(self, model: ActuatorModel) -> None:
@@ -269,12 +288,27 @@ class ReferenceImpedanceLaw:
         self.reference: float | None = None  # r (N)
         self.rate = 0.0  # r' (N/s)
         self.acceleration = 0.0  # r'' (N/s^2)
+        self.catching = False  # step 5 may raise the natural frequency
+        self.natural_frequency = 2.0 * math.pi * self.bandwidth  # of this step (rad/s)
         if self.estimator is not None:
             self.estimator.reset()
 
     def start_from(self, force: float) -> None:
-        """Start the prefilter at rest at ``force`` (N): a hand-over without a jump."""
+        """Start the prefilter at rest at ``force`` (N): a hand-over without a jump; catch."""
         self.reference, self.rate, self.acceleration = force, 0.0, 0.0
+        self.catching = True
+
+    def _catch(self, setpoint: float, measurement: Measurement) -> float:
+        """Return this step's natural frequency (rad/s): w_n, or the catch's (step 5)."""
+        w = 2.0 * math.pi * self.bandwidth
+        if not self.catching:
+            return w
+        speed, left = measurement.velocity, setpoint - measurement.force
+        need = speed * self.stiffness / left if left > 0.0 else math.inf
+        if not speed > 0.0 or need <= CATCH_START * w or self.catch_ratio <= 1.0:
+            self.catching = False  # slow enough (or moving back, or no catch): w_n from now
+            return w
+        return min(need, self.catch_ratio * w)
 
     @property
     def stiffness(self) -> float:
@@ -303,6 +337,7 @@ class ReferenceImpedanceLaw:
         measured_force = measurement.force
         if self.estimator is not None:
             self.estimator.update(measurement, dt)
+        self.natural_frequency = self._catch(setpoint, measurement)
         if self.reference is None:
             self.start_from(measured_force)
             return
@@ -315,8 +350,7 @@ class ReferenceImpedanceLaw:
         """Return T' (N): eq. 17 with the reference-motion impedance of step 2."""
         model = self.model
         stiffness = self.stiffness
-        mass, damping = impedance_for(stiffness, 2.0 * math.pi * self.bandwidth,
-                                      self.damping_ratio)
+        mass, damping = impedance_for(stiffness, self.natural_frequency, self.damping_ratio)
         reference = setpoint if self.reference is None else self.reference
         u = (self.acceleration / stiffness
              + (reference - measurement.force
@@ -350,7 +384,8 @@ class TwoDofController:
         reference = ReferenceImpedanceLaw(
             model, values['proposed_2dof.environment_stiffness'],
             values['proposed_2dof.bandwidth'], values['proposed_2dof.damping_ratio'],
-            values['proposed_2dof.prefilter_bandwidth'], values['proposed_2dof.estimator_time'])
+            values['proposed_2dof.prefilter_bandwidth'], values['proposed_2dof.estimator_time'],
+            values['proposed_2dof.catch_ratio'])
         return cls(reference, values['sliding_gain'], values['switching_gain'],
                    values['boundary_layer'])
 
