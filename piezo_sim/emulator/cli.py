@@ -11,6 +11,8 @@ the first ``SVA`` that changes the voltage (a closed loop's first command) inste
 start; each fault prints ``stage_emulator fault SPEC at T_SYS`` (system time, s).
 ``--event-log PATH`` writes, at exit, every applied ``SVA`` and every non-zero ``ERR?`` reply
 as CSV ``time_s,event,value`` (system time, s; ``SVA``: V; ``ERR``: the code).
+``--variant mass=+0.3,object_stiffness=2`` simulates a stage that differs from the
+representative one (:mod:`piezo_sim.emulator.variant`), on top of the ``--params`` files.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import time
 from piezo_force_control import params
 from piezo_sim.emulator.gcs_server import GcsDevice
 from piezo_sim.emulator.stage import Emulator
+from piezo_sim.emulator.variant import merged, StageVariant
 
 
 def _fault(emulator: Emulator, spec: str) -> tuple[float, Callable[[], None]]:
@@ -67,6 +70,10 @@ def main(argv: list[str] | None = None) -> int:
                         'changes the voltage)')
     parser.add_argument('--event-log', metavar='PATH', help='CSV of SVA and ERR? events')
     parser.add_argument('--duration', type=float, default=0.0, help='s (0: until a signal)')
+    parser.add_argument('--variant', default='', metavar='KEY=VALUE,...',
+                        help='how the stage differs from the representative one: mass, '
+                        'damping, stiffness (fractions), hysteresis, object_stiffness '
+                        '(factors), object_position (m)')
     parser.add_argument('--realtime-priority', type=int, default=None, metavar='P',
                         help='SCHED_FIFO priority 1-99 of the emulator (the stage) once it '
                         'listens (default: the params files\' plant_sim realtime_priority; 0: '
@@ -76,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         values = params.load_params(params.NODE_PLANT, args.params)
+        values = merged(values, StageVariant.parse(args.variant))
     except (OSError, ValueError) as error:
         print(f'stage_emulator: {error}', file=sys.stderr)
         return 2

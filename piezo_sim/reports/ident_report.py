@@ -9,7 +9,7 @@ parameters.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from piezo_force_control import params
@@ -27,24 +27,44 @@ SHORT = {'excite.sine_duration': 2.0, 'excite.sine_frequency': 1.5,
 """Excitation of the main job (2.6 s instead of 4.25 s: about 30 s per run through the nodes)."""
 
 
-def section(out: Path, say: Callable[[str], None] = print) -> tuple[list[str], bool]:
-    """Record, identify, compare; return the report's Markdown lines and whether all went."""
-    folder = out / 'identification'
-    defaults = params.load_params(params.NODE_EXCITE, (), SHORT)
-    duration = Excitation.from_params(defaults).duration + 0.05
+def excitation_duration() -> float:
+    """Return the sim time (s) of one run of the :data:`SHORT` excitation (50 ms at rest after)."""
+    return Excitation.from_params(params.load_params(params.NODE_EXCITE, (), SHORT)).duration + 0.05
+
+
+def record_excitations(folder: Path, say: Callable[[str], None] = print,
+                       extra_files: Sequence[str] = ()) -> tuple[list[Path], str]:
+    """
+    Run the free-space and the contact excitation through the nodes; return bags and error.
+
+    ``bringup --excite`` and ``bringup --excite --contact`` of the :data:`SHORT` excitation on
+    the simulated stage (``extra_files``: params files of another stage than the
+    representative one), bags in ``folder/bags/{free,contact}``, logs in ``folder/logs/``.
+    The error is empty when both runs went; else it names the run that failed and why.
+    """
+    duration = excitation_duration()
     assignments = [f'{name}:={value!r}' for name, value in SHORT.items()]
     bags = []
     for name, contact in (('free', False), ('contact', True)):
         bag = folder / 'bags' / name
-        result = bringup.run('nominal', None, duration, bag=str(bag),
+        result = bringup.run('nominal', None, duration, extra_files=extra_files, bag=str(bag),
                              log_dir=str(folder / 'logs' / name), excite=True, contact=contact,
                              overrides={params.NODE_EXCITE: assignments})
         say(f'      excite {name:8s} {result.wall_time:6.1f} s wall  '
             + ('ok' if result.ok else f'FAILED: {result.error or result.returncodes}'))
         if not result.ok:
-            return ['## Identification', '', f'The {name} excitation run failed: '
-                    f'{result.error or result.returncodes}.', ''], False
+            return bags, f'the {name} excitation run failed: {result.error or result.returncodes}'
         bags.append(bag)
+    return bags, ''
+
+
+def section(out: Path, say: Callable[[str], None] = print) -> tuple[list[str], bool]:
+    """Record, identify, compare; return the report's Markdown lines and whether all went."""
+    folder = out / 'identification'
+    duration = excitation_duration()
+    bags, error = record_excitations(folder, say)
+    if error:
+        return ['## Identification', '', f'{error[0].upper()}{error[1:]}.', ''], False
     result = identify_stage([load(bag) for bag in bags])
     write(result, folder / 'stage.yaml')
     figures = write_figures(result, folder)

@@ -151,17 +151,18 @@ LAYOUT: tuple[tuple[str, tuple[str, ...]], ...] = (
 """The file's sections and the order of their parameters."""
 
 
-def policy_values(proportional_gain: float, integral_gain: float,
-                  ) -> dict[str, dict[str, Any]]:
+def policy_values(proportional_gain: float, integral_gain: float, rate: float = RATE,
+                  delay: int = DELAY) -> dict[str, dict[str, Any]]:
     """
     Return the file's parameters by section (``/**`` and node names) for a PI gain pair.
 
     Every parameter the policy gives (:func:`piezo_sim.studies.rate_sweep.mode_overrides` of
-    ``proposed_discrete`` at :data:`RATE`, :data:`DELAY`, and :data:`POLICY`) is in the
-    result; a shared one (:data:`SHARED`) must be the same in every node that has it.
+    ``proposed_discrete`` at ``rate`` (Hz, default :data:`RATE`) and ``delay`` (periods,
+    default :data:`DELAY`), and :data:`POLICY`) is in the result; a shared one
+    (:data:`SHARED`) must be the same in every node that has it.
     """
-    derived = mode_overrides(MODE, RATE, DELAY, pi_gains(proportional_gain, integral_gain,
-                                                         RATE))
+    derived = mode_overrides(MODE, rate, delay, pi_gains(proportional_gain, integral_gain,
+                                                         rate))
     sections: dict[str, dict[str, Any]] = {'/**': dict(POLICY['/**'])}
     for node, values in derived.items():
         own = sections.setdefault(node, {})

@@ -5,43 +5,72 @@ Like ``tune_pi`` for the baseline, the two bandwidths of the two-degree-of-freed
 picked by hand. The procedure, on runs that are not the report's task scenarios:
 
 1. the tuning runs: nominal scenario, F_d = 50 mN until ``STEP_AT``, then 70 mN, for
-   ``horizon`` seconds, on each object stiffness of ``OBJECTS`` (the law's prior k_e_hat
-   stays the nominal 2000 N/m: the object is unknown); score = the sum of the integrated
+   ``horizon`` seconds, on each object stiffness of ``OBJECTS`` (:data:`OBJECT_FACTORS`
+   times the law's prior k_e_hat, which stays the nominal 2000 N/m: the object is
+   unknown); score = the sum of the integrated
    absolute force errors (IAE) after the step (the prefilter sets the nominal response, the
    feedback bandwidth how much of it survives on the other objects);
 2. admissible: on every object the force never exceeds the largest setpoint of the last
    20 ms by more than ``MAX_OVERSHOOT`` of the step
    (:mod:`piezo_force_control.evaluation.task_metrics`), and
    the RMS error under the paper's 20 Hz disturbance (``disturbance_20hz``, second half of a
-   ``horizon`` run) is not above the paper's proposed law's on the same run;
+   ``horizon`` run) is not above the paper's proposed law's on the same run (or that of
+   another reference law: ``tune(reference=...)``);
 3. a logarithmic grid over (bandwidth, prefilter_bandwidth), refined once around the best.
 
 The damping ratio stays 1 (critical damping, no overshoot on the nominal object) and
 k_e_hat's prior is the nominal object's stiffness. The result is written as a ROS params file,
-``config/two_dof_tuned.yaml``, that every run loads.
+``config/two_dof_tuned.yaml``, that every run loads. :func:`tune` also takes another stage
+(params files of its plant and controller values, e.g. an identified model, whose prior
+``proposed_2dof.environment_stiffness`` then sets the objects) and other base parameters
+(a rate and a transport delay, :mod:`piezo_sim.offline.runner`'s overrides).
 """
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
+from typing import Any
 
 import numpy as np
 
 from piezo_force_control import params
 from piezo_force_control.evaluation.task_metrics import task_metrics
 from piezo_force_control.resources import config_path
-from piezo_sim.offline.runner import load_system_params, simulate, System
+from piezo_sim.offline.runner import load_system_params, merge_overrides, simulate, System
 
 STEP_AT = 0.05
 """Time (s) of the tuning step."""
 STEP = (0.05, 0.07)
 """Force before and after the tuning step (N)."""
-OBJECTS = (1000.0, 2000.0, 4000.0)
-"""Object stiffnesses (N/m) of the tuning runs."""
+OBJECT_FACTORS = (0.5, 1.0, 2.0)
+"""Object stiffnesses of the tuning runs, as factors of the law's prior k_e_hat."""
+OBJECTS = tuple(f * 2000.0 for f in OBJECT_FACTORS)
+"""Object stiffnesses (N/m) of the tuning runs on the representative stage (prior 2000 N/m)."""
 MAX_OVERSHOOT = 0.02
 """Largest admissible overshoot, as a fraction of the step."""
+
+
+@dataclass(frozen=True)
+class Stage:
+    """What the runs are built on: params files after the base ones, and base overrides."""
+
+    files: Sequence[str] = ()
+    """Params files of the stage (plant and controller values); none: the representative."""
+    overrides: Mapping[str, Mapping[str, Any]] | None = None
+    """``{node: {name: value}}`` under the runs' own (e.g. a rate and a transport delay)."""
+
+    def objects(self) -> tuple[float, ...]:
+        """Return the object stiffnesses (N/m): :data:`OBJECT_FACTORS` times the prior."""
+        prior = load_system_params('nominal', 'proposed_2dof', self.files, self.overrides)[
+            params.NODE_CONTROLLER]['proposed_2dof.environment_stiffness']
+        return tuple(f * prior for f in OBJECT_FACTORS)
+
+
+REPRESENTATIVE = Stage()
+"""The representative stage at the default rate (``config/two_dof_tuned.yaml``'s runs)."""
 
 
 @dataclass(frozen=True)
@@ -60,9 +89,10 @@ class Candidate:
                 and self.rms_20hz_N <= rms_limit)
 
 
-def _system(scenario: str, mode: str, controller: dict, plant: dict | None = None) -> System:
-    values = load_system_params(scenario, mode, overrides={params.NODE_CONTROLLER: controller,
-                                                           params.NODE_PLANT: plant or {}})
+def _system(scenario: str, mode: str, controller: dict, plant: dict | None = None,
+            stage: Stage = REPRESENTATIVE) -> System:
+    values = load_system_params(scenario, mode, stage.files, merge_overrides(
+        stage.overrides, {params.NODE_CONTROLLER: controller, params.NODE_PLANT: plant or {}}))
     return System.from_params(values)
 
 
@@ -70,39 +100,47 @@ def _gains(bandwidth: float, prefilter: float) -> dict:
     return {'proposed_2dof.bandwidth': bandwidth, 'proposed_2dof.prefilter_bandwidth': prefilter}
 
 
-def rms_20hz(mode: str, horizon: float, controller: dict | None = None) -> float:
+def rms_20hz(mode: str, horizon: float, controller: dict | None = None,
+             stage: Stage = REPRESENTATIVE) -> float:
     """Return the RMS force error (N) of ``mode`` under the 20 Hz disturbance (second half)."""
-    system = _system('disturbance_20hz', mode, controller or {})
+    system = _system('disturbance_20hz', mode, controller or {}, stage=stage)
     return task_metrics(simulate(system, horizon)).rms_force_error_N
 
 
-def evaluate(bandwidth: float, prefilter: float, horizon: float) -> Candidate:
-    """Score one pair of bandwidths (Hz)."""
+def evaluate(bandwidth: float, prefilter: float, horizon: float,
+             stage: Stage = REPRESENTATIVE) -> Candidate:
+    """Score one pair of bandwidths (Hz) on ``stage``."""
     gains = _gains(bandwidth, prefilter)
     step = dict(gains, **{'profile.times': [0.0, STEP_AT, STEP_AT],
                           'profile.forces': [STEP[0], STEP[0], STEP[1]]})
     iae, overshoot = 0.0, 0.0
-    for stiffness in OBJECTS:
-        system = _system('nominal', 'proposed_2dof', step, {'environment.stiffness': stiffness})
+    for stiffness in stage.objects():
+        system = _system('nominal', 'proposed_2dof', step, {'environment.stiffness': stiffness},
+                         stage)
         trace = simulate(system, horizon)
         after = trace.time >= STEP_AT
         error = np.abs(trace.contact_force - trace.setpoint)[after]
         iae += float(np.sum(error) * system.period) if np.all(np.isfinite(error)) else math.inf
         overshoot = max(overshoot, task_metrics(trace, window=(STEP_AT, horizon)).overshoot_N)
     return Candidate(bandwidth, prefilter, iae, overshoot,
-                     rms_20hz('proposed_2dof', horizon, gains))
+                     rms_20hz('proposed_2dof', horizon, gains, stage))
 
 
 def tune(horizon: float = 0.15, points: int = 5, refinements: int = 1,
-         verbose: bool = False) -> tuple[Candidate, float]:
-    """Run the grid search; return the best admissible candidate and the 20 Hz limit (N)."""
-    limit = rms_20hz('proposed', horizon)
+         verbose: bool = False, stage: Stage = REPRESENTATIVE,
+         reference: str = 'proposed') -> tuple[Candidate, float]:
+    """
+    Run the grid search; return the best admissible candidate and the 20 Hz limit (N).
+
+    On ``stage``; the limit is the 20 Hz RMS error of the law ``reference`` on that stage.
+    """
+    limit = rms_20hz(reference, horizon, stage=stage)
     ranges = [(50.0, 1000.0), (50.0, 1000.0)]
     best: Candidate | None = None
     for level in range(refinements + 1):
         for bandwidth in np.geomspace(*ranges[0], points):
             for prefilter in np.geomspace(*ranges[1], points):
-                cand = evaluate(float(bandwidth), float(prefilter), horizon)
+                cand = evaluate(float(bandwidth), float(prefilter), horizon, stage)
                 if verbose:
                     print(f'  level {level}: bandwidth={bandwidth:7.1f} Hz '
                           f'prefilter={prefilter:7.1f} Hz IAE={cand.iae:9.4g} N s '

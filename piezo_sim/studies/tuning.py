@@ -21,7 +21,7 @@ capped at half the control rate. The result is written as a ROS params file,
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import math
 from typing import Any
@@ -111,16 +111,19 @@ def loop_margins(kp: float, ki: float, plant_values: Mapping[str, Any]) -> tuple
 
 
 def evaluate(kp: float, ki: float, horizon: float, rate: float = 10000.0,
-             delay: int = 0) -> Candidate:
+             delay: int = 0, files: Sequence[str] = ()) -> Candidate:
     """
     Score one gain pair on the nominal scenario at ``rate`` (Hz) and ``delay`` (periods).
 
     The search runs on the paper's ideal sensors (``config/sensors/ideal.yaml``), so that the
     gains do not depend on one noise realisation; the PI law uses only the force anyway.
+    ``files`` (params files loaded after those) describe another stage than the
+    representative one, e.g. an identified model: plant and controller values; the margins
+    are then those of that stage's in-contact plant.
     """
     gains = {params.NODE_CONTROLLER: {'pi.proportional_gain': kp, 'pi.integral_gain': ki,
                                       'pi.antiwindup_gain': antiwindup_gain(kp, ki, rate)}}
-    values = load_system_params('nominal', 'pi', files=[ideal_sensors()], overrides=(
+    values = load_system_params('nominal', 'pi', files=[ideal_sensors(), *files], overrides=(
         merge_overrides(rate_overrides(rate), delay_overrides(delay), gains)))
     gm, pm = loop_margins(kp, ki, values[params.NODE_PLANT])
     if gm < MIN_GAIN_MARGIN or pm < MIN_PHASE_MARGIN_DEG:
@@ -139,15 +142,20 @@ def antiwindup_gain(kp: float, ki: float, rate: float = 10000.0) -> float:
 
 
 def tune(horizon: float = 0.3, points: int = 9, refinements: int = 2,
-         verbose: bool = False, rate: float = 10000.0, delay: int = 0) -> Candidate:
-    """Run the grid search at ``rate`` (Hz) and ``delay`` (periods); return the best gains."""
+         verbose: bool = False, rate: float = 10000.0, delay: int = 0,
+         files: Sequence[str] = ()) -> Candidate:
+    """
+    Run the grid search at ``rate`` (Hz) and ``delay`` (periods); return the best gains.
+
+    ``files``: the stage's params files, as :func:`evaluate` (none: the representative one).
+    """
     kp_range = (1e-2, 1e1)
     ki_range = (1e2, 1e5)
     best: Candidate | None = None
     for level in range(refinements + 1):
         for kp in np.geomspace(*kp_range, points):
             for ki in np.geomspace(*ki_range, points):
-                cand = evaluate(float(kp), float(ki), horizon, rate, delay)
+                cand = evaluate(float(kp), float(ki), horizon, rate, delay, files)
                 if verbose:
                     print(f'  level {level}: Kp={kp:9.4g} Ki={ki:9.4g} GM={cand.gain_margin:6.2f} '
                           f'PM={cand.phase_margin_deg:6.1f} IAE={cand.iae:9.4g} '

@@ -20,7 +20,7 @@ The result is written as a ROS params file, ``config/adrc_tuned.yaml``, that eve
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
 from typing import Any
@@ -29,8 +29,8 @@ import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.laws.adrc import observer_gains
-from piezo_sim.offline.runner import (ideal_sensors, load_system_params, merge_overrides,
-                                      rate_overrides, simulate, System)
+from piezo_sim.offline.runner import (delay_overrides, ideal_sensors, load_system_params,
+                                      merge_overrides, rate_overrides, simulate, System)
 from piezo_sim.studies.tuning import (contact_plant_response, margin_frequencies, MIN_GAIN_MARGIN,
                                       MIN_PHASE_MARGIN_DEG, run_tuner, stability_margins,
                                       WithinLimits)
@@ -95,19 +95,21 @@ def gains_overrides(wc: float, wo: float, b0: float) -> dict[str, dict[str, floa
                                      'adrc.observer_bandwidth': wo, 'adrc.input_gain': b0}}
 
 
-def evaluate(wc: float, wo: float, b0: float, horizon: float,
-             rate: float = 10000.0) -> AdrcCandidate:
+def evaluate(wc: float, wo: float, b0: float, horizon: float, rate: float = 10000.0,
+             delay: int = 0, files: Sequence[str] = ()) -> AdrcCandidate:
     """
-    Score one gain set on the nominal scenario at control rate ``rate`` (Hz).
+    Score one gain set on the nominal scenario at ``rate`` (Hz) and ``delay`` (periods).
 
     On the paper's ideal sensors, like ``tune_pi``: the gains do not depend on one noise
-    realisation (the ADRC law uses only the force anyway).
+    realisation (the ADRC law uses only the force anyway). ``files``: another stage's params
+    files (plant and controller values), as :func:`piezo_sim.studies.tuning.evaluate`.
     """
     rejected = AdrcCandidate(wc, wo, b0, 0.0, 0.0, math.inf, math.inf)
     try:
         values = load_system_params(
-            'nominal', 'adrc', files=[ideal_sensors()],
-            overrides=merge_overrides(rate_overrides(rate), gains_overrides(wc, wo, b0)))
+            'nominal', 'adrc', files=[ideal_sensors(), *files],
+            overrides=merge_overrides(rate_overrides(rate), delay_overrides(delay),
+                                      gains_overrides(wc, wo, b0)))
     except ValueError:  # outside the parameter ranges or cross-checks
         return rejected
     gm, pm = adrc_margins(wc, wo, b0, values[params.NODE_PLANT])
@@ -121,8 +123,12 @@ def evaluate(wc: float, wo: float, b0: float, horizon: float,
 
 
 def tune(horizon: float = 0.3, points: int = 7, refinements: int = 2, verbose: bool = False,
-         rate: float = 10000.0) -> AdrcCandidate:
-    """Run the grid search at control rate ``rate`` (Hz); return the best admissible gains."""
+         rate: float = 10000.0, delay: int = 0, files: Sequence[str] = ()) -> AdrcCandidate:
+    """
+    Run the grid search at ``rate`` (Hz) and ``delay`` (periods); return the best gains.
+
+    ``files``: the stage's params files, as :func:`evaluate` (none: the representative one).
+    """
     wc_range = (BANDWIDTH_RANGE[0], min(BANDWIDTH_RANGE[1], 0.9 * rate))
     b0_range = GAIN_RANGE
     ratios: tuple[float, ...] = RATIOS
@@ -131,7 +137,8 @@ def tune(horizon: float = 0.3, points: int = 7, refinements: int = 2, verbose: b
         for ratio in ratios:
             for wc in np.geomspace(*wc_range, points):
                 for b0 in np.geomspace(*b0_range, points):
-                    cand = evaluate(float(wc), float(wc * ratio), float(b0), horizon, rate)
+                    cand = evaluate(float(wc), float(wc * ratio), float(b0), horizon, rate,
+                                    delay, files)
                     if verbose:
                         print(f'  level {level}: wc={wc:9.4g} wo={wc * ratio:9.4g} '
                               f'b0={b0:9.4g} GM={cand.gain_margin:6.2f} '
