@@ -60,6 +60,7 @@ setup(
             'rate_sweep = piezo_sim.studies.rate_sweep:main',
             'sensitivity = piezo_sim.studies.sensitivity:main',
             'identify = piezo_force_control.stage_id.cli:main',
+            'commission = piezo_sim.studies.commission.cli:main',
         ],
     },
 )

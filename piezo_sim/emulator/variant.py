@@ -5,16 +5,14 @@ A stage that differs from the representative one: the ``plant_sim`` parameters t
 :mod:`piezo_sim.plant.params`) unless told otherwise. A :class:`StageVariant` is the one
 mapping from "this stage is 30 % heavier, its object twice as stiff" to those parameters:
 
-===================  ==================================================  ==================
-key                  what it changes                                     ``plant_sim``
-===================  ==================================================  ==================
-``mass``             true m = m_0 (1 + value), value > -0.9              ``deviation.mass``
-``damping``          true c = c_0 (1 + value), value > -1                ``deviation.damping``
-``stiffness``        true k = k_0 (1 + value), value > -0.9              ``deviation.stiffness``
-``hysteresis``       the true play-operator weights p_i times value > 0  ``hysteresis.weights``
-``object_stiffness`` k_e = k_e0 * value, value > 0                       ``environment.stiffness``
-``object_position``  the tip touches at x_c = value (m)                  ``environment.contact_position``
-===================  ==================================================  ==================
+* ``mass``, ``damping``, ``stiffness``: the true m, c, k are m_0 (1 + value), ... (values
+  above -0.9, -1 and -0.9): ``deviation.mass``, ``deviation.damping``,
+  ``deviation.stiffness``;
+* ``hysteresis``: the true play-operator weights are p_i times the value (> 0):
+  ``hysteresis.weights``;
+* ``object_stiffness``: k_e = k_e0 times the value (> 0): ``environment.stiffness``;
+* ``object_position``: the tip touches the object at x_c = value (m):
+  ``environment.contact_position``.
 
 m_0, c_0, k_0, k_e0 and p_i are the representative values (the defaults). ``hysteresis``
 scales every weight, so the voltage-to-displacement curve ``H(v) - q`` and with it the
