@@ -119,7 +119,11 @@ def commission(args: argparse.Namespace, work: Path) -> int:
     model.write_twin(twin)
     _say(f'[3/6] tuning every law for {args.rate:g} Hz and {args.transport_delay} period(s) '
          'of delay on the identified model')
-    gains = tune_all(twin, args.rate, args.transport_delay, _say)
+    try:
+        gains = tune_all(twin, args.rate, args.transport_delay, _say)
+    except ValueError as error:  # the rate or delay outside what a node's table accepts
+        raise CommissionError(f'tuning at {args.rate:g} Hz, {args.transport_delay} period(s) '
+                              f'of delay: {error}')
     for line in gains.lines():
         _say(f'      {line}')
     candidate = work / 'candidate.yaml'

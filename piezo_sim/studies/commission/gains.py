@@ -144,4 +144,8 @@ def write_file(path: str | os.PathLike, model: IdentifiedModel, gains: TunedGain
         'and the real-time settings;', 'load it with `bringup --params FILE --realtime` (or '
         '--stage ...) or the launch file\'s params.', '', 'Identification:', summary, '',
         'Tuning:', *gains.lines(), '', 'Validation on the stage:', *validation])
-    write_sections(path, file_sections(model, gains), comment)
+    try:
+        write_sections(path, file_sections(model, gains), comment)
+    except ValueError as error:  # a node's table refuses a value: say which, write nothing
+        raise CommissionError(f'the params file for {gains.rate:g} Hz and {gains.delay} '
+                              f'period(s) of delay is refused: {error}')
