@@ -111,16 +111,18 @@ def judge(run: Run, files: Sequence[str], on_stage: bool) -> None:
 def validate(stage: str, modes: Sequence[str], files: Sequence[str], folder: Path,
              duration: float, say: Callable[[str], None] = print, host: str | None = None,
              port: int | None = None, emulator_args: Sequence[str] = (),
-             attempts: int = 2, setpoint: float = 0.05) -> list[Run]:
+             attempts: int = 2, setpoint: float = 0.05,
+             only: Sequence[str] | None = None) -> list[Run]:
     """
     Run every mode of ``modes`` on every scenario of :func:`scenarios`; return the runs.
 
     ``files``: the params files after the scenario's and ``config/realtime.yaml`` (the
     stage's own, then the candidate file); bags in ``folder/<scenario>_<mode>[_<attempt>]``,
-    logs in ``folder/logs/``; ``setpoint`` (N) is F_d, which the verdict needs.
+    logs in ``folder/logs/``; ``setpoint`` (N) is F_d, which the verdict needs; ``only``:
+    these of the scenarios.
     """
     runs = []
-    for scenario in scenarios(stage):
+    for scenario in (s for s in scenarios(stage) if only is None or s in only):
         for mode in modes:
             for attempt in range(1, attempts + 1):
                 name = f'{scenario}_{mode}' + (f'_{attempt}' if attempt > 1 else '')
