@@ -119,7 +119,7 @@ class StageVariant:
 
     def plant_overrides(self) -> dict[str, Any]:
         """Return the ``plant_sim`` parameters of this stage (only those that differ)."""
-        base = params.defaults(params.NODE_PLANT)
+        base: dict[str, Any] = dict(params.defaults(params.NODE_PLANT))
         out: dict[str, Any] = {}
         for name in ('mass', 'damping', 'stiffness'):
             if getattr(self, name) != 0.0:

@@ -29,7 +29,8 @@ SHORT = {'excite.sine_duration': 2.0, 'excite.sine_frequency': 1.5,
 
 def excitation_duration() -> float:
     """Return the sim time (s) of one run of the :data:`SHORT` excitation (50 ms at rest after)."""
-    return Excitation.from_params(params.load_params(params.NODE_EXCITE, (), SHORT)).duration + 0.05
+    values = params.load_params(params.NODE_EXCITE, (), SHORT)
+    return Excitation.from_params(values).duration + 0.05
 
 
 def record_excitations(folder: Path, say: Callable[[str], None] = print,
@@ -44,7 +45,7 @@ def record_excitations(folder: Path, say: Callable[[str], None] = print,
     """
     duration = excitation_duration()
     assignments = [f'{name}:={value!r}' for name, value in SHORT.items()]
-    bags = []
+    bags: list[Path] = []
     for name, contact in (('free', False), ('contact', True)):
         bag = folder / 'bags' / name
         result = bringup.run('nominal', None, duration, extra_files=extra_files, bag=str(bag),

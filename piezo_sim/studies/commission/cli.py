@@ -36,6 +36,7 @@ import shutil
 import sys
 import tempfile
 import time
+from typing import Any
 
 from piezo_force_control import params
 from piezo_force_control.stage_id.fit import IdentificationError
@@ -129,8 +130,9 @@ def commission(args: argparse.Namespace, work: Path) -> int:
     candidate = work / 'candidate.yaml'
     write_file(candidate, model, gains, result.summary(), ['(not yet validated)'])
     files = [*stage_files, str(candidate)]
-    setpoint = params.load_params(params.NODE_CONTROLLER,
-                                  bringup_files('nominal', files))['force_setpoint']
+    controller: dict[str, Any] = dict(params.load_params(params.NODE_CONTROLLER,
+                                                         bringup_files('nominal', files)))
+    setpoint = float(controller['force_setpoint'])
     _say(f'[4/6] validation on stage {args.stage} ({args.validate_seconds:g} s closed loop '
          'per run)')
     runs = validate(args.stage, [m for m in MODES if m not in gains.excluded], files,

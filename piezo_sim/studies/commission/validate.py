@@ -25,6 +25,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from piezo_force_control import params
@@ -82,16 +83,17 @@ def scenarios(stage: str) -> tuple[str, ...]:
 
 def judge(run: Run, files: Sequence[str], on_stage: bool) -> None:
     """Fill ``run``'s figures from its bag; see the module docstring."""
-    bridge = params.load_params(params.NODE_BRIDGE, files)
-    rate, safe = bridge['control_rate'], bridge['safe_voltage']
+    bridge: dict[str, Any] = dict(params.load_params(params.NODE_BRIDGE, files))
+    rate, safe = float(bridge['control_rate']), float(bridge['safe_voltage'])
     trace = read_trace(run.bag)
     run.trace = trace
     end = metrics.duration(trace)
     closed = math.nan
     if on_stage:
         figure = closed_loop_figures(run.bag, rate, safe)
-        closed, run.rate_Hz = figure['closed_s'], figure['rate_Hz']
-    if closed is None or not math.isfinite(closed):
+        closed = math.nan if figure['closed_s'] is None else float(figure['closed_s'])
+        run.rate_Hz = float(figure['rate_Hz'])
+    if not math.isfinite(closed):
         position = trace.position[np.isfinite(trace.position)]
         moved = np.flatnonzero(np.abs(trace.position - (position[0] if position.size else 0.0))
                                > MOVED)
@@ -124,6 +126,7 @@ def validate(stage: str, modes: Sequence[str], files: Sequence[str], folder: Pat
     runs = []
     for scenario in (s for s in scenarios(stage) if only is None or s in only):
         for mode in modes:
+            run = Run(mode, scenario, folder / f'{scenario}_{mode}', error='not run')
             for attempt in range(1, attempts + 1):
                 name = f'{scenario}_{mode}' + (f'_{attempt}' if attempt > 1 else '')
                 run = _one(stage, scenario, mode, files, folder, name, duration, host, port,
