@@ -127,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--keep', metavar='DIR', help='keep the files, bags and logs there')
     args = parser.parse_args(argv)
     root = Path(args.keep or tempfile.mkdtemp(prefix='bench-commission-'))
+    print(f'files, bags and logs in {root}', file=sys.stderr)
     rows = []
     for index, spec in enumerate(STAGES[:args.stages]):
         print(f'stage {spec} ...', file=sys.stderr, flush=True)
