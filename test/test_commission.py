@@ -15,9 +15,10 @@ from piezo_sim.emulator.variant import StageVariant
 from piezo_sim.offline.runner import ideal_sensors, load_system_params, params_files
 from piezo_sim.reports.ident_report import SHORT
 from piezo_sim.studies import tune_2dof, tuning, tuning_adrc
-from piezo_sim.studies.commission.cli import main
+from piezo_sim.studies.commission.cli import identify, main
 from piezo_sim.studies.commission.gains import file_sections, TunedGains, write_file
-from piezo_sim.studies.commission.model import CommissionError, IdentifiedModel, write_sections
+from piezo_sim.studies.commission.model import (CommissionError, contact_voltage_max,
+                                                IdentifiedModel, latched, usable, write_sections)
 import pytest
 import yaml
 
@@ -107,15 +108,43 @@ def test_a_value_a_node_refuses_writes_nothing(tmp_path):
     assert not path.exists()
 
 
-def _excitation_bags(folder: Path, variant: StageVariant) -> list[str]:
+def _excitation_bags(folder: Path, variant: StageVariant, **excite: float) -> list[str]:
     """Record the free-space and contact excitations offline (the nodes' loop object)."""
+    folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, reach in (('free', {'environment.contact_position': 1.0}), ('contact', {})):
         values = params.load_params(params.NODE_PLANT, (),
                                     {**variant.plant_overrides(), **reach})
-        write_trace(simulate_excitation(values, excite_values(values, SHORT)), folder / name)
+        write_trace(simulate_excitation(values, excite_values(values, {**SHORT, **excite})),
+                    folder / name)
         paths.append(str(folder / name))
     return paths
+
+
+STIFF = StageVariant(mass=-0.3, stiffness=0.3, object_stiffness=2.0)
+"""A stage whose object the full-range contact excitation presses above 1 N."""
+
+
+def test_a_contact_excitation_that_latched_is_refused_when_given(tmp_path, capsys):
+    bags = _excitation_bags(tmp_path, STIFF)
+    out = tmp_path / 'stage.yaml'
+    assert main(['--stage', 'sim', '--bags', *bags, '--out', str(out)]) == 1
+    assert 'reached excite.force_limit 1 N and retracted' in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_contact_excitation_up_to_the_sized_voltage_gives_k(tmp_path):
+    limit = params.defaults(params.NODE_EXCITE)['excite.force_limit']
+    first = identify([Path(p) for p in _excitation_bags(tmp_path / 'a', STIFF)])
+    assert latched(first, limit)
+    top = contact_voltage_max(first, limit, -20.0, 120.0)
+    limited = {'voltage_max': top, 'excite.dynamic_offset': 0.5 * (top - 20.0)}
+    again = identify([Path(p) for p in _excitation_bags(tmp_path / 'b', STIFF, **limited)])
+    assert not latched(again, limit)
+    usable(again)
+    true = STIFF.true_values()
+    for name in ('mass', 'damping', 'stiffness'):  # the variant's true values
+        assert getattr(again, name) == pytest.approx(true[name], rel=0.02)
 
 
 def test_no_contact_stops_with_the_reason_and_writes_nothing(tmp_path, capsys):

@@ -34,19 +34,23 @@ def excitation_duration() -> float:
 
 
 def record_excitations(folder: Path, say: Callable[[str], None] = print,
-                       extra_files: Sequence[str] = ()) -> tuple[list[Path], str]:
+                       extra_files: Sequence[str] = (),
+                       runs: Sequence[tuple[str, bool]] = (('free', False), ('contact', True)),
+                       extra: Sequence[str] = ()) -> tuple[list[Path], str]:
     """
     Run the free-space and the contact excitation through the nodes; return bags and error.
 
     ``bringup --excite`` and ``bringup --excite --contact`` of the :data:`SHORT` excitation on
     the simulated stage (``extra_files``: params files of another stage than the
     representative one), bags in ``folder/bags/{free,contact}``, logs in ``folder/logs/``.
-    The error is empty when both runs went; else it names the run that failed and why.
+    ``runs``: (name, contact) of the runs; ``extra``: more ``excite`` assignments
+    (``name:=value``). The error is empty when every run went; else it names the run that
+    failed and why.
     """
     duration = excitation_duration()
-    assignments = [f'{name}:={value!r}' for name, value in SHORT.items()]
+    assignments = [f'{name}:={value!r}' for name, value in SHORT.items()] + list(extra)
     bags: list[Path] = []
-    for name, contact in (('free', False), ('contact', True)):
+    for name, contact in runs:
         bag = folder / 'bags' / name
         result = bringup.run('nominal', None, duration, extra_files=extra_files, bag=str(bag),
                              log_dir=str(folder / 'logs' / name), excite=True, contact=contact,

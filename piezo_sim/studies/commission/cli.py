@@ -46,7 +46,8 @@ from piezo_sim.bringup.launch_plan import STAGES
 from piezo_sim.emulator.variant import StageVariant, VariantError
 from piezo_sim.studies.commission.gains import (DEFAULT_MODE, FALLBACK_MODE, MODES, tune_all,
                                                 TunedGains, write_file)
-from piezo_sim.studies.commission.model import CommissionError, IdentifiedModel, usable
+from piezo_sim.studies.commission.model import (CommissionError, contact_voltage_max,
+                                                IdentifiedModel, latched, usable)
 from piezo_sim.studies.commission.report import validation_table, write_report
 from piezo_sim.studies.commission.validate import bringup_files, Run, validate
 from piezo_sim.studies.realtime_config import DELAY, RATE
@@ -69,7 +70,7 @@ def excite(work: Path, stage_files: Sequence[str]) -> list[Path]:
 
 
 def identify(bags: Sequence[Path]) -> StageIdentification:
-    """Step 2: identify the stage from its bags and check that the result is usable."""
+    """Step 2: identify the stage from its bags (:func:`usable` is the caller's)."""
     try:
         recordings = [load(bag) for bag in bags]
         if not any(r.touches(CONTACT_FORCE) for r in recordings):
@@ -79,6 +80,44 @@ def identify(bags: Sequence[Path]) -> StageIdentification:
         result = identify_stage(recordings, contact_force=CONTACT_FORCE)
     except (RecordingError, IdentificationError) as error:
         raise CommissionError(f'identification: {error}')
+    return result
+
+
+def identify_within_limit(bags: list[Path], work: Path, stage_files: Sequence[str],
+                          given: bool) -> StageIdentification:
+    """
+    Step 2 with its check; a contact excitation that latched its retract is run again.
+
+    Again with ``voltage_max`` lowered (:func:`~.model.contact_voltage_max`) so that it stays
+    below ``excite.force_limit``; given bags (``--bags``) that latched stop instead.
+    """
+    from piezo_sim.offline.runner import params_files
+    values: dict[str, Any] = dict(params.load_params(params.NODE_EXCITE,
+                                                     params_files('nominal', stage_files)))
+    limit = float(values['excite.force_limit'])
+    result = identify(bags)
+    if latched(result, limit) and not given:
+        low = float(values['voltage_min'])
+        top = contact_voltage_max(result, limit, low, float(values['voltage_max']))
+        _say(f'      the contact excitation reached excite.force_limit {limit:g} N and '
+             f'retracted: again up to {top:.4g} V')
+        # the steps and the chirp around the middle of the smaller range, scaled to fit it
+        span = float(values['excite.step_amplitude']) + float(values['excite.chirp_amplitude'])
+        scale = min(1.0, 0.5 * (top - low) / span) if span > 0 else 1.0
+        extra = [f'voltage_max:={top!r}', f'excite.dynamic_offset:={0.5 * (low + top)!r}',
+                 f'excite.step_amplitude:={scale * values["excite.step_amplitude"]!r}',
+                 f'excite.chirp_amplitude:={scale * values["excite.chirp_amplitude"]!r}']
+        from piezo_sim.reports.ident_report import record_excitations
+        again, error = record_excitations(work / 'excitation_limited', _say, stage_files,
+                                          runs=(('contact', True),), extra=extra)
+        if error:
+            raise CommissionError(error)
+        bags = [bags[0], *again]
+        result = identify(bags)
+    if latched(result, limit):
+        raise CommissionError(f'the contact excitation reached excite.force_limit {limit:g} N '
+                              'and retracted: its blocked-force fit of k would be biased; '
+                              'record it with a lower voltage_max')
     usable(result)
     return result
 
@@ -112,7 +151,7 @@ def commission(args: argparse.Namespace, work: Path) -> int:
              + (' on the simulated stage the emulator runs' if args.stage == 'emulator' else ''))
         bags = excite(work, stage_files)
     _say('[2/6] identification')
-    result = identify(bags)
+    result = identify_within_limit(bags, work, stage_files, bool(args.bags))
     for line in result.summary().split('\n'):
         _say(f'      {line}')
     model = IdentifiedModel.from_identification(result)
@@ -168,7 +207,7 @@ def parser() -> argparse.ArgumentParser:
                      'temporary one, removed at the end)')
     cli.add_argument('--rate', type=float, default=RATE, help='control rate (Hz)')
     cli.add_argument('--transport-delay', type=int, default=DELAY, help='periods')
-    cli.add_argument('--validate-seconds', type=float, default=4.0,
+    cli.add_argument('--validate-seconds', type=float, default=5.0,
                      help='closed loop per validation run (s)')
     cli.add_argument('--attempts', type=int, default=2,
                      help='runs of a validation that does not pass before it fails')

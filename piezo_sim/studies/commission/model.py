@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import os
 from typing import Any
 
+import numpy as np
 from piezo_force_control import params
 from piezo_force_control.hysteresis import PARAM_PREFIX, PrandtlIshlinskii, to_params
 from piezo_force_control.stage_id.stage import REFERENCE_PREFIX, StageIdentification
@@ -29,6 +30,9 @@ MAX_RELATIVE_STD = 0.05
 
 MAX_FORCE_RESIDUE = 0.1
 """Largest RMS residue of the contact fit, as a fraction of the largest contact force."""
+
+CONTACT_FORCE_FRACTION = 0.6
+"""A repeated contact excitation peaks at about this fraction of ``excite.force_limit``."""
 
 
 class CommissionError(RuntimeError):
@@ -133,6 +137,33 @@ def usable(result: StageIdentification) -> None:
     if fit.rms_force_residue > MAX_FORCE_RESIDUE * top:
         raise CommissionError(f'the contact fit leaves {fit.rms_force_residue * 1e3:.3g} mN '
                               f'RMS of {top * 1e3:.3g} mN (at most {MAX_FORCE_RESIDUE:.0%})')
+
+
+def latched(result: StageIdentification, force_limit: float) -> bool:
+    """Return True when the contact excitation reached ``force_limit`` (N) and retracted."""
+    return result.contact is not None and float(np.max(result.contact.force)) >= force_limit
+
+
+def contact_voltage_max(result: StageIdentification, force_limit: float, voltage_min: float,
+                        voltage_max: float) -> float:
+    """
+    Return the top voltage (V) of a contact excitation that stays below ``force_limit`` (N).
+
+    The excitation latches its retract at ``excite.force_limit``; a run that latched holds
+    ``voltage_min`` in contact for the rest of it, which biases the blocked-force fit of k.
+    Its contact fit (k_e, x_c) is still sound: the top voltage is where the identified
+    hysteresis, on its loading curve from ``voltage_min``, reaches x_c plus
+    :data:`CONTACT_FORCE_FRACTION` of the limit over k_e (the stage's own compliance only
+    lowers that force).
+    """
+    fit = result.contact_fit
+    if fit is None:
+        raise CommissionError('no contact fit to size the contact excitation from')
+    target = fit.contact_position + CONTACT_FORCE_FRACTION * force_limit / (
+        fit.environment_stiffness)
+    voltage = np.linspace(voltage_min, voltage_max, 2801)
+    reached = np.flatnonzero(result.hysteresis.model(voltage) >= target)
+    return float(voltage[reached[0]]) if reached.size else voltage_max
 
 
 def nested(values: Mapping[str, Any]) -> dict[str, Any]:

@@ -2,7 +2,11 @@
 Validate each law on the stage: a short real-time closed loop, judged from its bag.
 
 Each run is ``bringup --realtime`` on the stage (``--stage sim|emulator|pi_gcs``) with the
-candidate params file, ``duration`` s of closed loop, recorded. Scenarios: ``nominal`` and,
+candidate params file, ``duration`` s of closed loop, recorded. It starts at F_d = 0 and
+ramps to F_d over :data:`RAMP` s after :data:`HOLD` s (a setpoint profile): the controller
+answers from its first sample on, before the stage applies its commands (the nodes connect,
+the bridge closes the loop), and a law with an integrator would wind up on a force error no
+command can change yet. Scenarios: ``nominal`` and,
 where the stage is simulated (``sim``, ``emulator``), ``disturbance_20hz`` (the paper's 20 Hz
 input disturbance, added by the simulated stage). From each bag: the force error (the true
 contact force on ``sim``, the measured one on a stage) from ``settle`` s after the loop
@@ -11,7 +15,8 @@ controller's latched faults, the achieved rate (the bridge's, on a stage; sample
 second of the bag on ``sim``) and whether the model check handed over to its fallback.
 On a stage the loop closes when the bridge says so (its ``duration`` counts from then); on
 ``sim``, whose real-time plant starts before the nodes answer, when the true position first
-moves.
+moves. The error counts from ``settle`` s after the later of the loop's closing and the
+first sample whose setpoint is F_d.
 
 A run passes when it completed, latched no fault, did not hand over, and its RMS error is
 below :data:`MAX_RMS_FRACTION` of F_d (an unstable loop does not hold the force). A run that
@@ -40,6 +45,12 @@ MAX_RMS_FRACTION = 0.2
 
 MOVED = 1e-9
 """Displacement (m) from the first sample after which the stage has moved (the loop closed)."""
+
+HOLD = 1.0
+"""Time (s) at F_d = 0 from the controller's first step."""
+
+RAMP = 0.05
+"""Duration (s) of the ramp from 0 to F_d that follows."""
 
 SETTLE = 1.0
 """Time (s) after the loop closed before the error counts (less in a short run: half)."""
@@ -98,7 +109,9 @@ def judge(run: Run, files: Sequence[str], on_stage: bool) -> None:
         moved = np.flatnonzero(np.abs(trace.position - (position[0] if position.size else 0.0))
                                > MOVED)
         closed = float(trace.time[moved[0]] - trace.time[0]) if moved.size else 0.0
-    run.window = (closed + min(SETTLE, 0.5 * (end - closed)), end)
+    reached = np.flatnonzero(trace.setpoint >= trace.setpoint[-1])
+    start = max(closed, float(trace.time[reached[0]] - trace.time[0]) if reached.size else 0.0)
+    run.window = (start + min(SETTLE, 0.5 * (end - start)), end)
     inside = (trace.time - trace.time[0] >= run.window[0])
     if not on_stage and inside.sum() > 1:
         span = trace.time[inside][-1] - trace.time[inside][0]
@@ -141,10 +154,15 @@ def _one(stage: str, scenario: str, mode: str, files: Sequence[str], folder: Pat
          duration: float, host: str | None, port: int | None, emulator_args: Sequence[str],
          say: Callable[[str], None], attempt: int) -> Run:
     run = Run(mode, scenario, folder / name, attempts=attempt)
+    setpoint = params.load_params(params.NODE_CONTROLLER,
+                                  bringup_files(scenario, files))['force_setpoint']
+    profile = [f'profile.times:=[0.0, {HOLD!r}, {HOLD + RAMP!r}]',
+               f'profile.forces:=[0.0, 0.0, {setpoint!r}]']
     result = bringup.run(scenario, mode, duration, extra_files=list(files), bag=str(run.bag),
                          log_dir=str(folder / 'logs' / name), realtime=True, expect_fault=True,
                          stage=stage, host=host, port=port, emulator_args=emulator_args,
-                         run_timeout=duration + 120.0)
+                         run_timeout=duration + 120.0,
+                         overrides={params.NODE_CONTROLLER: profile})
     run.faults = list(result.faults)
     if result.error or result.stopped or not run.bag.exists():
         run.error = f'the run failed: {result.error or result.stopped or "no bag"}'
