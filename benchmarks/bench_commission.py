@@ -11,7 +11,8 @@ PI on the emulated stage under the paper's 20 Hz disturbance (``bringup --stage 
 
 * the wall time of ``commission`` (target <= 300 s);
 * the identification errors against the variant's true values (targets: m, c, k within
-  2 %, k_e within 5 %), from the identification of the bags ``commission`` recorded;
+  2 %, k_e within 5 %), from the identification of the bags ``commission`` recorded (its
+  second pair where the first contact run latched);
 * the default law's 20 Hz RMS error against PI's (target: at most 0.5 times, no fault).
 
 ``--out FILE`` also writes ``commission_table`` into FILE (``doc_blocks``). Exit code 1
@@ -66,7 +67,8 @@ def measure(spec: str, folder: Path) -> dict:
                  'code': done.returncode, 'why': done.stderr.strip().splitlines()[-1:]}
     true = variant.true_values()
     errors = dict.fromkeys(('mass', 'damping', 'stiffness', 'k_e'), math.nan)
-    bags = work / 'excitation' / 'bags'
+    bags = work / 'excitation_limited' / 'bags'  # commission's second pair, where it ran one
+    bags = bags if (bags / 'contact').exists() else work / 'excitation' / 'bags'
     if (bags / 'contact').exists():
         found = identify_stage([load(bags / 'free'), load(bags / 'contact')])
         for name in ('mass', 'damping', 'stiffness'):

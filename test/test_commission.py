@@ -139,7 +139,10 @@ def test_a_contact_excitation_up_to_the_sized_voltage_gives_k(tmp_path):
     assert latched(first, limit)
     top = contact_voltage_max(first, limit, -20.0, 120.0)
     limited = {'voltage_max': top, 'excite.dynamic_offset': 0.5 * (top - 20.0)}
-    again = identify([Path(p) for p in _excitation_bags(tmp_path / 'b', STIFF, **limited)])
+    free, _ = _excitation_bags(tmp_path / 'b', STIFF, **limited)
+    _, contact = _excitation_bags(tmp_path / 'c', STIFF, **limited, **{
+        'excite.step_duration': 0.0, 'excite.chirp_duration': 0.0})  # as commission runs it
+    again = identify([Path(free), Path(contact)])
     assert not latched(again, limit)
     usable(again)
     true = STIFF.true_values()

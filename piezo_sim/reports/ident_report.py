@@ -9,7 +9,7 @@ parameters.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from piezo_force_control import params
@@ -35,26 +35,27 @@ def excitation_duration() -> float:
 
 def record_excitations(folder: Path, say: Callable[[str], None] = print,
                        extra_files: Sequence[str] = (),
-                       runs: Sequence[tuple[str, bool]] = (('free', False), ('contact', True)),
-                       extra: Sequence[str] = ()) -> tuple[list[Path], str]:
+                       extra: Mapping[str, Sequence[str]] | None = None,
+                       ) -> tuple[list[Path], str]:
     """
     Run the free-space and the contact excitation through the nodes; return bags and error.
 
     ``bringup --excite`` and ``bringup --excite --contact`` of the :data:`SHORT` excitation on
     the simulated stage (``extra_files``: params files of another stage than the
     representative one), bags in ``folder/bags/{free,contact}``, logs in ``folder/logs/``.
-    ``runs``: (name, contact) of the runs; ``extra``: more ``excite`` assignments
-    (``name:=value``). The error is empty when every run went; else it names the run that
-    failed and why.
+    ``extra``: more ``excite`` assignments (``name:=value``) of the run ``free`` or
+    ``contact``. The error is empty when both runs went; else it names the run that failed
+    and why.
     """
     duration = excitation_duration()
-    assignments = [f'{name}:={value!r}' for name, value in SHORT.items()] + list(extra)
+    assignments = [f'{name}:={value!r}' for name, value in SHORT.items()]
     bags: list[Path] = []
-    for name, contact in runs:
+    for name, contact in (('free', False), ('contact', True)):
         bag = folder / 'bags' / name
         result = bringup.run('nominal', None, duration, extra_files=extra_files, bag=str(bag),
                              log_dir=str(folder / 'logs' / name), excite=True, contact=contact,
-                             overrides={params.NODE_EXCITE: assignments})
+                             overrides={params.NODE_EXCITE: [*assignments,
+                                                             *(extra or {}).get(name, ())]})
         say(f'      excite {name:8s} {result.wall_time:6.1f} s wall  '
             + ('ok' if result.ok else f'FAILED: {result.error or result.returncodes}'))
         if not result.ok:

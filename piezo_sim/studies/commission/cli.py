@@ -83,13 +83,15 @@ def identify(bags: Sequence[Path]) -> StageIdentification:
     return result
 
 
-def identify_within_limit(bags: list[Path], work: Path, stage_files: Sequence[str],
+def identify_within_limit(bags: Sequence[Path], work: Path, stage_files: Sequence[str],
                           given: bool) -> StageIdentification:
     """
     Step 2 with its check; a contact excitation that latched its retract is run again.
 
-    Again with ``voltage_max`` lowered (:func:`~.model.contact_voltage_max`) so that it stays
-    below ``excite.force_limit``; given bags (``--bags``) that latched stop instead.
+    Both runs again up to a lower ``voltage_max`` (:func:`~.model.contact_voltage_max`), so
+    that the contact run stays below ``excite.force_limit`` and the hysteresis is identified
+    on the range the contact run covers (the blocked-force fit of k needs H there); the
+    contact run then has only the decaying sine. Given bags (``--bags``) that latched stop.
     """
     from piezo_sim.offline.runner import params_files
     values: dict[str, Any] = dict(params.load_params(params.NODE_EXCITE,
@@ -101,18 +103,20 @@ def identify_within_limit(bags: list[Path], work: Path, stage_files: Sequence[st
         top = contact_voltage_max(result, limit, low, float(values['voltage_max']))
         _say(f'      the contact excitation reached excite.force_limit {limit:g} N and '
              f'retracted: again up to {top:.4g} V')
-        # the steps and the chirp around the middle of the smaller range, scaled to fit it
+        # the steps and the chirp centred in the smaller range, scaled to fit it; in contact
+        # only the decaying sine (k, k_e need quasi-static samples; the steps would press
+        # the object beyond the sized top)
         span = float(values['excite.step_amplitude']) + float(values['excite.chirp_amplitude'])
         scale = min(1.0, 0.5 * (top - low) / span) if span > 0 else 1.0
-        extra = [f'voltage_max:={top!r}', f'excite.dynamic_offset:={0.5 * (low + top)!r}',
-                 f'excite.step_amplitude:={scale * values["excite.step_amplitude"]!r}',
-                 f'excite.chirp_amplitude:={scale * values["excite.chirp_amplitude"]!r}']
+        free = [f'voltage_max:={top!r}', f'excite.dynamic_offset:={0.5 * (low + top)!r}',
+                f'excite.step_amplitude:={scale * values["excite.step_amplitude"]!r}',
+                f'excite.chirp_amplitude:={scale * values["excite.chirp_amplitude"]!r}']
+        contact = [*free, 'excite.step_duration:=0.0', 'excite.chirp_duration:=0.0']
         from piezo_sim.reports.ident_report import record_excitations
-        again, error = record_excitations(work / 'excitation_limited', _say, stage_files,
-                                          runs=(('contact', True),), extra=extra)
+        bags, error = record_excitations(work / 'excitation_limited', _say, stage_files,
+                                         {'free': free, 'contact': contact})
         if error:
             raise CommissionError(error)
-        bags = [bags[0], *again]
         result = identify(bags)
     if latched(result, limit):
         raise CommissionError(f'the contact excitation reached excite.force_limit {limit:g} N '
