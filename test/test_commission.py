@@ -125,6 +125,7 @@ STIFF = StageVariant(mass=-0.3, stiffness=0.3, object_stiffness=2.0)
 """A stage whose object the full-range contact excitation presses above 1 N."""
 
 
+@pytest.mark.slow
 def test_a_contact_excitation_that_latched_is_refused_when_given(tmp_path, capsys):
     bags = _excitation_bags(tmp_path, STIFF)
     out = tmp_path / 'stage.yaml'
@@ -133,6 +134,7 @@ def test_a_contact_excitation_that_latched_is_refused_when_given(tmp_path, capsy
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_contact_excitation_up_to_the_sized_voltage_gives_k(tmp_path):
     limit = params.defaults(params.NODE_EXCITE)['excite.force_limit']
     first = identify([Path(p) for p in _excitation_bags(tmp_path / 'a', STIFF)])
@@ -150,6 +152,7 @@ def test_a_contact_excitation_up_to_the_sized_voltage_gives_k(tmp_path):
         assert getattr(again, name) == pytest.approx(true[name], rel=0.02)
 
 
+@pytest.mark.slow
 def test_no_contact_stops_with_the_reason_and_writes_nothing(tmp_path, capsys):
     bags = _excitation_bags(tmp_path, StageVariant(object_position=1.0))  # out of reach
     out = tmp_path / 'out' / 'stage.yaml'

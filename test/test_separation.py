@@ -5,6 +5,7 @@ from piezo_sim.reports import separation
 import pytest
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('scenario', ['contact_loss', 'separation_fast'])
 def test_the_best_mode_of_the_family_beats_pi_and_adrc_after_a_separation(scenario):
     """RMS <= 0.8 x PI's and <= ADRC's (each with or without supervision), overshoot <= PI's."""
@@ -15,6 +16,7 @@ def test_the_best_mode_of_the_family_beats_pi_and_adrc_after_a_separation(scenar
         assert run.trace.meta['faults'] == 0
 
 
+@pytest.mark.slow
 def test_the_family_re_contacts_an_object_that_went_out_of_reach_without_winding_up():
     """
     The object is out of the stroke for 100 ms: no law can touch it, every law pushes.
