@@ -7,6 +7,7 @@ from reading the written bags back with rosbags and the independent ``mcap`` rea
 ``recording.storage`` and ``recording.executor`` use: each fails if such an API changes.
 """
 
+import math
 import random
 import sqlite3
 import time
@@ -193,6 +194,50 @@ def test_flush_mcap_makes_messages_readable_before_close(tmp_path):
         [cdr.float64(float(k)) for k in range(3)]
     bag.flush()  # an empty chunk is not closed again
     bag.close()
+
+
+def _wrench_bag(path, compression, steps=4000):
+    """Write ``steps`` force samples of a slow oscillation (a run's worth), flushed twice."""
+    bag = BagStorage(path, 'mcap', compression)
+    bag.open()
+    connection = bag.add_connection('/force', topics.FORCE.type, [qos.for_topic(topics.FORCE)])
+    sent = []
+    for k in range(steps):
+        data = cdr.wrench(k * 100_000, b'piezo_tip', 2, 0.05 + 1e-3 * math.sin(k * 1e-3))
+        bag.write(connection, k * 100_000, data)
+        sent.append(data)
+        if k == steps // 2:
+            bag.flush()
+    bag.close()
+    (mcap_file,) = path.glob('*.mcap')
+    return sent, mcap_file
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'none'])
+def test_compressed_chunks_hold_every_message_for_every_reader(tmp_path, compression):
+    """The mcap package's reader (not rosbags, not ours) and rosbags read every message."""
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    sent, mcap_file = _wrench_bag(tmp_path / 'bag', compression)
+    with open(mcap_file, 'rb') as stream:
+        reader = make_reader(stream)
+        chunks = {index.compression for index in reader.get_summary().chunk_indexes}
+        assert chunks == {'' if compression == 'none' else 'zstd'}
+        assert [message.data for _, _, message in reader.iter_messages()] == sent
+    with AnyReader([tmp_path / 'bag']) as reader:
+        assert [raw for _, _, raw in reader.messages()] == sent
+
+
+def test_zstd_chunks_make_a_smaller_bag(tmp_path):
+    _, compressed = _wrench_bag(tmp_path / 'zstd', 'zstd')
+    _, plain = _wrench_bag(tmp_path / 'none', 'none')
+    assert compressed.stat().st_size < 0.5 * plain.stat().st_size
+
+
+def test_a_sqlite3_bag_is_not_compressed_and_a_bad_compression_is_refused(tmp_path):
+    assert BagStorage(tmp_path / 'bag', 'sqlite3', 'zstd').compression == 'none'
+    with pytest.raises(ValueError, match='compression'):
+        BagStorage(tmp_path / 'other', 'mcap', 'lz5')
 
 
 def test_flush_sqlite3_commits(tmp_path):

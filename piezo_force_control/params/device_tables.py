@@ -117,6 +117,9 @@ def recorder_specs() -> tuple[ParamSpec, ...]:
         _p('bag_path', '', '', 'Output bag folder (required; must not exist yet)', read_only=True),
         _p('storage', 'mcap', '', 'rosbag2 storage plugin', choices=('mcap', 'sqlite3'),
            read_only=True),
+        _p('compression', 'zstd', '', 'MCAP chunk compression (zstd, as rosbag2\'s zstd_fast '
+           'preset; none: uncompressed); sqlite3 bags are not compressed',
+           choices=('zstd', 'none'), read_only=True),
         _p('topics', [t.name for t in topics.recorded()], '', 'Topics to record: names of '
            "piezo_force_control.messages.topics (relative ones resolved in the node's "
            "namespace) or 'name:package/msg/Type'", read_only=True),

@@ -15,13 +15,16 @@ import os
 from pathlib import Path
 from typing import Any
 
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import get_typestore, Stores
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 """Storage plugins by the name of parameter ``storage``."""
+
+COMPRESSIONS = ('zstd', 'none')
+"""Values of parameter ``compression``: MCAP chunks compressed with zstd, or stored as they are."""
 
 
 class BagStorage:
@@ -34,6 +37,11 @@ class BagStorage:
         The bag folder (must not exist; created by :meth:`open`).
     storage : str
         A key of :data:`STORAGES`.
+    compression : str
+        One of :data:`COMPRESSIONS`: ``zstd`` compresses each MCAP chunk (the MCAP file's own
+        chunk compression, as rosbag2's ``zstd_fast`` storage preset does; the bag's metadata
+        then names no rosbag2 compression, and every MCAP reader decompresses the chunks).
+        sqlite3 bags are never compressed.
 
     Notes
     -----
@@ -43,13 +51,20 @@ class BagStorage:
 
     """
 
-    def __init__(self, path: str | os.PathLike, storage: str = 'mcap') -> None:
+    def __init__(self, path: str | os.PathLike, storage: str = 'mcap',
+                 compression: str = 'zstd') -> None:
         if storage not in STORAGES:
             raise ValueError(f'storage = {storage!r} must be one of {", ".join(STORAGES)}')
+        if compression not in COMPRESSIONS:
+            raise ValueError(f'compression = {compression!r} must be one of '
+                             f'{", ".join(COMPRESSIONS)}')
         self.path = Path(path)
         self.storage = storage
+        self.compression = compression if storage == 'mcap' else 'none'
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        if self.compression == 'zstd':
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._custom: dict[str, str] = {}
 
     def knows(self, msgtype: str) -> bool:
