@@ -24,6 +24,7 @@ from piezo_force_control.evaluation.task_metrics import task_metrics, TaskMetric
 from piezo_force_control.evaluation.trace import Trace
 from piezo_sim.offline.runner import (run_scenario, SEPARATION_SCENARIOS,  # noqa: F401
                                       TASK_DURATION)
+from piezo_sim.reports.task_report import figure_grid
 
 FAMILY = ('proposed', 'proposed_discrete', 'proposed_2dof')
 """The proposed family: each runs the scenario file as it is."""
@@ -113,15 +114,8 @@ def table(results: Sequence[tuple[Verdict, dict[str, Run]]]) -> str:
 
 def plot(results: Sequence[tuple[Verdict, dict[str, Run]]], path: Path) -> None:
     """Draw the contact force of the family's best mode, PI and ADRC in every scenario."""
-    import matplotlib
-    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    columns = 2
-    rows = -(-len(results) // columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(12, 2.6 * rows), sharex=True,
-                             squeeze=False)
-    for axis in axes.flat[len(results):]:
-        axis.set_visible(False)
+    fig, axes = figure_grid(len(results), 2, 2.6)
     for axis, (found, runs) in zip(axes.flat, results):
         first = runs[found.best].trace
         axis.plot(first.time, first.setpoint * 1e3, 'k--', lw=1, label='F_d')

@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 import math
 from pathlib import Path
+from typing import Any
 
 from piezo_force_control.evaluation.bag import read_trace
 from piezo_force_control.evaluation.task_metrics import task_metrics, TaskMetrics
@@ -30,16 +31,22 @@ def _row(scenario: str, controller: str, m: TaskMetrics) -> str:
             f'{m.overshoot_N * 1e3:.4g} | {m.peak_force_N * 1e3:.4g} |')
 
 
-def _plot(traces: dict[tuple[str, str], Trace], scenarios: Sequence[str], path: Path) -> None:
+def figure_grid(count: int, columns: int, row_height: float) -> tuple[Any, Any]:
+    """Return (figure, axes array) of ``count`` panels, ``columns`` wide; extra ones hidden."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    columns = 3
-    rows = -(-len(scenarios) // columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(12, 2.4 * rows), sharex=True,
+    rows = -(-count // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(12, row_height * rows), sharex=True,
                              squeeze=False)
-    for axis in axes.flat[len(scenarios):]:
+    for axis in axes.flat[count:]:
         axis.set_visible(False)
+    return fig, axes
+
+
+def _plot(traces: dict[tuple[str, str], Trace], scenarios: Sequence[str], path: Path) -> None:
+    import matplotlib.pyplot as plt
+    fig, axes = figure_grid(len(scenarios), 3, 2.4)
     for axis, scenario in zip(axes.flat, scenarios):
         first = traces[scenario, TASK_CONTROLLERS[0]]
         axis.plot(first.time, first.setpoint * 1e3, 'k--', lw=1, label='F_d')
