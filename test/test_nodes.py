@@ -17,18 +17,22 @@ SIGNALS = ('force', 'contact_force', 'position', 'velocity', 'disturbance',
            'disturbance_estimate', 'effort', 'voltage')
 
 
-def _recorded(tmp_path, name, scenario, mode, duration):
+def _recorded(tmp_path, name, scenario, mode, duration, compose=False):
     """Run the nodes with bag_recorder (the plant waits for it: nothing is lost)."""
     bag = tmp_path / name
     result = bringup.run(scenario, mode, duration, IDEAL, bag=str(bag),
-                         log_dir=str(tmp_path / 'logs'), startup_timeout=60, run_timeout=180)
+                         log_dir=str(tmp_path / 'logs'), startup_timeout=60, run_timeout=180,
+                         compose=compose)
     assert result.ok, result
     return read_trace(bag)
 
 
-def test_lockstep_trace_equals_the_offline_runner(tmp_path):
+@pytest.mark.parametrize('compose', [False, True], ids=['separate', 'composed'])
+def test_lockstep_trace_equals_the_offline_runner(tmp_path, compose):
+    # composed: the observer and the controller in one process, their messages in process.
     duration = 0.15  # 1500 steps: through contact and the first transient
-    ros = _recorded(tmp_path, 'deviation_20_proposed', 'deviation_20', 'proposed', duration)
+    ros = _recorded(tmp_path, 'deviation_20_proposed', 'deviation_20', 'proposed', duration,
+                    compose)
     offline = run_scenario('deviation_20', 'proposed', duration, IDEAL)
     assert len(ros) == len(offline) == 1500
     # Bag time is the stamp (integer ns), offline time the plant's float sample time.

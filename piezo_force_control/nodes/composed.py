@@ -8,8 +8,12 @@ Each ``--node NAME`` is followed by that node's own ROS arguments (params files,
 nodes keep their names, parameters, services and topics (everything is still published, so a
 bag records the same), but share one process, one executor (:func:`.spin.make_executor`)
 and one real-time setup (:func:`.realtime_setup.start_realtime`: the highest
-``realtime_priority`` of the nodes). Messages between them still go through the middleware
-(rclpy has no intra-process transport). Exit codes as :func:`.spin.spin_node`.
+``realtime_priority`` of the nodes). Their per-step messages go in process
+(:mod:`.intra_process`): the samples are taken once for both nodes, and the command and the
+estimate terms reach the other node by a direct call (and the middleware for every other
+reader). The node named first reads a sample first: ``bringup --compose`` names the
+controller first, so that the command leaves before the observer's work. Exit codes as
+:func:`.spin.spin_node`.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ def split_arguments(argv: list[str]) -> list[tuple[str, list[str]]]:
 
 def main(args: list[str] | None = None) -> int:
     """Run the nodes named on the command line together; return an exit code."""
+    from piezo_force_control.nodes.intra_process import IntraProcess
     from piezo_force_control.nodes.spin import spin_node
     argv = sys.argv[1:] if args is None else args
     classes = _node_classes()
@@ -59,10 +64,11 @@ def main(args: list[str] | None = None) -> int:
         return 2
     # No global ROS arguments: each node parses its own, so one node's -p never reaches the
     # other.
-    factories = [functools.partial(classes[name], cli_args=ros_args,
+    bus = IntraProcess()  # the nodes take their samples once and talk to each other directly
+    factories = [functools.partial(classes[name], intra_process=bus, cli_args=ros_args,
                                    use_global_arguments=False)
                  for name, ros_args in groups]
-    return spin_node(factories, args=[])
+    return spin_node(factories, args=[], built=bus.connect)
 
 
 if __name__ == '__main__':

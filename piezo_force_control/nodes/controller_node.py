@@ -26,6 +26,7 @@ from piezo_force_control.loop.control_loop import Answer, ControlLoop
 from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_PERIOD,
                                                    diagnostics_publisher)
+from piezo_force_control.nodes.intra_process import IntraProcess, raw_publisher, raw_subscription
 from piezo_force_control.nodes.parameters import ParameterBinding
 from piezo_force_control.nodes.qos import qos, subscribe_samples, subscribe_setpoint
 from piezo_force_control.nodes.realtime_setup import realtime_options
@@ -42,8 +43,10 @@ from trajectory_msgs.msg import JointTrajectory
 class ForceControllerNode(Node):
     """Thin adapter: stamped messages to :class:`ControlLoop` and its answers back."""
 
-    def __init__(self, **options: Any) -> None:
-        super().__init__(params.NODE_CONTROLLER, **options)  # options: rclpy Node's keywords
+    def __init__(self, intra_process: IntraProcess | None = None, **options: Any) -> None:
+        # intra_process: the nodes of the process share their samples and their messages to
+        # each other (composed); options: rclpy Node's keywords.
+        super().__init__(params.NODE_CONTROLLER, **options)
         self.parameters = ParameterBinding(self, params.NODE_CONTROLLER, self._on_parameters)
         values = self.parameters.values
         self.realtime_options = realtime_options(self, values, not values['lockstep'])
@@ -53,17 +56,17 @@ class ForceControllerNode(Node):
         # whether inputs keep arriving, not their stamps' age (sim time stops in lockstep).
         self._now = time.monotonic
         self._reported: tuple[Level, str] | None = None
-        self._command = self.create_publisher(Vector3Stamped, topics.COMMAND.name,
-                                              qos(topics.COMMAND))
+        self._command = raw_publisher(self, intra_process, Vector3Stamped, topics.COMMAND.name,
+                                      qos(topics.COMMAND))
         self._voltage = self.create_publisher(Float64, topics.VOLTAGE_COMMAND.name,
                                               qos(topics.VOLTAGE_COMMAND))
         self._plan = self.create_publisher(JointTrajectory, topics.COMMAND_PLAN.name,
                                            qos(topics.COMMAND_PLAN))
         self._period_ns = int(round(self.loop.period * 1e9))
         self._diagnostics = diagnostics_publisher(self)
-        subscribe_samples(self, self._on_force, self._on_state)
-        self.create_subscription(Vector3Stamped, topics.ESTIMATE_TERMS.name, self._on_terms,
-                                 qos(topics.ESTIMATE_TERMS), raw=True)
+        subscribe_samples(self, self._on_force, self._on_state, intra_process)
+        raw_subscription(self, intra_process, Vector3Stamped, topics.ESTIMATE_TERMS.name,
+                         self._on_terms, qos(topics.ESTIMATE_TERMS))
         subscribe_setpoint(self, self._on_setpoint)
         self.create_subscription(TimeMsg, topics.END_OF_RUN.name, self._on_end_of_run,
                                  qos(topics.END_OF_RUN))

@@ -21,6 +21,7 @@ from piezo_force_control.loop.observer_loop import Health, ObserverLoop
 from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_PERIOD,
                                                    diagnostics_publisher)
+from piezo_force_control.nodes.intra_process import IntraProcess, raw_publisher, raw_subscription
 from piezo_force_control.nodes.parameters import ParameterBinding
 from piezo_force_control.nodes.qos import qos, subscribe_samples
 from piezo_force_control.nodes.realtime_setup import realtime_options
@@ -33,8 +34,10 @@ from rclpy.node import Node
 class DisturbanceObserverNode(Node):
     """Thin adapter: stamped messages to :class:`ObserverLoop` and its terms back."""
 
-    def __init__(self, **options: Any) -> None:
-        super().__init__(params.NODE_OBSERVER, **options)  # options: rclpy Node's keywords
+    def __init__(self, intra_process: IntraProcess | None = None, **options: Any) -> None:
+        # intra_process: the nodes of the process share their samples and their messages to
+        # each other (composed); options: rclpy Node's keywords.
+        super().__init__(params.NODE_OBSERVER, **options)
         self.parameters = ParameterBinding(self, params.NODE_OBSERVER,
                                            lambda values, changed: self.loop.apply_params(values))
         values = self.parameters.values
@@ -42,12 +45,12 @@ class DisturbanceObserverNode(Node):
         self.loop = ObserverLoop(values)
         self.axis = cdr.AXES[values['axis']]
         self._reported: Level | None = None
-        self._terms = self.create_publisher(Vector3Stamped, topics.ESTIMATE_TERMS.name,
-                                            qos(topics.ESTIMATE_TERMS))
+        self._terms = raw_publisher(self, intra_process, Vector3Stamped,
+                                    topics.ESTIMATE_TERMS.name, qos(topics.ESTIMATE_TERMS))
         self._diagnostics = diagnostics_publisher(self)
-        subscribe_samples(self, self._on_force, self._on_state)
-        self.create_subscription(Vector3Stamped, topics.COMMAND.name, self._on_command,
-                                 qos(topics.COMMAND), raw=True)
+        subscribe_samples(self, self._on_force, self._on_state, intra_process)
+        raw_subscription(self, intra_process, Vector3Stamped, topics.COMMAND.name,
+                         self._on_command, qos(topics.COMMAND))
         self.create_timer(DIAGNOSTICS_PERIOD, lambda: self._report(periodic=True),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 

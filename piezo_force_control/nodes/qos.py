@@ -6,6 +6,7 @@ from collections.abc import Callable
 
 from geometry_msgs.msg import WrenchStamped
 from piezo_force_control.messages import topics
+from piezo_force_control.nodes.intra_process import IntraProcess, raw_subscription
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -27,17 +28,18 @@ def qos(topic: topics.Topic) -> QoSProfile:
 
 
 def subscribe_samples(node: Node, on_force: Callable[[bytes], None],
-                      on_state: Callable[[bytes], None]) -> None:
+                      on_state: Callable[[bytes], None], bus: IntraProcess | None = None
+                      ) -> None:
     """
     Subscribe ``node`` to the stage's per-step samples, ``force`` and ``joint_states``.
 
     Both arrive as serialized CDR (``raw``): the callbacks parse them with
-    :mod:`piezo_force_control.messages.cdr`.
+    :mod:`piezo_force_control.messages.cdr`. ``bus``: the process's in-process delivery
+    (:mod:`.intra_process`), which takes each sample once for all its nodes.
     """
-    node.create_subscription(WrenchStamped, topics.FORCE.name, on_force, qos(topics.FORCE),
-                             raw=True)
-    node.create_subscription(JointState, topics.JOINT_STATES.name, on_state,
-                             qos(topics.JOINT_STATES), raw=True)
+    raw_subscription(node, bus, WrenchStamped, topics.FORCE.name, on_force, qos(topics.FORCE))
+    raw_subscription(node, bus, JointState, topics.JOINT_STATES.name, on_state,
+                     qos(topics.JOINT_STATES))
 
 
 def subscribe_setpoint(node: Node, callback: Callable[[float], None]) -> None:

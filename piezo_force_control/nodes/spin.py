@@ -87,7 +87,8 @@ def ignore_stop_signals() -> None:
 
 
 def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
-              args: list[str] | None = None) -> int:
+              args: list[str] | None = None,
+              built: Callable[[Executor], None] | None = None) -> int:
     """
     Create, spin and destroy a node (or several in one executor); return an exit code.
 
@@ -103,7 +104,8 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
     A node may end the process itself: it sets ``exit_code`` and calls :func:`stop_spin`.
     Once the nodes are built, their ``realtime_options`` are applied (:func:`start_realtime`).
     ``factory`` may be a list of factories: the nodes share the process and its one executor
-    (``composed``).
+    (``composed``); ``built(executor)`` runs once they all are, before the spin (``composed``
+    connects their in-process delivery there).
     """
     factories = [factory] if callable(factory) else list(factory)
     _STOP.requested = False
@@ -118,6 +120,8 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
         for make in factories:
             nodes.append(make())
         executor = make_executor()
+        if built is not None:
+            built(executor)
         for node in nodes:
             executor.add_node(node)
         start_realtime(nodes)

@@ -64,7 +64,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         overrides: dict[str, Sequence[str]] | None = None, realtime: bool = False,
         expect_fault: bool = False, excite: bool = False, contact: bool = False,
         stage: str = 'sim', host: str | None = None, port: int | None = None,
-        emulator_args: Sequence[str] = (), compose: bool = False) -> Result:
+        emulator_args: Sequence[str] = (), compose: bool = False,
+        domain_id: int | None = None) -> Result:
     """
     Run the system once; see the module docstring.
 
@@ -103,22 +104,30 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         arguments.
     compose : bool
         Run ``disturbance_observer`` in ``force_controller``'s process
-        (:data:`piezo_sim.bringup.processes.COMPOSED_MODULE`: two nodes, one executor; its
-        output goes to the controller's log); simulator only.
+        (:data:`piezo_sim.bringup.processes.COMPOSED_MODULE`: two nodes, one executor, their
+        per-step messages in process; its output goes to the controller's log); simulator
+        only, ignored with ``excite``.
+    domain_id : int, optional
+        ROS domain of the run's nodes (default: the environment's ``ROS_DOMAIN_ID``), so that
+        runs in parallel do not see each other; simulator only.
 
     """
     if stage != 'sim':
-        if compose:
-            raise ValueError(f'compose runs on the simulator only, not on stage {stage!r}')
+        if compose or domain_id is not None:
+            raise ValueError(f'compose and domain_id are for the simulator, not stage {stage!r}')
         if excite:
             raise ValueError(f'excite runs on the simulator only, not on stage {stage!r}')
         return run_stage(stage, scenario, mode, duration, extra_files, bag, log_dir,
                          startup_timeout, run_timeout, progress, overrides, expect_fault,
                          host, port, emulator_args)
+    typed = typed_overrides(overrides or {})
+    compose = compose and not excite  # an excitation runs no observer and no controller
+    if compose:  # the composed process takes each sample once for both nodes (intra_process)
+        typed.setdefault(params.NODE_PLANT, {}).setdefault('startup_subscribers',
+                                                           1 + (bag is not None))
     processes = launch_plan.plan(scenario, mode, duration, realtime=realtime, bag=bag,
                                  extra_files=extra_files, startup_timeout=startup_timeout,
-                                 excite=excite, contact=contact,
-                                 overrides=typed_overrides(overrides or {}))
+                                 excite=excite, contact=contact, overrides=typed)
     files = list(processes[0].files)
     controller = next((p.parameters for p in processes if p.name == params.NODE_CONTROLLER),
                       {})
@@ -128,11 +137,12 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     record = RunRecord()
     logs = []
     start = time.monotonic()
+    env = None if domain_id is None else dict(os.environ, ROS_DOMAIN_ID=str(int(domain_id)))
     try:
         commands = {p.name: process_command(p) for p in processes}
-        if compose and params.NODE_OBSERVER in commands:
+        if compose:  # the controller first: it reads each sample first (composed)
             commands[params.NODE_CONTROLLER] = composed_command(
-                {n: commands[n] for n in (params.NODE_OBSERVER, params.NODE_CONTROLLER)})
+                {n: commands[n] for n in (params.NODE_CONTROLLER, params.NODE_OBSERVER)})
             del commands[params.NODE_OBSERVER]
         for node, command in commands.items():
             out = None
@@ -140,8 +150,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
                 Path(log_dir).mkdir(parents=True, exist_ok=True)
                 out = open(Path(log_dir) / f'{node}.log', 'w', encoding='utf-8')
                 logs.append(out)
-            procs[node] = start_node(command, out)
-        monitor = RunMonitor()  # after the forks (RunMonitor)
+            procs[node] = start_node(command, out, env)
+        monitor = RunMonitor(domain_id)  # after the forks (RunMonitor)
         record = monitor.record
         plant = procs[params.NODE_PLANT]
         while plant.poll() is None:

@@ -44,16 +44,18 @@ class RunMonitor:
     """
     The ``bringup`` node, spinning in a thread until :meth:`close`; its findings in ``record``.
 
+    ``domain_id``: the ROS domain of the run's nodes (None: ``ROS_DOMAIN_ID``'s).
+
     :meth:`close` first takes what has arrived (the plant's last report, sent before it
     exited), then destroys the node and shuts its context down.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, domain_id: int | None = None) -> None:
         self.record = RunRecord()
         self._received = 0
         self._closing = False
         self.context = Context()
-        rclpy.init(args=[], context=self.context,
+        rclpy.init(args=[], context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         try:
             self.node = Node(NODE_NAME, context=self.context, start_parameter_services=False)

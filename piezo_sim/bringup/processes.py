@@ -18,6 +18,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from typing import Any
 
@@ -144,12 +145,18 @@ def _raise_stop(signum: int, frame: object) -> None:
 
 
 class _handlers:
-    """While inside: SIGINT and SIGTERM go to ``handler``; the previous handlers after."""
+    """
+    While inside: SIGINT and SIGTERM go to ``handler``; the previous handlers after.
+
+    In the main thread only (Python's signal handlers are the main thread's): a run started
+    from another thread (``demo``'s parallel runs) leaves them to the main thread.
+    """
 
     handler: Any = None
 
     def __enter__(self) -> None:
-        self._old = {sig: signal.signal(sig, self.handler) for sig in STOP_SIGNALS}
+        self._old = ({sig: signal.signal(sig, self.handler) for sig in STOP_SIGNALS}
+                     if threading.current_thread() is threading.main_thread() else {})
 
     def __exit__(self, *exc: object) -> None:
         for sig, handler in self._old.items():
