@@ -356,6 +356,14 @@ class PlantNode(Node):
             self._clock_pub.publish(ClockMsg(clock=_stamp(stamp)))
         pubs = self._pubs
         frame, axis = self._frame, self._axis
+        velocity = sample.measured_velocity  # NaN where the stage measures none: not sent
+        pubs[topics.JOINT_STATES.name].publish(cdr.joint_state(
+            stamp, frame, self._joint, sample.measured_position,
+            velocity if math.isfinite(velocity) else None, effort))
+        pubs[topics.FORCE.name].publish(cdr.wrench(stamp, frame, axis, sample.force))
+        self._sent_at = time.monotonic()
+        # Ground truth after the sample: the controller computes while it goes out (the
+        # recorder stamps it by its header, so the order within the step does not matter).
         for topic, value in ((sim_topics.SIM_DISTURBANCE, sample.disturbance),
                              (sim_topics.SIM_CONTACT_FORCE, sample.contact_force)):
             publisher = pubs[topic.name]
@@ -365,12 +373,6 @@ class PlantNode(Node):
         if truth.get_subscription_count():
             truth.publish(cdr.joint_state(stamp, frame, self._joint, sample.position,
                                           sample.velocity))
-        velocity = sample.measured_velocity  # NaN where the stage measures none: not sent
-        pubs[topics.JOINT_STATES.name].publish(cdr.joint_state(
-            stamp, frame, self._joint, sample.measured_position,
-            velocity if math.isfinite(velocity) else None, effort))
-        pubs[topics.FORCE.name].publish(cdr.wrench(stamp, frame, axis, sample.force))
-        self._sent_at = time.monotonic()
 
 
 def main(args: list[str] | None = None) -> int:
