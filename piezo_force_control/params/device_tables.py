@@ -131,9 +131,10 @@ def recorder_specs() -> tuple[ParamSpec, ...]:
            'time)', low=0.001, high=10.0, read_only=True),
         _p('flush_period', 0.5, 's', 'Wall time between two flushes to disk, what a SIGKILL '
            'loses at most (0: flush only at close)', low=0.0, high=3600.0, read_only=True),
-        _p('batch_delay', 0.0, 's', 'Wait after a wake-up before taking the queued messages, '
-           'so that one wake-up takes a whole step (0: take at once)', low=0.0, high=0.1,
-           read_only=True),
+        _p('batch_delay', 0.002, 's', 'Wait after a wake-up before taking the queued '
+           'messages, so that one wake-up takes every message of a step or several (0: take '
+           'at once, one wake-up per message); keep it well below the time of the plant\'s '
+           'recorder_window steps', low=0.0, high=0.1, read_only=True),
         _p('stamp', 'step', '', 'Bag timestamps: step (sim time of the lockstep step of the '
            'message, from the force header stamps) or receipt (node clock when taken)',
            choices=('step', 'receipt'), read_only=True),
