@@ -1,5 +1,8 @@
 """The three nodes as separate processes over real DDS on loopback (lockstep)."""
 
+import concurrent.futures
+import os
+
 import numpy as np
 from piezo_force_control import params
 from piezo_force_control.evaluation.bag import read_trace
@@ -17,12 +20,12 @@ SIGNALS = ('force', 'contact_force', 'position', 'velocity', 'disturbance',
            'disturbance_estimate', 'effort', 'voltage')
 
 
-def _recorded(tmp_path, name, scenario, mode, duration, compose=False):
+def _recorded(tmp_path, name, scenario, mode, duration, compose=False, domain_id=None):
     """Run the nodes with bag_recorder (the plant waits for it: nothing is lost)."""
     bag = tmp_path / name
     result = bringup.run(scenario, mode, duration, IDEAL, bag=str(bag),
-                         log_dir=str(tmp_path / 'logs'), startup_timeout=60, run_timeout=180,
-                         compose=compose)
+                         log_dir=str(tmp_path / 'logs' / name), startup_timeout=60,
+                         run_timeout=180, compose=compose, domain_id=domain_id)
     assert result.ok, result
     return read_trace(bag)
 
@@ -60,10 +63,18 @@ def test_task_scenarios_play_identically_through_the_nodes(tmp_path, scenario, m
     assert offline.contact_force.max() > 0.04  # it pressed
 
 
-def test_two_lockstep_runs_are_identical(tmp_path):
-    first = _recorded(tmp_path, 'a_disturbance_20hz_pi', 'disturbance_20hz', 'pi', 0.05)
-    second = _recorded(tmp_path, 'b_disturbance_20hz_pi', 'disturbance_20hz', 'pi', 0.05)
+def test_two_lockstep_runs_are_identical_also_side_by_side(tmp_path):
+    # At the same time, from two threads, each in its own ROS domain (as demo runs them). A
+    # run that saw the other's messages (the same stamps and values) would record each step
+    # twice, which read_trace notes as samples_dropped.
+    base = int(os.environ.get('ROS_DOMAIN_ID') or 0)
+    domains = (base, 1 + base % 101)
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        first, second = pool.map(
+            lambda job: _recorded(tmp_path, f'{job[0]}_disturbance_20hz_pi', 'disturbance_20hz',
+                                  'pi', 0.05, domain_id=job[1]), zip('ab', domains))
     assert len(first) == len(second) == 500
+    assert 'samples_dropped' not in first.meta and 'samples_dropped' not in second.meta
     for name in SIGNALS:
         assert np.array_equal(getattr(first, name), getattr(second, name)), name
 

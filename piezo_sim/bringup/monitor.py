@@ -58,7 +58,9 @@ class RunMonitor:
         rclpy.init(args=[], context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         try:
-            self.node = Node(NODE_NAME, context=self.context, start_parameter_services=False)
+            # No /rosout: runs in parallel threads would register one name twice (rcl warns).
+            self.node = Node(NODE_NAME, context=self.context, start_parameter_services=False,
+                             enable_rosout=False)
             self.node.create_subscription(
                 DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
                 QoSProfile(history=DIAGNOSTICS_QOS.history, depth=QUEUE,
