@@ -5,8 +5,8 @@ The main job: every paper scenario with every controller through the ROS nodes, 
 
 1. the offline table (:mod:`piezo_sim.offline.paper_scenarios`), the reference;
 2. each scenario with each controller through ``plant_sim``, ``disturbance_observer`` and
-   ``force_controller`` as separate processes in lockstep, recorded by ``bag_recorder``
-   (one bag per run, under ``<out>/bags/``);
+   ``force_controller`` in lockstep, the last two composed in one process (:data:`COMPOSE`),
+   recorded by ``bag_recorder`` (one bag per run, under ``<out>/bags/``);
 3. ``evaluate`` on those bags (metrics and the paper-style figures);
 4. the control-rate sweep (:mod:`piezo_sim.studies.rate_sweep`, offline);
 5. the sensor sensitivity study (:mod:`piezo_sim.studies.sensitivity`, offline; reduced grid unless
@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 import datetime
+import functools
 import json
 import math
 import os
@@ -32,6 +33,7 @@ from pathlib import Path
 import platform
 import shutil
 import sys
+import threading
 import time
 from typing import Any
 
@@ -43,7 +45,9 @@ from piezo_force_control.evaluation.cli import evaluate
 from piezo_force_control.laws.chain import MODES
 from piezo_force_control.resources import config_path
 from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup.lanes import run_in_lanes
 from piezo_sim.bringup.launch_plan import resolved_mode
+from piezo_sim.bringup.run_result import Result
 from piezo_sim.offline.paper_scenarios import PAPER_MODES, run_all
 from piezo_sim.offline.runner import ideal_sensors, SCENARIOS
 from piezo_sim.studies import rate_sweep, sensitivity
@@ -51,6 +55,13 @@ from piezo_sim.studies.robustness import report as robustness_report
 
 CONTROLLERS = (*PAPER_MODES, 'adrc')
 """Controllers the main job runs through the nodes by default: the paper's three and ADRC."""
+COMPOSE = True
+"""The main job's lockstep runs compose the observer and the controller in one process
+(``bringup --compose``: two nodes whose messages to each other go in process; everything is
+still published, so the bags are the same), the layout ``benchmarks/bench_throughput.py``
+measures faster."""
+LANES = 2
+"""Lockstep runs of the main job at a time (one per core of the 2-core target machine)."""
 
 COMPARED = ('rms_force_error_N', 'max_force_error_N', 'mean_force_error_N', 'settling_time_s',
             'overshoot_pct', 'rms_disturbance_error_N', 'peak_voltage_V')
@@ -83,17 +94,65 @@ def agreement(ros: Sequence[dict[str, Any]], offline: Sequence[dict[str, Any]]) 
     return worst
 
 
+def _node_runs(out: Path, scenarios: Sequence[str], controllers: Sequence[str],
+               duration: float, sensors: Sequence[str], lanes: int = LANES
+               ) -> tuple[list[dict[str, Any]], list[str], list[str]]:
+    """
+    Run each scenario with each controller through the nodes, ``lanes`` at a time.
+
+    Each lane has its own ROS domain (:mod:`piezo_sim.bringup.lanes`); a lockstep run gives
+    the same bag in any lane. Return the runs' records, the bags of the runs that went and
+    the names of those that failed, in the order of the scenarios and controllers.
+    """
+    pairs = [(scenario, controller) for scenario in scenarios for controller in controllers]
+    done = [0]
+    lock = threading.Lock()
+
+    def job(scenario: str, controller: str, domain: int | None) -> Result:
+        name = f'{scenario}_{controller}'
+        result = bringup.run(scenario, controller, duration, sensors,
+                             bag=str(out / 'bags' / name), log_dir=str(out / 'logs' / name),
+                             compose=COMPOSE, domain_id=domain)
+        status = 'ok' if result.ok else f'FAILED: {result.error or result.returncodes}'
+        with lock:
+            done[0] += 1
+            _say(f'      {done[0]:2d}/{len(pairs)} {scenario:17s} {controller:9s} '
+                 f'{result.wall_time:6.1f} s wall  {status}')
+        return result
+
+    results = run_in_lanes([functools.partial(job, *pair) for pair in pairs], lanes)
+    runs, bags, failed = [], [], []
+    for (scenario, controller), result in zip(pairs, results):
+        name = f'{scenario}_{controller}'
+        runs.append({'name': name, 'scenario': scenario, 'controller': controller,
+                     'wall_s': result.wall_time,
+                     'steps_per_s': duration * 1e4 / result.wall_time})
+        if result.ok:
+            bags.append(str(out / 'bags' / name))
+        else:
+            failed.append(name)
+    return runs, bags, failed
+
+
+def _layout(compose: bool) -> str:
+    """Return how the nodes of a lockstep run are laid out in processes, for the report."""
+    return ('the observer and the controller composed in one process, `bringup --compose`'
+            if compose else 'each its own process')
+
+
 def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[Path],
                  sweep: list[dict] | None, runs: list[dict], duration: float,
                  worst: float, study: list[dict] | None = None,
-                 robustness: Sequence[str] = (), extra: Sequence[str] = ()) -> Path:
+                 robustness: Sequence[str] = (), extra: Sequence[str] = (),
+                 lanes: int = LANES) -> Path:
     """Write ``<out>/index.md`` and return its path."""
     lines = [
         '# piezo_force_control: paper scenarios through the ROS nodes', '',
         f'Made by `demo` on {datetime.datetime.now().isoformat(timespec="seconds")} '
         f'({platform.node()}, Python {platform.python_version()}).', '',
-        'Each run: `plant_sim`, `disturbance_observer` and `force_controller` as separate '
-        f'processes in lockstep over DDS for {duration:g} s of sim time at 10 kHz with the '
+        'Each run: `plant_sim`, `disturbance_observer` and `force_controller` as nodes in '
+        f'lockstep over DDS ({_layout(COMPOSE)}; {lanes} run(s) at a time, each in its own ROS '
+        f'domain) for {duration:g} s of sim time at 10 kHz with the '
         'paper\'s ideal sensors (`config/sensors/ideal.yaml`), recorded '
         'by `bag_recorder` (MCAP, one bag per run in `bags/`), then read back by `evaluate`.',
         '', '## Table (from the bags)', '', table.markdown(ros), '', table.caption(duration),
@@ -277,6 +336,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--controller', action='append', choices=MODES,
                         help='only this controller (repeatable; default the paper\'s three '
                         'and ADRC)')
+    parser.add_argument('--lanes', type=int, default=LANES, choices=range(1, 9),
+                        metavar='N', help=f'lockstep runs at a time, each in its own ROS domain '
+                        f'(default {LANES})')
     parser.add_argument('--no-sweep', action='store_true', help='skip the control-rate sweep '
                         'and the sensitivity study')
     parser.add_argument('--full-sensitivity', action='store_true', help='the whole '
@@ -307,24 +369,8 @@ def main(argv: list[str] | None = None) -> int:
     (out / 'offline.json').write_text(json.dumps(offline, indent=2) + '\n', encoding='utf-8')
 
     _say(f'[2/8] ROS nodes in lockstep with bag_recorder ({args.duration:g} s sim each)')
-    runs, bags, failed = [], [], []
-    total = len(scenarios) * len(controllers)
-    for scenario in scenarios:
-        for controller in controllers:
-            name = f'{scenario}_{controller}'
-            bag = out / 'bags' / name
-            result = bringup.run(scenario, controller, args.duration, sensors, bag=str(bag),
-                                 log_dir=str(out / 'logs' / name))
-            steps = args.duration * 1e4
-            runs.append({'name': name, 'scenario': scenario, 'controller': controller,
-                         'wall_s': result.wall_time, 'steps_per_s': steps / result.wall_time})
-            status = 'ok' if result.ok else f'FAILED: {result.error or result.returncodes}'
-            _say(f'      {len(runs):2d}/{total} {scenario:17s} {controller:9s} '
-                 f'{result.wall_time:6.1f} s wall  {status}')
-            if result.ok:
-                bags.append(str(bag))
-            else:
-                failed.append(name)
+    runs, bags, failed = _node_runs(out, scenarios, controllers, args.duration, sensors,
+                                    args.lanes)
 
     _say('[3/8] evaluate the bags')
     evaluated = evaluate(bags, str(out / 'figures'))
@@ -358,7 +404,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_tasks:
         from piezo_sim.reports import task_report
         _say('[8/8] force-task scenarios (offline, and a few through the nodes)')
-        lines, tasks_ok = task_report.section(out, _say)
+        lines, tasks_ok = task_report.section(out, _say, compose=COMPOSE, lanes=args.lanes)
         extra += lines
         from piezo_sim.reports import separation
         _say('      separation scenarios (offline: the proposed family, PI and ADRC)')
@@ -370,7 +416,7 @@ def main(argv: list[str] | None = None) -> int:
         stage_lines, stage_ok = emulator_leg(out)
         extra = [*extra, *stage_lines]
     report = write_report(out, offline, ros, evaluated['figures'], sweep, runs, args.duration,
-                          worst, study, robustness, extra)
+                          worst, study, robustness, extra, args.lanes)
     print(table.markdown(ros))
     print(f'\nbags vs offline runner: largest relative difference {worst:.1e}')
     print(f'report: {report}  ({time.monotonic() - start:.0f} s)')

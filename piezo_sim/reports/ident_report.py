@@ -10,6 +10,7 @@ parameters.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+import functools
 from pathlib import Path
 
 from piezo_force_control import params
@@ -20,6 +21,8 @@ from piezo_force_control.stage_id.figures import write_figures
 from piezo_force_control.stage_id.recording import load
 from piezo_force_control.stage_id.stage import identify_stage, write
 from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup.lanes import run_in_lanes
+from piezo_sim.bringup.run_result import Result
 from piezo_sim.offline.runner import run_scenario
 
 SHORT = {'excite.sine_duration': 2.0, 'excite.sine_frequency': 1.5,
@@ -35,32 +38,40 @@ def excitation_duration() -> float:
 
 def record_excitations(folder: Path, say: Callable[[str], None] = print,
                        extra_files: Sequence[str] = (),
-                       extra: Mapping[str, Sequence[str]] | None = None,
+                       extra: Mapping[str, Sequence[str]] | None = None, lanes: int = 2
                        ) -> tuple[list[Path], str]:
     """
     Run the free-space and the contact excitation through the nodes; return bags and error.
 
     ``bringup --excite`` and ``bringup --excite --contact`` of the :data:`SHORT` excitation on
     the simulated stage (``extra_files``: params files of another stage than the
-    representative one), bags in ``folder/bags/{free,contact}``, logs in ``folder/logs/``.
-    ``extra``: more ``excite`` assignments (``name:=value``) of the run ``free`` or
+    representative one), bags in ``folder/bags/{free,contact}``, logs in ``folder/logs/``,
+    ``lanes`` runs at a time (:mod:`piezo_sim.bringup.lanes`: lockstep, so the bags are the
+    same). ``extra``: more ``excite`` assignments (``name:=value``) of the run ``free`` or
     ``contact``. The error is empty when both runs went; else it names the run that failed
     and why.
     """
     duration = excitation_duration()
     assignments = [f'{name}:={value!r}' for name, value in SHORT.items()]
-    bags: list[Path] = []
-    for name, contact in (('free', False), ('contact', True)):
-        bag = folder / 'bags' / name
-        result = bringup.run('nominal', None, duration, extra_files=extra_files, bag=str(bag),
+    runs = (('free', False), ('contact', True))
+
+    def job(name: str, contact: bool, domain: int | None) -> Result:
+        result = bringup.run('nominal', None, duration, extra_files=extra_files,
+                             bag=str(folder / 'bags' / name),
                              log_dir=str(folder / 'logs' / name), excite=True, contact=contact,
                              overrides={params.NODE_EXCITE: [*assignments,
-                                                             *(extra or {}).get(name, ())]})
+                                                             *(extra or {}).get(name, ())]},
+                             domain_id=domain)
         say(f'      excite {name:8s} {result.wall_time:6.1f} s wall  '
             + ('ok' if result.ok else f'FAILED: {result.error or result.returncodes}'))
+        return result
+
+    results = run_in_lanes([functools.partial(job, *run) for run in runs], lanes)
+    bags: list[Path] = []
+    for (name, _), result in zip(runs, results):
         if not result.ok:
             return bags, f'the {name} excitation run failed: {result.error or result.returncodes}'
-        bags.append(bag)
+        bags.append(folder / 'bags' / name)
     return bags, ''
 
 

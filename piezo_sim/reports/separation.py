@@ -25,6 +25,7 @@ from piezo_force_control.evaluation.trace import Trace
 from piezo_sim.offline.runner import (run_scenario, SEPARATION_SCENARIOS,  # noqa: F401
                                       TASK_DURATION)
 from piezo_sim.reports.task_report import figure_grid
+from piezo_sim.studies.pool import map_jobs
 
 FAMILY = ('proposed', 'proposed_discrete', 'proposed_2dof')
 """The proposed family: each runs the scenario file as it is."""
@@ -137,7 +138,7 @@ def plot(results: Sequence[tuple[Verdict, dict[str, Run]]], path: Path) -> None:
 
 def section(out: Path, scenarios: Sequence[str] = SEPARATION_SCENARIOS) -> tuple[list[str], bool]:
     """Run every scenario, draw; return the report's Markdown lines and whether all ran."""
-    results = [verdict(scenario) for scenario in scenarios]
+    results = map_jobs(verdict, list(scenarios))  # side by side on the cores
     folder = out / 'tasks'
     folder.mkdir(parents=True, exist_ok=True)
     plot(results, folder / 'separation.png')

@@ -12,6 +12,7 @@ figures; one figure of the force in every task scenario.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import functools
 import math
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,10 @@ from piezo_force_control.evaluation.bag import read_trace
 from piezo_force_control.evaluation.task_metrics import task_metrics, TaskMetrics
 from piezo_force_control.evaluation.trace import Trace
 from piezo_sim.bringup import cli as bringup
+from piezo_sim.bringup.lanes import run_in_lanes
+from piezo_sim.bringup.run_result import Result
 from piezo_sim.offline.runner import run_scenario, TASK_CONTROLLERS, TASK_DURATION, TASK_SCENARIOS
+from piezo_sim.studies.pool import map_jobs
 
 NODE_RUNS = (('approach', 'proposed_2dof'), ('setpoint_step', 'proposed_2dof'))
 """(scenario, controller) runs the main job also makes through the nodes."""
@@ -66,21 +70,39 @@ def _plot(traces: dict[tuple[str, str], Trace], scenarios: Sequence[str], path: 
     plt.close(fig)
 
 
+def _offline(job: tuple[str, str]) -> Trace:
+    """Return the offline trace of one (scenario, controller) of the task runs."""
+    return run_scenario(*job, TASK_DURATION)
+
+
 def section(out: Path, say: Callable[[str], None] = print,
             scenarios: Sequence[str] = TASK_SCENARIOS,
-            node_runs: Sequence[tuple[str, str]] = NODE_RUNS) -> tuple[list[str], bool]:
-    """Run, compare, draw; return the report's Markdown lines and whether all went."""
+            node_runs: Sequence[tuple[str, str]] = NODE_RUNS, compose: bool = False,
+            lanes: int = 1) -> tuple[list[str], bool]:
+    """
+    Run, compare, draw; return the report's Markdown lines and whether all went.
+
+    ``compose``: the node runs compose the observer and the controller (``bringup --compose``);
+    ``lanes``: node runs at a time (:mod:`piezo_sim.bringup.lanes`).
+    """
     folder = out / 'tasks'
-    traces = {(s, c): run_scenario(s, c, TASK_DURATION)
-              for s in scenarios for c in TASK_CONTROLLERS}
+    keys = [(s, c) for s in scenarios for c in TASK_CONTROLLERS]
+    traces = dict(zip(keys, map_jobs(_offline, keys)))  # side by side on the cores
     offline = {key: task_metrics(trace) for key, trace in traces.items()}
     ok, worst, rows = True, 0.0, []
-    for scenario, controller in node_runs:
+
+    def job(scenario: str, controller: str, domain: int | None) -> Result:
         name = f'{scenario}_{controller}'
         result = bringup.run(scenario, controller, TASK_DURATION, bag=str(folder / 'bags' / name),
-                             log_dir=str(folder / 'logs' / name))
+                             log_dir=str(folder / 'logs' / name), compose=compose,
+                             domain_id=domain)
         say(f'      {scenario:17s} {controller:13s} {result.wall_time:6.1f} s wall  '
             + ('ok' if result.ok else f'FAILED: {result.error or result.returncodes}'))
+        return result
+
+    results = run_in_lanes([functools.partial(job, *run) for run in node_runs], lanes)
+    for (scenario, controller), result in zip(node_runs, results):
+        name = f'{scenario}_{controller}'
         if not result.ok:
             ok = False
             rows.append(f'| {scenario} | {controller} | run failed: '

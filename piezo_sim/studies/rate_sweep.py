@@ -26,6 +26,7 @@ from piezo_sim.offline.runner import (delay_overrides, discrete_overrides, merge
                                       rate_overrides, run_scenario)
 from piezo_sim.reports.study_output import (add_output_options, new_figure, save_figure,
                                             write_outputs)
+from piezo_sim.studies.pool import map_jobs
 from piezo_sim.studies.tuning import antiwindup_gain, tune
 from piezo_sim.studies.tuning_adrc import gains_overrides, tune as tune_adrc
 
@@ -79,30 +80,50 @@ def mode_overrides(mode: str, rate: float, delay: int,
 def sweep(rates: Sequence[float] = RATES, duration: float = 2.0,
           scenario: str = 'disturbance_20hz', progress: bool = False, delay: int = 1,
           controllers: Sequence[str] = CONTROLLERS,
-          files: Sequence[str] = ()) -> list[dict[str, Any]]:
-    """Return ``[{rate_Hz, controller, rms_force_error_N, ...}]`` for each rate and mode."""
-    records = []
-    for rate in rates:
-        pi = pi_overrides(rate, delay)
-        adrc = adrc_overrides(rate) if 'adrc' in controllers else None
-        kp = pi[params.NODE_CONTROLLER]['pi.proportional_gain']
-        ki = pi[params.NODE_CONTROLLER]['pi.integral_gain']
-        for mode in controllers:
-            trace = run_scenario(scenario, mode, duration, files,
-                                 overrides=mode_overrides(mode, rate, delay, pi, adrc))
-            metrics = compute_metrics(trace)
-            setpoint = float(trace.setpoint[-1])
-            records.append(dict(rate_Hz=rate, controller=mode, delay_periods=delay,
-                                rms_force_error_N=metrics.rms_force_error_N,
-                                max_force_error_N=metrics.max_force_error_N,
-                                stable=bool(metrics.max_force_error_N
-                                            < STABLE_ERROR * abs(setpoint)
-                                            and not trace.meta.get('faults')),
-                                pi_gains=(kp, ki)))
-            if progress:
-                print(f'  rate sweep: {rate:7.0f} Hz {mode:17s} RMS '
-                      f'{metrics.rms_force_error_N * 1e3:.4g} mN')
+          files: Sequence[str] = (), workers: int | None = None) -> list[dict[str, Any]]:
+    """
+    Return ``[{rate_Hz, controller, rms_force_error_N, ...}]`` for each rate and mode.
+
+    First PI and ADRC are tuned at each rate, then each mode runs at each rate with them.
+    Every tuning and every run is independent of the others: with ``workers`` other than 1
+    they run in a process pool of that many processes (None: one per CPU), the longest
+    first; the records come in the order of ``rates`` and ``controllers`` either way.
+    """
+    tunings = [(kind, float(rate), delay) for rate in rates
+               for kind in ('pi', *(('adrc',) if 'adrc' in controllers else ()))]
+    runs = [(float(rate), mode) for rate in rates for mode in controllers]
+    # The fastest rate costs most (more steps per run): submitted first.
+    tuned = dict(zip(tunings, map_jobs(_tune, tunings, workers, cost=lambda job: job[1])))
+    jobs = [(rate, mode, delay, scenario, duration, tuple(files), tuned['pi', rate, delay],
+             tuned.get(('adrc', rate, delay))) for rate, mode in runs]
+    records = map_jobs(_run, jobs, workers, cost=lambda job: job[0])
+    if progress:
+        for record in records:
+            print(f'  rate sweep: {record["rate_Hz"]:7.0f} Hz {record["controller"]:17s} RMS '
+                  f'{record["rms_force_error_N"] * 1e3:.4g} mN', flush=True)
     return records
+
+
+def _tune(job: tuple[str, float, int]) -> dict[str, dict[str, Any]]:
+    """Return the overrides of one tuning: ``('pi' or 'adrc', rate Hz, delay periods)``."""
+    kind, rate, delay = job
+    return pi_overrides(rate, delay) if kind == 'pi' else adrc_overrides(rate)
+
+
+def _run(job: tuple[Any, ...]) -> dict[str, Any]:
+    """Return the record of one mode at one rate with the tuned PI and ADRC gains."""
+    rate, mode, delay, scenario, duration, files, pi, adrc = job
+    trace = run_scenario(scenario, mode, duration, files,
+                         overrides=mode_overrides(mode, rate, delay, pi, adrc))
+    metrics = compute_metrics(trace)
+    setpoint = float(trace.setpoint[-1])
+    controller = pi[params.NODE_CONTROLLER]
+    return dict(rate_Hz=rate, controller=mode, delay_periods=delay,
+                rms_force_error_N=metrics.rms_force_error_N,
+                max_force_error_N=metrics.max_force_error_N,
+                stable=bool(metrics.max_force_error_N < STABLE_ERROR * abs(setpoint)
+                            and not trace.meta.get('faults')),
+                pi_gains=(controller['pi.proportional_gain'], controller['pi.integral_gain']))
 
 
 def plot(records: Sequence[dict[str, Any]], path: str, setpoint: float = 0.05) -> None:
