@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import functools
 import math
 from typing import Any
 
@@ -41,11 +40,18 @@ STABLE_ERROR = 0.5
 the controller's safety layer never latched (an unstable loop trips the force limit)."""
 
 
-@functools.lru_cache(maxsize=None)
+_PI_TUNED: dict[tuple[float, int], tuple[float, float]] = {}
+"""(rate Hz, delay periods) -> (Kp, Ki) of ``tune``: deterministic, so tuned once per process
+(:func:`sweep` also files here what its pool's processes tuned, for the studies after it)."""
+
+
 def _tuned_pi(rate: float, delay: int) -> tuple[float, float]:
-    """Return (Kp, Ki) of ``tune`` at ``rate`` and ``delay``: deterministic, so tuned once."""
-    best = tune(rate=rate, delay=delay)
-    return best.proportional_gain, best.integral_gain
+    """Return (Kp, Ki) of ``tune`` at ``rate`` and ``delay`` (:data:`_PI_TUNED`)."""
+    key = (float(rate), int(delay))
+    if key not in _PI_TUNED:
+        best = tune(rate=rate, delay=delay)
+        _PI_TUNED[key] = best.proportional_gain, best.integral_gain
+    return _PI_TUNED[key]
 
 
 def pi_gains(kp: float, ki: float, rate: float) -> dict[str, dict[str, Any]]:
@@ -94,6 +100,11 @@ def sweep(rates: Sequence[float] = RATES, duration: float = 2.0,
     runs = [(float(rate), mode) for rate in rates for mode in controllers]
     # The fastest rate costs most (more steps per run): submitted first.
     tuned = dict(zip(tunings, map_jobs(_tune, tunings, workers, cost=lambda job: job[1])))
+    for (kind, rate, _), gains in tuned.items():  # the pool's tunings, for later callers here
+        if kind == 'pi':
+            controller = gains[params.NODE_CONTROLLER]
+            _PI_TUNED.setdefault((rate, delay), (controller['pi.proportional_gain'],
+                                                 controller['pi.integral_gain']))
     jobs = [(rate, mode, delay, scenario, duration, tuple(files), tuned['pi', rate, delay],
              tuned.get(('adrc', rate, delay))) for rate, mode in runs]
     records = map_jobs(_run, jobs, workers, cost=lambda job: job[0])

@@ -22,6 +22,7 @@ from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_sim.offline.runner import merge_overrides, run_scenario
 from piezo_sim.reports.study_output import (add_output_options, new_figure, save_figure,
                                             write_outputs)
+from piezo_sim.studies.pool import map_jobs
 from piezo_sim.studies.rate_sweep import mode_overrides, pi_overrides, RATES, STABLE_ERROR
 
 ESTIMATORS: dict[str, dict[str, Any]] = {
@@ -62,27 +63,43 @@ def _run(mode: str, rate: float, delay: int, pi: dict, extra: dict, duration: fl
 
 
 def study(grid: str = 'reduced', delay: int = 1, duration: float = 2.0,
-          scenario: str = 'disturbance_20hz', progress: bool = False) -> list[dict[str, Any]]:
-    """Return one record per (noise, estimator, rate, controller); PI has estimator None."""
+          scenario: str = 'disturbance_20hz', progress: bool = False,
+          workers: int | None = None) -> list[dict[str, Any]]:
+    """
+    Return one record per (noise, estimator, rate, controller); PI has estimator None.
+
+    PI is tuned at each rate first (``rate_sweep``'s tuning, reused when it has run); the
+    runs, independent of each other, go to a process pool of ``workers`` (None: one per CPU;
+    1: none). The records come in the order of the grid either way.
+    """
     spec = GRIDS[grid]
-    records = []
+    pis = {rate: pi_overrides(rate, delay) for rate in spec['rates']}
+    labels: list[tuple[dict[str, Any], str, str | None]] = []
+    jobs = []
     for rate in spec['rates']:
-        pi = pi_overrides(rate, delay)
         for noise in spec['noise']:
             base = {'position_noise_m': noise, 'rate_Hz': rate, 'delay_periods': delay}
-            result = _run('pi', rate, delay, pi, _overrides(noise, ESTIMATORS['kalman q=1']),
-                          duration, scenario)
-            records.append(dict(base, controller='pi', estimator=None, **result))
-            for label in spec['estimators']:
-                for mode in PROPOSED:
-                    result = _run(mode, rate, delay, pi, _overrides(noise, ESTIMATORS[label]),
-                                  duration, scenario)
-                    records.append(dict(base, controller=mode, estimator=label, **result))
-                    if progress:
-                        print(f'  sensitivity: {rate:6.0f} Hz {noise * 1e9:4.1f} nm {label:17s} '
-                              f'{mode:17s} {result["rms_force_error_N"] * 1e3:.4g} mN',
-                              flush=True)
+            cases = [('pi', None, 'kalman q=1'),
+                     *[(mode, label, label) for label in spec['estimators'] for mode in PROPOSED]]
+            for mode, label, estimator in cases:
+                labels.append((base, mode, label))
+                jobs.append((mode, rate, delay, pis[rate],
+                             _overrides(noise, ESTIMATORS[estimator]), duration, scenario))
+    records = []
+    for (base, mode, label), result in zip(labels, map_jobs(_run_job, jobs, workers,
+                                                            cost=lambda job: job[1])):
+        records.append(dict(base, controller=mode, estimator=label, **result))
+        if progress:
+            noise = base['position_noise_m']
+            print(f'  sensitivity: {base["rate_Hz"]:6.0f} Hz {noise * 1e9:4.1f} nm '
+                  f'{label or "":17s} {mode:17s} {result["rms_force_error_N"] * 1e3:.4g} mN',
+                  flush=True)
     return records
+
+
+def _run_job(job: tuple[Any, ...]) -> dict[str, Any]:
+    """Return :func:`_run` of one job of :func:`study` (picklable, for the pool)."""
+    return _run(*job)
 
 
 def _cell(record: dict[str, Any] | None) -> str:
