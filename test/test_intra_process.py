@@ -1,6 +1,6 @@
-"""In-process delivery between the nodes of one process (nodes/intra_process.py)."""
+"""In-process delivery between the nodes of one process (nodes/process/intra_process.py)."""
 
-from piezo_force_control.nodes.intra_process import IntraProcess
+from piezo_force_control.nodes.process.intra_process import IntraProcess
 
 
 class FakeNode:

@@ -112,9 +112,10 @@ def _core_breaches() -> set[tuple[str, str]]:
 def test_the_scan_sees_the_package():
     # A wrong root or an empty walk would pass every rule below.
     names = {_name(path) for path in MODULES}
-    assert {'piezo_force_control.laws.chain', 'piezo_force_control.nodes.spin',
+    assert {'piezo_force_control.laws.chain', 'piezo_force_control.nodes.process.spin',
             'piezo_sim.plant.node'} <= names
-    assert 'rclpy.node.Node' in MODULES[ROOT / 'piezo_force_control' / 'nodes' / 'spin.py']
+    spin = ROOT / 'piezo_force_control' / 'nodes' / 'process' / 'spin.py'
+    assert 'rclpy.node.Node' in MODULES[spin]
 
 
 def test_the_declaration_the_core_may_import_imports_nothing_of_the_package():

@@ -165,7 +165,7 @@ def test_bringup_refuses_the_options_in_lockstep_and_a_bad_priority(capsys):
 
 
 def test_composed_arguments_keep_each_nodes_own():
-    from piezo_force_control.nodes.composed import split_arguments
+    from piezo_force_control.nodes.process.composed import split_arguments
     command = processes.composed_command({
         'disturbance_observer': ['python', '-m', 'x', '--ros-args', '-p', 'a:=1'],
         'force_controller': ['python', '-m', 'y', '--ros-args', '-p', 'mode:=pi']})

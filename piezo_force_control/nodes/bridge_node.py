@@ -13,7 +13,8 @@ deadlines, latency (receipt time minus command stamp, p50/p99/max), device error
 counters and ``loop_closed`` (``true`` from the first accepted command other than the safe
 voltage on, reported at once; ``bringup --stage`` starts its clock there).
 ``realtime_priority``, ``lock_memory`` and ``gc_freeze`` apply to its process (the loop thread
-included) once it is built (:func:`piezo_force_control.nodes.realtime_setup.start_realtime`).
+included) once it is built
+(:func:`piezo_force_control.nodes.process.realtime_setup.start_realtime`).
 
 Exit codes: 0 (signal or ``duration``), 2 (bad parameters or a configuration the device
 contradicts), 3 (device unreachable at start), 4 (connection lost, reconnection failed).
@@ -40,9 +41,9 @@ from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_PERIOD,
                                                    DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC)
 from piezo_force_control.nodes.parameters import ParameterBinding
+from piezo_force_control.nodes.process.realtime_setup import realtime_options
+from piezo_force_control.nodes.process.spin import spin_node, stop_spin
 from piezo_force_control.nodes.qos import qos
-from piezo_force_control.nodes.realtime_setup import realtime_options
-from piezo_force_control.nodes.spin import spin_node, stop_spin
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration

@@ -16,8 +16,8 @@ from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from piezo_force_control import params
 from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.parameters import ParameterBinding
+from piezo_force_control.nodes.process.spin import spin_node
 from piezo_force_control.nodes.qos import qos
-from piezo_force_control.nodes.spin import spin_node
 from piezo_force_control.stage_id.excitation import ExciteAnswer, ExciteLoop
 from rclpy.node import Node
 from sensor_msgs.msg import JointState

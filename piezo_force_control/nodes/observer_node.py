@@ -21,11 +21,12 @@ from piezo_force_control.loop.observer_loop import Health, ObserverLoop
 from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_PERIOD,
                                                    diagnostics_publisher)
-from piezo_force_control.nodes.intra_process import IntraProcess, raw_publisher, raw_subscription
 from piezo_force_control.nodes.parameters import ParameterBinding
+from piezo_force_control.nodes.process.intra_process import (IntraProcess, raw_publisher,
+                                                             raw_subscription)
+from piezo_force_control.nodes.process.realtime_setup import realtime_options
+from piezo_force_control.nodes.process.spin import spin_node
 from piezo_force_control.nodes.qos import qos, subscribe_samples
-from piezo_force_control.nodes.realtime_setup import realtime_options
-from piezo_force_control.nodes.spin import spin_node
 from piezo_force_control.supervision.status import Level
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node

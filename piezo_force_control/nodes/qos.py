@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 from geometry_msgs.msg import WrenchStamped
 from piezo_force_control.messages import topics
-from piezo_force_control.nodes.intra_process import IntraProcess, raw_subscription
+from piezo_force_control.nodes.process.intra_process import IntraProcess, raw_subscription
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -35,7 +35,7 @@ def subscribe_samples(node: Node, on_force: Callable[[bytes], None],
 
     Both arrive as serialized CDR (``raw``): the callbacks parse them with
     :mod:`piezo_force_control.messages.cdr`. ``bus``: the process's in-process delivery
-    (:mod:`.intra_process`), which takes each sample once for all its nodes.
+    (:mod:`.process.intra_process`), which takes each sample once for all its nodes.
     """
     raw_subscription(node, bus, WrenchStamped, topics.FORCE.name, on_force, qos(topics.FORCE))
     raw_subscription(node, bus, JointState, topics.JOINT_STATES.name, on_state,

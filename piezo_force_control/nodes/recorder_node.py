@@ -88,8 +88,8 @@ from piezo_force_control.messages import topics
 from piezo_force_control.messages.cdr import stamp as stamp_of
 from piezo_force_control.nodes.controller_notes import ControllerNotes
 from piezo_force_control.nodes.parameters import ParameterBinding
+from piezo_force_control.nodes.process.spin import accept_stop_signals, ignore_stop_signals
 from piezo_force_control.nodes.qos import qos as topic_qos
-from piezo_force_control.nodes.spin import accept_stop_signals, ignore_stop_signals
 from piezo_force_control.recording import qos as bag_qos
 from piezo_force_control.recording.executor import RecorderExecutor, taker
 from piezo_force_control.recording.selection import message_class, RecordedTopic, select

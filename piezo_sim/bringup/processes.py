@@ -4,7 +4,7 @@ The node processes of ``bringup``: their command lines, their start, their stop,
 Every process is started with ``PR_SET_PDEATHSIG`` (Linux): the kernel sends it SIGTERM when
 ``bringup`` dies, so a node never outlives it, even when ``bringup`` is killed with SIGKILL. A
 node's SIGINT and SIGTERM stay blocked until it handles them
-(:func:`piezo_force_control.nodes.spin.accept_stop_signals`). :func:`stop` ends the nodes
+(:func:`piezo_force_control.nodes.process.spin.accept_stop_signals`). :func:`stop` ends the nodes
 with SIGINT, the recorder last; :class:`stop_on_signals` turns SIGINT and SIGTERM to
 ``bringup`` into :class:`Stop`, and :class:`signals_deferred` keeps a second one from
 abandoning the nodes while they stop.
@@ -30,7 +30,7 @@ NODES = {name: module for name, module in launch_plan.MODULES.items()
          if name != launch_plan.EMULATOR}
 """Module of each node; the console script of the same name runs the same ``main``."""
 
-COMPOSED_MODULE = 'piezo_force_control.nodes.composed'
+COMPOSED_MODULE = 'piezo_force_control.nodes.process.composed'
 """``--compose``: the process that runs the observer and the controller together."""
 
 _PR_SET_PDEATHSIG = 1
@@ -57,7 +57,7 @@ def start_node(command: Sequence[str], out=None, env: dict[str, str] | None = No
     Start a node's process as bringup does: it dies with bringup, and a stop signal waits.
 
     SIGINT and SIGTERM are blocked in the child until the node handles them
-    (:func:`piezo_force_control.nodes.spin.accept_stop_signals`), so one sent while the
+    (:func:`piezo_force_control.nodes.process.spin.accept_stop_signals`), so one sent while the
     node still starts is taken then, not lost. ``out``: a file for stdout and stderr.
     """
     return subprocess.Popen(list(command), stdout=out,

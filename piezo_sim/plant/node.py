@@ -47,7 +47,7 @@ that starts with it (none before the first), so that the loops know a held comma
 achieved rate, period jitter, latency (p50, p99, max) and the gate's counts (applied, missed,
 late; and the periods held from the first applied command on, the loop's own misses) are
 logged at ``end_time``. ``realtime_priority``, ``lock_memory`` and ``gc_freeze`` act in real
-time only (:func:`piezo_force_control.nodes.realtime_setup.realtime_options`).
+time only (:func:`piezo_force_control.nodes.process.realtime_setup.realtime_options`).
 """
 
 from __future__ import annotations
@@ -64,9 +64,9 @@ from piezo_force_control.loop.protocol import CommandGate, Decision
 from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.diagnostics import diagnostic_array, diagnostics_publisher
 from piezo_force_control.nodes.parameters import ParameterBinding
+from piezo_force_control.nodes.process.realtime_setup import realtime_options
+from piezo_force_control.nodes.process.spin import spin_node, stop_spin
 from piezo_force_control.nodes.qos import qos
-from piezo_force_control.nodes.realtime_setup import realtime_options
-from piezo_force_control.nodes.spin import spin_node, stop_spin
 from piezo_force_control.supervision.status import Level
 from piezo_sim.plant import topics as sim_topics
 from piezo_sim.plant.config import config_from_params

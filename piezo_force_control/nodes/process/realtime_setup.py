@@ -16,7 +16,7 @@ def realtime_options(node: Node, values: dict[str, Any], real_time: bool) -> sch
     ``real_time`` False (lockstep) returns no options, with a warning if any was set:
     lockstep keeps the processes busy as fast as the round trips go, and ``SCHED_FIFO``
     there would take the CPU from everything else on the machine.
-    :func:`~piezo_force_control.nodes.spin.spin_node` applies what the node keeps in
+    :func:`~piezo_force_control.nodes.process.spin.spin_node` applies what the node keeps in
     ``realtime_options`` once the node is built.
     """
     options = scheduling.options_from_params(values)

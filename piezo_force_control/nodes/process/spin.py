@@ -12,7 +12,7 @@ import os
 import signal
 import sys
 
-from piezo_force_control.nodes.realtime_setup import start_realtime
+from piezo_force_control.nodes.process.realtime_setup import start_realtime
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node

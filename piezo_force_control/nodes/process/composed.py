@@ -1,8 +1,8 @@
 """
 Several nodes of the package in one process and one executor (``bringup --compose``).
 
-    python -m piezo_force_control.nodes.composed --node disturbance_observer --ros-args ... \
-        --node force_controller --ros-args ...
+    python -m piezo_force_control.nodes.process.composed \
+        --node force_controller --ros-args ... --node disturbance_observer --ros-args ...
 
 Each ``--node NAME`` is followed by that node's own ROS arguments (params files, ``-p``): the
 nodes keep their names, parameters, services and topics (everything is still published, so a
@@ -49,8 +49,8 @@ def split_arguments(argv: list[str]) -> list[tuple[str, list[str]]]:
 
 def main(args: list[str] | None = None) -> int:
     """Run the nodes named on the command line together; return an exit code."""
-    from piezo_force_control.nodes.intra_process import IntraProcess
-    from piezo_force_control.nodes.spin import spin_node
+    from piezo_force_control.nodes.process.intra_process import IntraProcess
+    from piezo_force_control.nodes.process.spin import spin_node
     argv = sys.argv[1:] if args is None else args
     classes = _node_classes()
     try:
