@@ -39,9 +39,10 @@ from piezo_sim.plant import topics as sim_topics
 
 ECHO = '''
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from std_msgs.msg import Float64
 from piezo_force_control.nodes.qos import CONTROL_QOS
-from piezo_force_control.nodes.spin import make_executor
+from piezo_force_control.nodes.process.spin import make_executor
 rclpy.init()
 node = rclpy.create_node('bench_echo')
 pub = node.create_publisher(Float64, 'bench_pong', CONTROL_QOS)
@@ -51,7 +52,7 @@ executor.add_node(node)
 try:
     while rclpy.ok():
         executor.spin_once(timeout_sec=0.1)
-except KeyboardInterrupt:
+except (KeyboardInterrupt, ExternalShutdownException):  # SIGINT: the end of the benchmark
     pass
 '''
 
@@ -60,7 +61,7 @@ def round_trip(n: int = 3000) -> np.ndarray:
     """Return n round-trip times (s) of a Float64 ping-pong with another process."""
     import rclpy
     from piezo_force_control.nodes.qos import CONTROL_QOS
-    from piezo_force_control.nodes.spin import make_executor
+    from piezo_force_control.nodes.process.spin import make_executor
     from std_msgs.msg import Float64
     echo = subprocess.Popen([sys.executable, '-c', ECHO])
     rclpy.init()
