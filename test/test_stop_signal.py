@@ -20,7 +20,7 @@ pytestmark = pytest.mark.ros
 
 CHILD = r'''
 import sys
-from piezo_force_control.nodes import spin
+from piezo_force_control.nodes.process import spin
 
 def lines_of_one_call():
     count = 0
