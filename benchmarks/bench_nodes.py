@@ -92,20 +92,26 @@ def round_trip(n: int = 3000) -> np.ndarray:
 LOG_TIME = r'\[INFO\] \[(\d+\.\d+)\] \[plant_sim\]: '
 
 
-def lockstep_rate(log: Path) -> float:
+def lockstep_phase(log: Path) -> tuple[float, float, int]:
     """
-    Return the lockstep steps/s of a run from its plant log: start to end, nothing else.
+    Return the (start, end) log times (epoch s) and the step count of a run's lockstep phase.
 
     The plant logs when every node is connected (lockstep starts) and when ``end_time`` is
-    reached after N steps; the log times of the two lines bound the lockstep phase alone
-    (no process start, discovery or shutdown).
+    reached after N steps; the two lines bound the lockstep phase alone (no process start,
+    discovery or shutdown).
     """
     text = log.read_text()
     start = re.search(LOG_TIME + 'all nodes connected', text)
     end = re.search(LOG_TIME + r'end_time \S+ s reached after (\d+) steps', text)
     if not (start and end):
         raise RuntimeError(f'{log}: no lockstep start and end lines')
-    return int(end.group(2)) / (float(end.group(1)) - float(start.group(1)))
+    return float(start.group(1)), float(end.group(1)), int(end.group(2))
+
+
+def lockstep_rate(log: Path) -> float:
+    """Return the lockstep steps/s of a run from its plant log (:func:`lockstep_phase`)."""
+    start, end, steps = lockstep_phase(log)
+    return steps / (end - start)
 
 
 class ContactMonitor:

@@ -30,7 +30,6 @@ import argparse
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
-import re
 import subprocess
 import sys
 import tempfile
@@ -39,7 +38,7 @@ import time
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
-from bench_nodes import lockstep_rate, LOG_TIME, round_trip  # noqa: E402
+from bench_nodes import lockstep_phase, round_trip  # noqa: E402
 import doc_blocks  # noqa: E402
 import numpy as np  # noqa: E402
 from piezo_force_control import params  # noqa: E402
@@ -213,16 +212,6 @@ def message_pattern(observer: bool, steps: int) -> float:
     return rate
 
 
-def lockstep_phase(log: Path) -> tuple[float, float, int]:
-    """Return (start, end) epoch times and the step count of a run's lockstep phase."""
-    text = log.read_text()
-    start = re.search(LOG_TIME + 'all nodes connected', text)
-    end = re.search(LOG_TIME + r'end_time \S+ s reached after (\d+) steps', text)
-    if not (start and end):
-        raise RuntimeError(f'{log}: no lockstep start and end lines')
-    return float(start.group(1)), float(end.group(1)), int(end.group(2))
-
-
 def bag_complete(bag: Path, steps: int) -> str:
     """
     Check with the ``mcap`` reader and its ROS 2 decoder that every step is in the bag.
@@ -277,7 +266,7 @@ def measure(layout: str, compose: bool, recorded: bool, steps: int,
         if not result.ok:
             raise RuntimeError(f'{layout} recorded={recorded}: run failed: {result.error}')
         start, end, count = lockstep_phase(Path(folder, 'plant_sim.log'))
-        run = Run(layout, recorded, lockstep_rate(Path(folder, 'plant_sim.log')))
+        run = Run(layout, recorded, count / (end - start))
         run.cpu = {name: spent / count * 1e6
                    for name, spent in sampler.between(start, end).items()}
         if recorded:
