@@ -71,9 +71,11 @@ def test_the_sim_time_is_the_plants_last_report_also_after_the_end():
     record = RunRecord()
     assert record.sim_time is None
     record.on_status(RUN_STATUS, {'state': 'running', 'sim_time_s': '0.000000000'})
+    assert not record.plant_left  # bringup's monitor waits for the last report
     record.end()
     record.on_status(RUN_STATUS, {'state': 'stopped', 'sim_time_s': '0.012300000'})
     assert record.sim_time == 0.0123
+    assert record.plant_left
 
 
 # -- through the processes --------------------------------------------------------------------

@@ -368,8 +368,11 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = BagRecorder()
+        # The executor before the signals: one that came while it was built shut the context
+        # down under its constructor (a half-built executor, a traceback from its __del__).
+        executor = RecorderExecutor(node)
         accept_stop_signals()  # rclpy's handler is in place: a SIGINT now closes the bag
-        rclpy.spin(node, executor=RecorderExecutor(node))
+        rclpy.spin(node, executor=executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as error:

@@ -47,7 +47,7 @@ from piezo_force_control.laws.chain import MODES
 from piezo_force_control.resources import config_path
 from piezo_sim.bringup import launch_plan
 from piezo_sim.bringup.launch_plan import resolved_mode, STAGES
-from piezo_sim.bringup.monitor import RunMonitor
+from piezo_sim.bringup.monitor import LAST_REPORT_TIMEOUT, RunMonitor
 from piezo_sim.bringup.processes import (composed_command, NODES, process_command,
                                          signals_deferred, start_node, Stop, stop,
                                          stop_on_signals, typed_overrides)
@@ -122,12 +122,10 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
                          host, port, emulator_args)
     typed = typed_overrides(overrides or {})
     compose = compose and not excite  # an excitation runs no observer and no controller
-    if compose:  # the composed process takes each sample once for both nodes (intra_process)
-        typed.setdefault(params.NODE_PLANT, {}).setdefault('startup_subscribers',
-                                                           1 + (bag is not None))
     processes = launch_plan.plan(scenario, mode, duration, realtime=realtime, bag=bag,
                                  extra_files=extra_files, startup_timeout=startup_timeout,
-                                 excite=excite, contact=contact, overrides=typed)
+                                 excite=excite, contact=contact, compose=compose,
+                                 monitor=True, overrides=typed)
     files = list(processes[0].files)
     controller = next((p.parameters for p in processes if p.name == params.NODE_CONTROLLER),
                       {})
@@ -181,8 +179,9 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         record.close()
         with signals_deferred():
             result.returncodes = stop(procs)
-            if monitor is not None:
-                monitor.close()
+            if monitor is not None:  # a plant that exited cleanly sent its last report
+                monitor.close(LAST_REPORT_TIMEOUT
+                              if result.returncodes.get(params.NODE_PLANT) == 0 else 0.0)
         for out in logs:
             out.close()
     if record.sim_time is not None:

@@ -103,7 +103,8 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
          stage: str = 'sim', realtime: bool = False, bag: str | None = None,
          extra_files: Sequence[str] = (), startup_timeout: float = 0.0,
          excite: bool = False, contact: bool = False, host: str | None = None,
-         port: int | None = None, emulator_args: Sequence[str] = (),
+         port: int | None = None, emulator_args: Sequence[str] = (), compose: bool = False,
+         monitor: bool = False,
          overrides: Mapping[str, Mapping[str, Any]] | None = None) -> list[Process]:
     """
     Return the processes of a run, in start order (the stage process last).
@@ -137,6 +138,14 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
         ``pi_gcs``: the controller's address; ``emulator``: its GCS port (0: any free one).
     emulator_args : sequence of str
         Extra ``stage_emulator`` arguments.
+    compose : bool
+        The observer and the controller run in one process that takes each sample once for
+        both (``piezo_force_control.nodes.process.composed``): ``plant_sim`` waits for one
+        subscriber of each sensor topic fewer. The plan still lists both nodes.
+    monitor : bool
+        ``bringup``'s own node listens (:class:`piezo_sim.bringup.monitor.RunMonitor`):
+        ``plant_sim`` starts the run once it is there too (``end_of_run_subscribers``), so
+        that it hears the run's state from the first report to the last.
     overrides : mapping, optional
         ``{node: {name: value}}``, applied after the plan's own parameters (nodes that are
         not part of this run are left out).
@@ -175,7 +184,9 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
     else:
         plant = {'end_time': float(duration), 'exit_at_end': True,
                  'startup_timeout': float(startup_timeout),
-                 'startup_subscribers': (1 if excite else 2) + record}
+                 'startup_subscribers': (1 if excite or compose else 2) + record}
+        if monitor:  # bringup's monitor, and the controller's watchdog
+            plant['end_of_run_subscribers'] = 1 + (not excite)
         if record:
             # Lockstep waits for the recorder at every step (flow control), real time only for
             # it to be ready: a real-time loop cannot wait, but its bag must have the first

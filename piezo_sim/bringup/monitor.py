@@ -6,7 +6,10 @@ thread; it feeds every status it hears to a
 :class:`piezo_sim.bringup.run_result.RunRecord` (faults, the plant's sim time, loop closed),
 and ``end_of_run`` (the stage ended the run) ends the record. ``bringup`` creates it after it
 has started the node processes: ``rclpy`` starts threads, and a process with threads must not
-fork (the nodes start through ``preexec_fn``). A fault latched before the monitor heard the
+fork (the nodes start through ``preexec_fn``). The plant starts the run once the monitor's
+``end_of_run`` subscription is there (``end_of_run_subscribers``, which ``bringup`` sets); the
+monitor subscribes to ``/diagnostics`` before that, so it hears the plant's first report of
+the run and its last. A fault latched before the monitor heard the
 controller is still seen: the controller reports its count of latched faults every
 :data:`~piezo_force_control.nodes.diagnostics.DIAGNOSTICS_PERIOD`, and at the end of a run
 ``bringup`` waits for one report sent after it (:meth:`RunMonitor.settle`). rclpy's signal
@@ -38,6 +41,8 @@ QUEUE = 100
 """Depth of the ``/diagnostics`` subscription: the statuses of every node while they stop."""
 SETTLE_TIMEOUT = 10.0
 """Wall time (s) :meth:`RunMonitor.settle` waits for the controller's report after the end."""
+LAST_REPORT_TIMEOUT = 5.0
+"""Wall time (s) :meth:`RunMonitor.close` waits for the plant's last report once it has left."""
 
 
 class RunMonitor:
@@ -46,8 +51,9 @@ class RunMonitor:
 
     ``domain_id``: the ROS domain of the run's nodes (None: ``ROS_DOMAIN_ID``'s).
 
-    :meth:`close` first takes what has arrived (the plant's last report, sent before it
-    exited), then destroys the node and shuts its context down.
+    :meth:`close` first waits for the plant's last report (sent before it exited; DDS may
+    deliver it after), then takes what has arrived, destroys the node and shuts its context
+    down.
     """
 
     def __init__(self, domain_id: int | None = None) -> None:
@@ -109,8 +115,18 @@ class RunMonitor:
             time.sleep(0.01)
         return True
 
-    def close(self) -> RunRecord:
-        """Take what has arrived, stop the thread, destroy the node; return the record."""
+    def close(self, last_report_timeout: float = LAST_REPORT_TIMEOUT) -> RunRecord:
+        """
+        Take what has arrived, stop the thread, destroy the node; return the record.
+
+        Call it once the plant has exited. When the plant was heard and its last report
+        (:attr:`RunRecord.plant_left`) was not, wait up to ``last_report_timeout`` s for it:
+        the plant sends it before it exits, and it may still be on its way.
+        """
+        deadline = time.monotonic() + last_report_timeout
+        while (self.record.sim_time is not None and not self.record.plant_left
+               and self._thread.is_alive() and time.monotonic() < deadline):
+            time.sleep(0.01)
         self._closing = True
         self._thread.join()
         self.executor.shutdown()

@@ -13,7 +13,8 @@ the wording of a message or a log line:
   (:attr:`RunRecord.reports_after_end`): the count it carries covers every latch of the run,
   also one whose first report the monitor missed (it joined late, the run was short).
 - ``plant_sim: run``: ``sim_time_s``, the sim time (s) the plant has reached, reported when its
-  run starts, when it reaches ``end_time`` and when it leaves (also on a signal).
+  run starts (``state`` ``running``), when it reaches ``end_time`` (``ended``) and when it
+  leaves (``ended``, or ``stopped`` on a signal before the end).
 - ``stage_bridge: stage``: ``loop_closed`` (``true`` from the first accepted command other than
   the safe voltage on).
 
@@ -33,6 +34,8 @@ SAFETY_STATUS = f'{params.NODE_CONTROLLER}: safety'
 RUN_STATUS = f'{params.NODE_PLANT}: run'
 STAGE_STATUS = f'{params.NODE_BRIDGE}: stage'
 """The ``/diagnostics`` status names :class:`RunRecord` reads."""
+PLANT_LAST_STATES = frozenset(('ended', 'stopped'))
+"""The plant's ``run`` states after which its sim time does not move."""
 
 
 class RunRecord:
@@ -45,6 +48,9 @@ class RunRecord:
         The reason of each fault latched before :meth:`end`, in order.
     sim_time : float or None
         The sim time (s) the plant last reported; None before its first report.
+    plant_left : bool
+        The plant's report with ``state`` ``ended`` or ``stopped`` arrived: ``sim_time`` is
+        the last the plant reached.
     loop_closed : bool
         ``stage_bridge`` reported that the loop closed.
     ended : bool
@@ -60,6 +66,7 @@ class RunRecord:
     def __init__(self) -> None:
         self.faults: list[str] = []
         self.sim_time: float | None = None
+        self.plant_left = False
         self.loop_closed = False
         self.ended = False
         self.closed = False
@@ -76,6 +83,7 @@ class RunRecord:
             self.reports_after_end += self.ended
         elif name == RUN_STATUS and 'sim_time_s' in values:
             self.sim_time = float(values['sim_time_s'])
+            self.plant_left = values.get('state') in PLANT_LAST_STATES
         elif name == STAGE_STATUS and values.get('loop_closed') == 'true':
             self.loop_closed = True
 

@@ -17,8 +17,9 @@ Lockstep (parameter ``lockstep``, the default), one control period k
    dropped and counted), holds it over [t_k, t_k+1] (zero-order hold) and goes to 1 with k+1;
    meanwhile the observer integrates step k and sends the terms of d_hat_{k+1}.
 
-The plant starts once ``force`` and ``joint_states`` have ``startup_subscribers`` subscribers
-and a ``command`` publisher exists; if no command comes within ``resend_timeout`` (a node
+The plant starts once ``force`` and ``joint_states`` have ``startup_subscribers`` subscribers,
+``end_of_run`` has ``end_of_run_subscribers`` (``bringup``'s listener among them) and a
+``command`` publisher exists; if no command comes within ``resend_timeout`` (a node
 restarted, or discovery was late) it sends step k again, which the other nodes answer by stamp
 without integrating twice. With ``wait_for_recorder`` it also waits until ``bag_recorder``
 reports on ``recorder/recorded_time`` that it is at most ``recorder_window`` steps behind. At
@@ -172,7 +173,9 @@ class PlantNode(Node):
         need = self.parameters.values['startup_subscribers']
         sensors = all(self._pubs[t.name].get_subscription_count() >= need
                       for t in (topics.FORCE, topics.JOINT_STATES))
-        return sensors and self.count_publishers(topics.COMMAND.name) >= 1
+        listeners = (self._end_pub.get_subscription_count()
+                     >= self.parameters.values['end_of_run_subscribers'])
+        return sensors and listeners and self.count_publishers(topics.COMMAND.name) >= 1
 
     def _recorder_ok(self) -> bool:
         values = self.parameters.values

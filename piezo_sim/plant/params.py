@@ -37,6 +37,9 @@ PLANT: tuple[ParamSpec, ...] = (
     _p('startup_subscribers', 2, '', 'Subscribers force and joint_states need before the run '
        'starts (lockstep or real time; a command publisher too)', low=0, high=100,
        read_only=True),
+    _p('end_of_run_subscribers', 0, '', 'Subscribers end_of_run needs too before the run '
+       'starts (bringup sets its own listener and the controller); 0: none', low=0, high=100,
+       read_only=True),
     _p('resend_timeout', 1.0, 's', 'Wall time without a command after which the plant sends '
        'the current step again (lockstep)', low=0.0, low_open=True),
     _p('wait_for_recorder', False, '', 'Lockstep waits for bag_recorder to keep up; real '
