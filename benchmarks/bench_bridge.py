@@ -11,7 +11,9 @@ Prints, measured in this run on the machine it runs on:
    achieved rate, missed deadlines and the command latency (receipt minus sample stamp,
    p50/p99) from its ``/diagnostics``.
 
-Usage: ``python benchmarks/bench_bridge.py [--steps N] [--rate HZ] [--seconds S]``.
+Usage: ``python benchmarks/bench_bridge.py [--steps N] [--rate HZ] [--seconds S]
+[--out docs/stage.md]``; ``--out FILE`` writes the tables into FILE's ``bridge_table`` block
+(``doc_blocks``).
 """
 
 import argparse
@@ -19,6 +21,7 @@ import subprocess
 import sys
 import time
 
+import doc_blocks
 import numpy as np
 from piezo_force_control import params
 from piezo_force_control.hardware.bridge import StageBridge
@@ -26,6 +29,20 @@ from piezo_force_control.hardware.driver import make_driver
 from piezo_sim.emulator.stage import Emulator
 from pipython import GCSDevice
 from pipython.pidevice.interfaces.pisocket import PISocket
+
+
+STEP_COLUMNS = ('loop', 'p50 step (us)', 'p99 step (us)', 'rate (Hz)', 'p50 / raw pipython')
+NODE_COLUMNS = ('stage_bridge node (pi_gcs), echo controller over DDS', 'value')
+HEADERS = {'bridge_table': tuple('| ' + ' | '.join(c) + ' |'
+                                 for c in (STEP_COLUMNS, NODE_COLUMNS))}
+"""The header rows of the tables this benchmark writes (``doc_blocks``)."""
+NODE_KEYS = ('rate', 'missed_deadlines', 'latency_p50_ms', 'latency_p99_ms',
+             'commands_accepted', 'commands_watchdog')
+"""The ``stage_bridge`` diagnostics values the node run reports."""
+
+
+def _row(cells):
+    return '| ' + ' | '.join(str(c) for c in cells) + ' |'
 
 
 def _stats(durations):
@@ -102,28 +119,37 @@ def node_run(port, rate, seconds):
 
 
 def main():
-    """Print the figures."""
+    """Print the figures (and write them with ``--out``)."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     parser.add_argument('--steps', type=int, default=3000)
     parser.add_argument('--rate', type=float, default=1000.0)
     parser.add_argument('--seconds', type=float, default=5.0)
+    parser.add_argument('--out', help='write the bridge_table block into this file')
     args = parser.parse_args()
+    rows = [_row(STEP_COLUMNS), _row(['---'] * len(STEP_COLUMNS))]
     with Emulator() as emulator:
         values = params.defaults(params.NODE_BRIDGE)
         values.update({'port': emulator.gcs.port, 'netft.port': emulator.rdt.port})
         raw = _stats(raw_pipython(emulator.gcs.port, args.steps))
-        print('driver        p50 (us)  p99 (us)  rate (Hz)  p50 / raw pipython')
-        print(f'raw pipython  {raw[0] * 1e6:8.0f}  {raw[1] * 1e6:8.0f}  {raw[2]:9.0f}  1.00')
+        rows.append(_row(['raw pipython (POS?, TAV?, SVA, ERR?: four exchanges)',
+                          f'{raw[0] * 1e6:.0f}', f'{raw[1] * 1e6:.0f}', f'{raw[2]:.0f}',
+                          '1.00']))
+        print(rows[-1], flush=True)
         for driver in ('pi_gcs', 'pi_gcs+netft', 'sim'):
             run = _stats(bridge_steps(dict(values, driver=driver), args.steps))
-            print(f'{driver:12s}  {run[0] * 1e6:8.0f}  {run[1] * 1e6:8.0f}  {run[2]:9.0f}  '
-                  f'{run[0] / raw[0]:.2f}')
-        print(f'\nstage_bridge node (pi_gcs) at {args.rate:g} Hz for {args.seconds:g} s, echo '
-              'controller over DDS:')
+            rows.append(_row([f'bridge step, `{driver}`', f'{run[0] * 1e6:.0f}',
+                              f'{run[1] * 1e6:.0f}', f'{run[2]:.0f}',
+                              f'{run[0] / raw[0]:.2f}']))
+            print(rows[-1], flush=True)
         result = node_run(emulator.gcs.port, args.rate, args.seconds)
-        for key in ('rate', 'missed_deadlines', 'latency_p50_ms', 'latency_p99_ms',
-                    'commands_accepted', 'commands_watchdog'):
-            print(f'  {key}: {result.get(key)}')
+    rows += ['', _row(NODE_COLUMNS), _row(['---'] * len(NODE_COLUMNS))]
+    rows.append(_row(['control_rate (Hz), run (s)', f'{args.rate:g}, {args.seconds:g}']))
+    rows += [_row([key, result.get(key)]) for key in NODE_KEYS]
+    text = '\n'.join(rows) + '\n'
+    print(text)
+    if args.out:
+        doc_blocks.write(args.out, {'bridge_table': lambda: text},
+                         doc_blocks.command(__file__, sys.argv[1:]))
 
 
 if __name__ == '__main__':

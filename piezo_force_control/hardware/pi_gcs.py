@@ -10,6 +10,13 @@ of the piezo channel) and travel (``TMN?`` / ``TMX?``). ``open`` refuses (Config
 an axis the controller does not have (``SAI?``), another position unit, or a configured
 voltage range outside the device's. In the loop the error queue is read once per step
 (``ERR?`` after ``SVA``) and a non-zero code raises DeviceError with PI's text for it.
+
+A loop step is two exchanges, not four: a GCS controller executes the lines it receives in
+order and answers each query in turn, so the sample is one write of ``POS?`` and ``TAV?``
+and one read of both answers, and the command one write of ``SVA`` and ``ERR?`` (what
+pipython's own ``embederr`` sends) and one read of the error code. pipython's reader takes one
+answer per exchange, so these two exchanges are read here, on pipython's socket, with GCS's
+framing (an answer ends with a line feed that no space precedes).
 """
 
 from __future__ import annotations
@@ -73,6 +80,30 @@ class _Socket(PISocket):
         except OSError:
             pass
         sock.close()
+
+
+def _answers_in(received: str) -> int:
+    """Return how many whole GCS answers ``received`` holds."""
+    return sum(1 for i, char in enumerate(received)
+               if char == '\n' and (i == 0 or received[i - 1] != ' '))
+
+
+def _split_answers(received: str) -> list[str]:
+    """Return the whole answers in ``received``, each without its final line feed."""
+    answers, start = [], 0
+    for i, char in enumerate(received):
+        if char == '\n' and (i == 0 or received[i - 1] != ' '):
+            answers.append(received[start:i])
+            start = i + 1
+    return answers
+
+
+def _keyed_value(answer: str, key: str) -> float:
+    """Return the number of a one-line answer ``key=value`` (``POS? 1``: ``1=12.5``)."""
+    name, sign, value = answer.strip().partition('=')
+    if not sign or name.strip() != key:
+        raise ValueError(f'answer {answer!r} is not {key}=<value>')
+    return float(value)
 
 
 def _text(error: GCSError) -> str:
@@ -181,27 +212,45 @@ class PiGcsDriver(StageDriver):
         dev.errcheck = False  # the loop asks ERR? itself, once per step
         return DeviceLimits(low, high, travel[0], travel[1], identification)
 
-    def _call(self, what: str, method: str, *args: Any) -> Any:
-        if self._device is None:
+    # -- the loop ------------------------------------------------------------------------
+    def _exchange(self, what: str, lines: str, answers: int) -> list[str]:
+        """
+        Send ``lines`` in one write; return the ``answers`` answers that follow, in order.
+
+        An answer ends with a line feed that no space precedes (GCS: the lines of a
+        multi-line answer but the last end with a space). No answer within ``reply_timeout``,
+        or a closed socket, raises ConnectionLost naming the controller and the commands.
+        """
+        sock = self._socket
+        if sock is None or self._device is None:
             raise ConnectionLost(f'PI GCS controller at {self.where} is not connected')
+        received = ''
+        timeout = self.values['reply_timeout']
         try:
-            return getattr(self._device, method)(*args)
-        except GCSError as error:
-            code = getattr(error, 'val', -1)
-            if code > 0:
-                raise DeviceError(code, _text(error)) from None
-            raise ConnectionLost(f'PI GCS controller at {self.where}: {what}: '
-                                 f'{_text(error)}') from None
-        except (OSError, ValueError) as error:  # closed socket; a garbled reply
+            sock.send(lines)
+            deadline = time.monotonic() + timeout
+            while _answers_in(received) < answers:
+                received += sock.read()  # waits up to reply_timeout; '' when nothing came
+                if _answers_in(received) < answers and time.monotonic() >= deadline:
+                    raise ConnectionLost(f'PI GCS controller at {self.where}: {what}: no '
+                                         f'answer within reply_timeout {timeout:g} s')
+        except OSError as error:  # a closed socket
             raise ConnectionLost(f'PI GCS controller at {self.where}: {what}: '
                                  f'{error}') from None
+        return _split_answers(received)[:answers]
 
-    # -- the loop ------------------------------------------------------------------------
     def read_sample(self) -> Sample:
-        """Return position (``POS?``, m) and force (``TAV?`` calibrated, N) at this time."""
+        """Return position (``POS?``, m) and force (``TAV?`` calibrated, N): one exchange."""
         now = time.time()
-        position = self._call('POS?', 'qPOS', self.axis)[self.axis] * self._scale
-        volts = self._call('TAV?', 'qTAV', self.force_channel)[self.force_channel]
+        channel = str(self.force_channel)
+        what = 'POS?/TAV?'
+        pos, tav = self._exchange(what, f'POS? {self.axis}\nTAV? {channel}\n', 2)
+        try:
+            position = _keyed_value(pos, self.axis) * self._scale
+            volts = _keyed_value(tav, channel)
+        except ValueError as error:  # a garbled answer, or the empty one of a failed query
+            raise ConnectionLost(f'PI GCS controller at {self.where}: {what}: '
+                                 f'{error}') from None
         force = self.values['force_gain'] * volts + self.values['force_offset']
         if not (math.isfinite(position) and math.isfinite(force)):
             raise ConnectionLost(f'PI GCS controller at {self.where}: non-finite reading '
@@ -209,10 +258,14 @@ class PiGcsDriver(StageDriver):
         return Sample(now, position, force)
 
     def write_voltage(self, voltage: float) -> float:
-        """Send ``SVA`` with ``voltage`` clamped to the device range; then check ``ERR?``."""
+        """Send ``SVA`` with ``voltage`` clamped to the device range and ``ERR?``: one exchange."""
         value = self.limits.clamp(voltage)
-        self._call('SVA', 'SVA', self.axis, value)
-        code = self._call('ERR?', 'qERR')
+        (answer,) = self._exchange('SVA/ERR?', f'SVA {self.axis} {value!r}\nERR?\n', 1)
+        try:
+            code = int(answer)
+        except ValueError:
+            raise ConnectionLost(f'PI GCS controller at {self.where}: ERR?: garbled answer '
+                                 f'{answer!r}') from None
         if code:
             raise DeviceError(code, GCSError.translate_error(code))
         return value
