@@ -93,7 +93,7 @@ def test_feedback_response_at_dc_has_integral_action():
 @pytest.mark.slow
 def test_shipped_adrc_gains_are_what_the_procedure_finds():
     shipped = load_system_params('nominal', 'adrc')[params.NODE_CONTROLLER]
-    best = tune()
+    best = tune(workers=None)  # the levels' grids side by side: the same search
     assert best.admissible
     assert shipped['adrc.controller_bandwidth'] == pytest.approx(best.controller_bandwidth,
                                                                  rel=1e-9)

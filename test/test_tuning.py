@@ -9,7 +9,7 @@ import pytest
 @pytest.mark.slow
 def test_shipped_pi_gains_are_what_the_procedure_finds():
     shipped = load_system_params('nominal', 'pi')[params.NODE_CONTROLLER]
-    best = tune()
+    best = tune(workers=None)  # the levels' grids side by side: the same search
     assert best.admissible
     assert shipped['pi.proportional_gain'] == pytest.approx(best.proportional_gain, rel=1e-9)
     assert shipped['pi.integral_gain'] == pytest.approx(best.integral_gain, rel=1e-9)

@@ -3,16 +3,52 @@ Independent offline jobs (tunings, runs) in a process pool, results in the order
 
 The studies of the main job are many independent offline runs; on a machine with several
 cores they go side by side. The robustness study has its own executor (checkpoints, Dask).
+
+The workers come from a ``forkserver`` (:func:`context`) whose BLAS runs one thread: a pool
+already fills the cores, and workers that each run the BLAS's own threads beside it took
+twice as long for the same search. Forked from that server, not from the caller, a worker
+also never inherits the caller's threads (rclpy's, a node's executor).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 import concurrent.futures
+import contextlib
+import multiprocessing
+from multiprocessing import forkserver
+import os
 from typing import Any, TypeVar
 
 J = TypeVar('J')
 R = TypeVar('R')
+
+ONE_THREAD = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
+"""The BLAS thread counts set to 1 in the pool's workers."""
+PRELOAD = ['numpy', 'scipy.signal', 'piezo_sim.offline.runner']
+"""Modules the forkserver imports once, so that each worker starts with them."""
+
+
+def context() -> Any:
+    """
+    Return the ``forkserver`` context of the pools, its server started with one BLAS thread.
+
+    The server is started once per process; it takes the environment of that moment, so the
+    thread counts are set around its start and restored after.
+    """
+    ctx = multiprocessing.get_context('forkserver')
+    saved = {name: os.environ.get(name) for name in ONE_THREAD}
+    os.environ.update({name: '1' for name in ONE_THREAD})
+    try:
+        ctx.set_forkserver_preload(PRELOAD)
+        forkserver.ensure_running()
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+    return ctx
 
 
 def map_jobs(function: Callable[[J], R], jobs: Sequence[J], workers: int | None = None,
@@ -30,11 +66,30 @@ def map_jobs(function: Callable[[J], R], jobs: Sequence[J], workers: int | None 
         return [function(job) for job in jobs]
     order = sorted(range(len(jobs)), key=lambda i: -cost(jobs[i]) if cost else 0.0)
     own = pool is None
-    executor: Any = (concurrent.futures.ProcessPoolExecutor(max_workers=workers) if own
-                     else pool)
+    executor: Any = (concurrent.futures.ProcessPoolExecutor(max_workers=workers,
+                                                            mp_context=context())
+                     if own else pool)
     try:
         futures = {index: executor.submit(function, jobs[index]) for index in order}
         return [futures[index].result() for index in range(len(jobs))]
     finally:
         if own:
             executor.shutdown(cancel_futures=True)
+
+
+@contextlib.contextmanager
+def executor(workers: int | None) -> Iterator[concurrent.futures.Executor | None]:
+    """
+    Yield one process pool for several :func:`map_jobs` calls (a search's levels), then stop it.
+
+    ``workers``: processes (None: one per CPU); 1 yields None, and :func:`map_jobs` with
+    ``workers=1`` then computes in this process.
+    """
+    if workers == 1:
+        yield None
+        return
+    processes = concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context())
+    try:
+        yield processes
+    finally:
+        processes.shutdown(cancel_futures=True)

@@ -229,7 +229,7 @@ def tuned_pi(kept: Candidate | None = None) -> Candidate:
     ``kept`` (the file's pair, :func:`kept_pi`) is returned instead when it is admissible and
     its IAE is within :data:`TIE` of the search's best.
     """
-    best = tune(horizon=HORIZON, rate=RATE, delay=DELAY)
+    best = tune(horizon=HORIZON, rate=RATE, delay=DELAY, workers=None)
     if kept is not None and kept.admissible and kept.iae <= best.iae * (1.0 + TIE):
         return kept
     return best

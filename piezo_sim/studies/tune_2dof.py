@@ -40,6 +40,7 @@ from piezo_force_control import params
 from piezo_force_control.evaluation.task_metrics import task_metrics
 from piezo_force_control.resources import config_path
 from piezo_sim.offline.runner import load_system_params, merge_overrides, simulate, System
+from piezo_sim.studies import pool
 
 STEP_AT = 0.05
 """Time (s) of the tuning step."""
@@ -126,33 +127,42 @@ def evaluate(bandwidth: float, prefilter: float, horizon: float,
                      rms_20hz('proposed_2dof', horizon, gains, stage))
 
 
+def _evaluate_job(job: tuple[float, float, float, Stage]) -> Candidate:
+    return evaluate(*job)  # module level: a pool's worker runs it
+
+
 def tune(horizon: float = 0.15, points: int = 5, refinements: int = 1,
          verbose: bool = False, stage: Stage = REPRESENTATIVE,
-         reference: str = 'proposed') -> tuple[Candidate, float]:
+         reference: str = 'proposed', workers: int | None = 1) -> tuple[Candidate, float]:
     """
     Run the grid search; return the best admissible candidate and the 20 Hz limit (N).
 
     On ``stage``; the limit is the 20 Hz RMS error of the law ``reference`` on that stage.
+    ``workers``: processes that score a level's grid side by side (None: one per CPU; 1: in
+    this process); the result does not depend on it.
     """
     limit = rms_20hz(reference, horizon, stage=stage)
     ranges = [(50.0, 1000.0), (50.0, 1000.0)]
     best: Candidate | None = None
-    for level in range(refinements + 1):
-        for bandwidth in np.geomspace(*ranges[0], points):
-            for prefilter in np.geomspace(*ranges[1], points):
-                cand = evaluate(float(bandwidth), float(prefilter), horizon, stage)
+    with pool.executor(workers) as processes:
+        for level in range(refinements + 1):
+            jobs = [(float(bandwidth), float(prefilter), horizon, stage)
+                    for bandwidth in np.geomspace(*ranges[0], points)
+                    for prefilter in np.geomspace(*ranges[1], points)]
+            for cand in pool.map_jobs(_evaluate_job, jobs, workers, pool=processes):
                 if verbose:
-                    print(f'  level {level}: bandwidth={bandwidth:7.1f} Hz '
-                          f'prefilter={prefilter:7.1f} Hz IAE={cand.iae:9.4g} N s '
+                    print(f'  level {level}: bandwidth={cand.bandwidth:7.1f} Hz '
+                          f'prefilter={cand.prefilter_bandwidth:7.1f} Hz '
+                          f'IAE={cand.iae:9.4g} N s '
                           f'overshoot={cand.overshoot_N * 1e3:7.3f} mN '
                           f'rms20={cand.rms_20hz_N * 1e3:8.4f} mN')
                 if cand.admissible(limit) and (best is None or cand.iae < best.iae):
                     best = cand
-        if best is None:
-            raise RuntimeError('no admissible proposed_2dof bandwidths in the search range')
-        steps = [(high / low) ** (1.0 / (points - 1)) for low, high in ranges]
-        ranges = [(best.bandwidth / steps[0], best.bandwidth * steps[0]),
-                  (best.prefilter_bandwidth / steps[1], best.prefilter_bandwidth * steps[1])]
+            if best is None:
+                raise RuntimeError('no admissible proposed_2dof bandwidths in the search range')
+            steps = [(high / low) ** (1.0 / (points - 1)) for low, high in ranges]
+            ranges = [(best.bandwidth / steps[0], best.bandwidth * steps[0]),
+                      (best.prefilter_bandwidth / steps[1], best.prefilter_bandwidth * steps[1])]
     assert best is not None
     return best, limit
 
@@ -182,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--horizon', type=float, default=0.15, help='simulated time per run (s)')
     parser.add_argument('--verbose', action='store_true', help='print every candidate')
     args = parser.parse_args(argv)
-    best, limit = tune(args.horizon, verbose=args.verbose)
+    best, limit = tune(args.horizon, verbose=args.verbose, workers=None)  # every CPU
     out = args.out or str(config_path('two_dof_tuned.yaml'))
     with open(out, 'w', encoding='utf-8') as stream:
         stream.write(params_yaml(best, limit))

@@ -33,6 +33,7 @@ from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.resources import config_path
 from piezo_sim.offline.runner import (delay_overrides, ideal_sensors, load_system_params,
                                       merge_overrides, rate_overrides, simulate, System)
+from piezo_sim.studies import pool
 
 MIN_GAIN_MARGIN = 2.0
 MIN_PHASE_MARGIN_DEG = 45.0
@@ -141,34 +142,43 @@ def antiwindup_gain(kp: float, ki: float, rate: float = 10000.0) -> float:
     return min(0.5 * rate, ki / kp) if kp > 0.0 else 0.5 * rate
 
 
+def _evaluate_job(job: tuple[float, float, float, float, int, tuple[str, ...]]) -> Candidate:
+    return evaluate(*job)  # module level: a pool's worker runs it
+
+
 def tune(horizon: float = 0.3, points: int = 9, refinements: int = 2,
          verbose: bool = False, rate: float = 10000.0, delay: int = 0,
-         files: Sequence[str] = ()) -> Candidate:
+         files: Sequence[str] = (), workers: int | None = 1) -> Candidate:
     """
     Run the grid search at ``rate`` (Hz) and ``delay`` (periods); return the best gains.
 
     ``files``: the stage's params files, as :func:`evaluate` (none: the representative one).
+    ``workers``: processes that score a level's grid side by side (None: one per CPU; 1: in
+    this process); the result does not depend on it.
     """
     kp_range = (1e-2, 1e1)
     ki_range = (1e2, 1e5)
     best: Candidate | None = None
-    for level in range(refinements + 1):
-        for kp in np.geomspace(*kp_range, points):
-            for ki in np.geomspace(*ki_range, points):
-                cand = evaluate(float(kp), float(ki), horizon, rate, delay, files)
+    with pool.executor(workers) as processes:
+        for level in range(refinements + 1):
+            jobs = [(float(kp), float(ki), horizon, rate, delay, tuple(files))
+                    for kp in np.geomspace(*kp_range, points)
+                    for ki in np.geomspace(*ki_range, points)]
+            for cand in pool.map_jobs(_evaluate_job, jobs, workers, pool=processes):
                 if verbose:
-                    print(f'  level {level}: Kp={kp:9.4g} Ki={ki:9.4g} GM={cand.gain_margin:6.2f} '
+                    print(f'  level {level}: Kp={cand.proportional_gain:9.4g} '
+                          f'Ki={cand.integral_gain:9.4g} GM={cand.gain_margin:6.2f} '
                           f'PM={cand.phase_margin_deg:6.1f} IAE={cand.iae:9.4g} '
                           f'OS={cand.overshoot_pct:6.2f}%')
                 if cand.admissible and (best is None or cand.iae < best.iae):
                     best = cand
-        if best is None:
-            raise RuntimeError('no admissible PI gains in the search range')
-        # Next level: a grid of one coarse step either side of the best point.
-        kp_step = (kp_range[1] / kp_range[0]) ** (1.0 / (points - 1))
-        ki_step = (ki_range[1] / ki_range[0]) ** (1.0 / (points - 1))
-        kp_range = (best.proportional_gain / kp_step, best.proportional_gain * kp_step)
-        ki_range = (best.integral_gain / ki_step, best.integral_gain * ki_step)
+            if best is None:
+                raise RuntimeError('no admissible PI gains in the search range')
+            # Next level: a grid of one coarse step either side of the best point.
+            kp_step = (kp_range[1] / kp_range[0]) ** (1.0 / (points - 1))
+            ki_step = (ki_range[1] / ki_range[0]) ** (1.0 / (points - 1))
+            kp_range = (best.proportional_gain / kp_step, best.proportional_gain * kp_step)
+            ki_range = (best.integral_gain / ki_step, best.integral_gain * ki_step)
     assert best is not None
     return best
 
@@ -205,7 +215,7 @@ def run_tuner(argv: list[str] | None, description: str, file_name: str,
     file_name : str
         Default params file under ``config/`` of the source checkout.
     tune_gains : callable
-        ``tune_gains(horizon, verbose=...)`` returning the best candidate.
+        ``tune_gains(horizon, verbose=..., workers=...)`` returning the best candidate.
     to_yaml : callable
         The params file text of a candidate.
     gains : callable
@@ -219,7 +229,7 @@ def run_tuner(argv: list[str] | None, description: str, file_name: str,
                         'candidate (s)')
     parser.add_argument('--verbose', action='store_true', help='print every candidate')
     args = parser.parse_args(argv)
-    best = tune_gains(args.horizon, verbose=args.verbose)
+    best = tune_gains(args.horizon, verbose=args.verbose, workers=None)  # every CPU
     out = args.out or str(config_path(file_name))
     with open(out, 'w', encoding='utf-8') as stream:
         stream.write(to_yaml(best))

@@ -31,6 +31,7 @@ from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.laws.adrc import observer_gains
 from piezo_sim.offline.runner import (delay_overrides, ideal_sensors, load_system_params,
                                       merge_overrides, rate_overrides, simulate, System)
+from piezo_sim.studies import pool
 from piezo_sim.studies.tuning import (contact_plant_response, margin_frequencies, MIN_GAIN_MARGIN,
                                       MIN_PHASE_MARGIN_DEG, run_tuner, stability_margins,
                                       WithinLimits)
@@ -122,39 +123,48 @@ def evaluate(wc: float, wo: float, b0: float, horizon: float, rate: float = 1000
     return AdrcCandidate(wc, wo, b0, gm, pm, iae, metrics.overshoot_pct)
 
 
+def _evaluate_job(job: tuple[float, float, float, float, float, int, tuple[str, ...]]
+                  ) -> AdrcCandidate:
+    return evaluate(*job)  # module level: a pool's worker runs it
+
+
 def tune(horizon: float = 0.3, points: int = 7, refinements: int = 2, verbose: bool = False,
-         rate: float = 10000.0, delay: int = 0, files: Sequence[str] = ()) -> AdrcCandidate:
+         rate: float = 10000.0, delay: int = 0, files: Sequence[str] = (),
+         workers: int | None = 1) -> AdrcCandidate:
     """
     Run the grid search at ``rate`` (Hz) and ``delay`` (periods); return the best gains.
 
     ``files``: the stage's params files, as :func:`evaluate` (none: the representative one).
+    ``workers``: processes that score a level's grid side by side (None: one per CPU; 1: in
+    this process); the result does not depend on it.
     """
     wc_range = (BANDWIDTH_RANGE[0], min(BANDWIDTH_RANGE[1], 0.9 * rate))
     b0_range = GAIN_RANGE
     ratios: tuple[float, ...] = RATIOS
     best: AdrcCandidate | None = None
-    for level in range(refinements + 1):
-        for ratio in ratios:
-            for wc in np.geomspace(*wc_range, points):
-                for b0 in np.geomspace(*b0_range, points):
-                    cand = evaluate(float(wc), float(wc * ratio), float(b0), horizon, rate,
-                                    delay, files)
-                    if verbose:
-                        print(f'  level {level}: wc={wc:9.4g} wo={wc * ratio:9.4g} '
-                              f'b0={b0:9.4g} GM={cand.gain_margin:6.2f} '
-                              f'PM={cand.phase_margin_deg:6.1f} IAE={cand.iae:9.4g} '
-                              f'OS={cand.overshoot_pct:6.2f}%')
-                    if cand.admissible and (best is None or cand.iae < best.iae):
-                        best = cand
-        if best is None:
-            raise RuntimeError('no admissible ADRC gains in the search range')
-        # Next level: one coarse step either side of the best point, at the best ratio.
-        wc_step = (wc_range[1] / wc_range[0]) ** (1.0 / (points - 1))
-        b0_step = (b0_range[1] / b0_range[0]) ** (1.0 / (points - 1))
-        wc_range = (best.controller_bandwidth / wc_step,
-                    min(best.controller_bandwidth * wc_step, 0.9 * rate))
-        b0_range = (best.input_gain / b0_step, best.input_gain * b0_step)
-        ratios = (best.observer_bandwidth / best.controller_bandwidth,)
+    with pool.executor(workers) as processes:
+        for level in range(refinements + 1):
+            jobs = [(float(wc), float(wc * ratio), float(b0), horizon, rate, delay, tuple(files))
+                    for ratio in ratios
+                    for wc in np.geomspace(*wc_range, points)
+                    for b0 in np.geomspace(*b0_range, points)]
+            for cand in pool.map_jobs(_evaluate_job, jobs, workers, pool=processes):
+                if verbose:
+                    print(f'  level {level}: wc={cand.controller_bandwidth:9.4g} '
+                          f'wo={cand.observer_bandwidth:9.4g} b0={cand.input_gain:9.4g} '
+                          f'GM={cand.gain_margin:6.2f} PM={cand.phase_margin_deg:6.1f} '
+                          f'IAE={cand.iae:9.4g} OS={cand.overshoot_pct:6.2f}%')
+                if cand.admissible and (best is None or cand.iae < best.iae):
+                    best = cand
+            if best is None:
+                raise RuntimeError('no admissible ADRC gains in the search range')
+            # Next level: one coarse step either side of the best point, at the best ratio.
+            wc_step = (wc_range[1] / wc_range[0]) ** (1.0 / (points - 1))
+            b0_step = (b0_range[1] / b0_range[0]) ** (1.0 / (points - 1))
+            wc_range = (best.controller_bandwidth / wc_step,
+                        min(best.controller_bandwidth * wc_step, 0.9 * rate))
+            b0_range = (best.input_gain / b0_step, best.input_gain * b0_step)
+            ratios = (best.observer_bandwidth / best.controller_bandwidth,)
     assert best is not None
     return best
 

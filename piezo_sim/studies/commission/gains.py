@@ -83,14 +83,14 @@ def tune_all(twin: str | os.PathLike, rate: float, delay: int,
     files = [str(twin)]
     say('      pi (tune_pi\'s search) ...')
     try:
-        pi = tuning.tune(rate=rate, delay=delay, files=files)
+        pi = tuning.tune(rate=rate, delay=delay, files=files, workers=None)
     except RuntimeError as error:
         raise CommissionError(f'PI, the fallback law: {error} on the identified model')
     excluded: dict[str, str] = {}
     say('      adrc (tune_adrc\'s search) ...')
     try:
-        adrc: tuning_adrc.AdrcCandidate | None = tuning_adrc.tune(rate=rate, delay=delay,
-                                                                  files=files)
+        adrc: tuning_adrc.AdrcCandidate | None = tuning_adrc.tune(
+            rate=rate, delay=delay, files=files, workers=None)
     except RuntimeError as error:
         adrc = None
         excluded['adrc'] = str(error)
@@ -99,7 +99,7 @@ def tune_all(twin: str | os.PathLike, rate: float, delay: int,
         DEFAULT_MODE, rate, delay, pi_gains(pi.proportional_gain, pi.integral_gain, rate)))
     two_dof: tune_2dof.Candidate | None
     try:
-        two_dof, limit = tune_2dof.tune(stage=stage, reference=DEFAULT_MODE)
+        two_dof, limit = tune_2dof.tune(stage=stage, reference=DEFAULT_MODE, workers=None)
     except RuntimeError as error:
         two_dof, limit = None, float('nan')
         excluded['proposed_2dof'] = str(error)
