@@ -62,9 +62,12 @@ def bridge_statuses(rows):
     return out
 
 
-def test_the_loop_runs_closed_through_the_emulator_and_holds_the_setpoint(tmp_path):
-    code, stderr, bag, logs = bringup(tmp_path, 3.0)
+@pytest.mark.parametrize('layout', [(), ('--compose',)], ids=['separate', 'composed'])
+def test_the_loop_runs_closed_through_the_emulator_and_holds_the_setpoint(tmp_path, layout):
+    code, stderr, bag, logs = bringup(tmp_path, 3.0, *layout)
     assert code == 0, stderr
+    # composed: the observer runs in the controller's process, which has the one log
+    assert (logs / f'{params.NODE_OBSERVER}.log').exists() == (not layout)
     rows = read_bag(bag)
     force = {stamp: msg.wrench.force.z for stamp, msg in rows['/force']}
     commands = {stamp: msg.vector.x for stamp, msg in rows['/command']}

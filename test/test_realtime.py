@@ -157,7 +157,7 @@ def test_the_emulator_gets_the_plants_options():
 
 def test_bringup_refuses_the_options_in_lockstep_and_a_bad_priority(capsys):
     for argv in (['--realtime-priority', '10'], ['--realtime', '--realtime-priority', '100'],
-                 ['--gc-freeze'], ['--compose', '--stage', 'emulator']):
+                 ['--gc-freeze']):
         with pytest.raises(SystemExit) as stopped:
             bringup.main(argv)
         assert stopped.value.code == 2, argv

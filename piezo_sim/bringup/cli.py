@@ -105,21 +105,21 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     compose : bool
         Run ``disturbance_observer`` in ``force_controller``'s process
         (:data:`piezo_sim.bringup.processes.COMPOSED_MODULE`: two nodes, one executor, their
-        per-step messages in process; its output goes to the controller's log); simulator
-        only, ignored with ``excite``.
+        per-step messages in process; its output goes to the controller's log); ignored
+        with ``excite``.
     domain_id : int, optional
         ROS domain of the run's nodes (default: the environment's ``ROS_DOMAIN_ID``), so that
         runs in parallel do not see each other; simulator only.
 
     """
     if stage != 'sim':
-        if compose or domain_id is not None:
-            raise ValueError(f'compose and domain_id are for the simulator, not stage {stage!r}')
+        if domain_id is not None:
+            raise ValueError(f'domain_id is for the simulator, not stage {stage!r}')
         if excite:
             raise ValueError(f'excite runs on the simulator only, not on stage {stage!r}')
         return run_stage(stage, scenario, mode, duration, extra_files, bag, log_dir,
                          startup_timeout, run_timeout, progress, overrides, expect_fault,
-                         host, port, emulator_args)
+                         host, port, emulator_args, compose)
     typed = typed_overrides(overrides or {})
     compose = compose and not excite  # an excitation runs no observer and no controller
     processes = launch_plan.plan(scenario, mode, duration, realtime=realtime, bag=bag,
@@ -236,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='real time: the loop\'s nodes freeze the garbage collector after '
                         'start-up (gc_freeze)')
     parser.add_argument('--compose', action='store_true',
-                        help='run disturbance_observer in force_controller\'s process (sim)')
+                        help='run disturbance_observer in force_controller\'s process')
     parser.add_argument('--emulator-arg', action='append', default=[], metavar='ARG',
                         help='--stage emulator: one stage_emulator argument, e.g. '
                         '--emulator-arg=--fault=error@1:10 (repeatable)')
@@ -255,8 +255,6 @@ def main(argv: list[str] | None = None) -> int:
             args.realtime or args.stage != 'sim'):
         parser.error('--realtime-priority, --lock-memory and --gc-freeze act in real time: '
                      'add --realtime (or a --stage)')
-    if args.compose and args.stage != 'sim':
-        parser.error('--compose runs on the simulator only (--stage sim)')
     overrides: dict[str, list[str]] = realtime_overrides(args.realtime_priority,
                                                          args.lock_memory, args.gc_freeze)
     if args.excite:  # plant + excite: only the plant is a loop node

@@ -140,8 +140,9 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
         Extra ``stage_emulator`` arguments.
     compose : bool
         The observer and the controller run in one process that takes each sample once for
-        both (``piezo_force_control.nodes.process.composed``): ``plant_sim`` waits for one
-        subscriber of each sensor topic fewer. The plan still lists both nodes.
+        both (``piezo_force_control.nodes.process.composed``): ``plant_sim`` or
+        ``stage_bridge`` waits for one subscriber of each sensor topic fewer. The plan still
+        lists both nodes.
     monitor : bool
         ``bringup``'s own node listens (:class:`piezo_sim.bringup.monitor.RunMonitor`):
         ``plant_sim`` starts the run once it is there too (``end_of_run_subscribers``), so
@@ -172,7 +173,7 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
         nodes[params.NODE_OBSERVER] = {}
         nodes[params.NODE_CONTROLLER] = {} if mode is None else {'mode': mode}
     if on_stage:
-        bridge = {'driver': 'pi_gcs', 'startup_subscribers': 2 + record,
+        bridge = {'driver': 'pi_gcs', 'startup_subscribers': (1 if compose else 2) + record,
                   'wait_for_recorder': bool(record), 'duration': float(duration)}
         if stage == 'emulator':
             bridge['host'] = '127.0.0.1'

@@ -6,7 +6,9 @@ in the log folder): ``stage_emulator`` (stage ``emulator`` only: the scenario's 
 time behind a GCS server on a free loopback port, which its ready line names),
 ``bag_recorder`` (with a bag; it also records ``/diagnostics``), ``disturbance_observer``,
 ``force_controller`` and ``stage_bridge`` (driver ``pi_gcs``, pointed at the emulator or at
-``host``/``port``). A stage runs in real time: ``config/realtime.yaml`` is loaded after the
+``host``/``port``); with ``compose`` the observer and the controller share one process
+(:data:`piezo_sim.bringup.processes.COMPOSED_MODULE`), as with the simulator. A stage runs in
+real time: ``config/realtime.yaml`` is loaded after the
 scenario's files, before the extra ones. The bridge waits until the nodes subscribed.
 
 The run's clock starts when the bridge reports on ``/diagnostics`` that the loop closed
@@ -33,8 +35,9 @@ import time
 from piezo_force_control import params
 from piezo_sim.bringup import launch_plan
 from piezo_sim.bringup.monitor import RunMonitor
-from piezo_sim.bringup.processes import (die_with_parent, process_command, signals_deferred,
-                                         start_node, Stop, stop, typed_overrides)
+from piezo_sim.bringup.processes import (composed_command, die_with_parent, process_command,
+                                         signals_deferred, start_node, Stop, stop,
+                                         typed_overrides)
 from piezo_sim.bringup.run_result import Result
 
 EMULATOR = launch_plan.EMULATOR
@@ -58,7 +61,7 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
               run_timeout: float | None = None, progress: bool = False,
               overrides: dict[str, Sequence[str]] | None = None, expect_fault: bool = False,
               host: str | None = None, port: int | None = None,
-              emulator_args: Sequence[str] = ()) -> Result:
+              emulator_args: Sequence[str] = (), compose: bool = False) -> Result:
     """
     Run the loop on ``stage`` (``emulator`` or ``pi_gcs``) once; see the module docstring.
 
@@ -80,6 +83,9 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
         ``pi_gcs``: the controller's address (default: what the params files say).
     emulator_args : sequence of str
         Extra ``stage_emulator`` arguments, e.g. ``--fault=error@0.5:10``.
+    compose : bool
+        Run ``disturbance_observer`` in ``force_controller``'s process (its output goes to
+        the controller's log).
 
     """
     stages = launch_plan.STAGES[1:]
@@ -94,7 +100,7 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
     # duration 0: the run is timed here, from the moment the loop closes
     processes = {p.name: p for p in launch_plan.plan(
         scenario, mode, 0.0, stage=stage, bag=bag, extra_files=extra_files, host=host,
-        port=port, emulator_args=emulator_args,
+        port=port, emulator_args=emulator_args, compose=compose,
         overrides=typed_overrides(overrides or {}))}
     controller = processes[params.NODE_CONTROLLER]
     files = list(controller.files)
@@ -105,10 +111,11 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
     closed = None  # monotonic time (s) at which the loop closed
     start = time.monotonic()
 
-    def launch(process: launch_plan.Process) -> subprocess.Popen:
+    def launch(process: launch_plan.Process, command: list[str] | None = None
+               ) -> subprocess.Popen:
         out = open(logs_path / f'{process.name}.log', 'w', encoding='utf-8')
         outs.append(out)
-        command = process_command(process)
+        command = command or process_command(process)
         env = dict(os.environ, PYTHONUNBUFFERED='1')
         procs[process.name] = (start_node(command, out, env) if process.ros else
                                subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT,
@@ -125,6 +132,10 @@ def run_stage(stage: str, scenario: str = 'nominal', mode: str | None = None,
             bridge = processes[params.NODE_BRIDGE]
             processes[params.NODE_BRIDGE] = replace(bridge, parameters={
                 **bridge.parameters, 'host': ready.group(1), 'port': int(ready.group(2))})
+        if compose:  # the controller first: it reads each sample first (composed)
+            observer = processes.pop(params.NODE_OBSERVER)
+            launch(processes.pop(params.NODE_CONTROLLER), composed_command(
+                {p.name: process_command(p) for p in (controller, observer)}))
         for process in processes.values():
             launch(process)
         monitor = RunMonitor()  # after the forks (RunMonitor)

@@ -1,14 +1,15 @@
 """
 Validate each law on the stage: a short real-time closed loop, judged from its bag.
 
-Each run is ``bringup --realtime`` on the stage (``--stage sim|emulator|pi_gcs``) with the
-candidate params file, ``duration`` s of closed loop, recorded. It starts at F_d = 0 and
-ramps to F_d over :data:`RAMP` s after :data:`HOLD` s (a setpoint profile): the controller
-answers from its first sample on, before the stage applies its commands (the nodes connect,
-the bridge closes the loop), and a law with an integrator would wind up on a force error no
-command can change yet. Scenarios: ``nominal`` and,
-where the stage is simulated (``sim``, ``emulator``), ``disturbance_20hz`` (the paper's 20 Hz
-input disturbance, added by the simulated stage). From each bag: the force error (the true
+Each run is ``bringup --realtime --compose`` on the stage (``--stage sim|emulator|pi_gcs``)
+with the candidate params file, ``duration`` s of closed loop, recorded; the observer and the
+controller share a process, which gives the loop fewer messages and processes to wait for.
+It starts at F_d = 0 and ramps to F_d over :data:`RAMP` s after :data:`HOLD` s (a setpoint
+profile): the controller answers from its first sample on, before the stage applies its
+commands (the nodes connect, the bridge closes the loop), and a law with an integrator would
+wind up on a force error no command can change yet. Scenarios: ``nominal`` and, where the
+stage is simulated (``sim``, ``emulator``), ``disturbance_20hz`` (the paper's 20 Hz input
+disturbance, added by the simulated stage). From each bag: the force error (the true
 contact force on ``sim``, the measured one on a stage) from ``settle`` s after the loop
 closed (the first command other than the safe voltage) to the end, the overshoot, the
 controller's latched faults, the achieved rate (the bridge's, on a stage; samples per
@@ -161,7 +162,7 @@ def _one(stage: str, scenario: str, mode: str, files: Sequence[str], folder: Pat
     result = bringup.run(scenario, mode, duration, extra_files=list(files), bag=str(run.bag),
                          log_dir=str(folder / 'logs' / name), realtime=True, expect_fault=True,
                          stage=stage, host=host, port=port, emulator_args=emulator_args,
-                         run_timeout=duration + 120.0,
+                         run_timeout=duration + 120.0, compose=True,
                          overrides={params.NODE_CONTROLLER: profile})
     run.faults = list(result.faults)
     if result.error or result.stopped or not run.bag.exists():
