@@ -3,12 +3,13 @@
 import threading
 import time
 
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from piezo_force_control import params
 from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.diagnostics import DIAGNOSTICS_QOS
-from piezo_force_control.nodes.qos import CONTROL_QOS
+from piezo_force_control.nodes.qos import CONTROL_QOS, qos
 from piezo_force_control.nodes.recorder_node import RECORDED_TIME_QOS
 import rclpy
 from rclpy.context import Context
@@ -60,11 +61,14 @@ class Probe:
     so that a plant with ``startup_subscribers`` 3 waits for the probe. ``flow_control``
     reports on ``recorder/recorded_time`` as bag_recorder does (every tenth ``force``), so a
     plant with ``wait_for_recorder`` never runs further ahead than the probe's queues hold
-    (call ``start_flow`` when the probe is ready). Its executor spins in a thread; the test
-    waits on the recorded lists.
+    (call ``start_flow`` when the probe is ready). ``run_listener`` subscribes to
+    ``end_of_run`` after ``/diagnostics``, as bringup's listener does, so that a plant with one
+    more ``end_of_run_subscribers`` waits for the probe and the probe hears its run reports.
+    Its executor spins in a thread; the test waits on the recorded lists.
     """
 
-    def __init__(self, publish=(), record=(), sensors_subscribed=False, flow_control=False):
+    def __init__(self, publish=(), record=(), sensors_subscribed=False, flow_control=False,
+                 run_listener=False):
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('test_probe', context=self.context)
@@ -92,6 +96,9 @@ class Probe:
         self.diagnostics = []  # (monotonic, status)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                       DIAGNOSTICS_QOS)
+        if run_listener:  # after /diagnostics, as bringup's listener (RunMonitor) subscribes
+            self.node.create_subscription(TimeMsg, topics.END_OF_RUN.name, lambda msg: None,
+                                          qos(topics.END_OF_RUN))
         self._reset = self.node.create_client(Trigger, f'/{params.NODE_CONTROLLER}/reset_fault')
         self._params = {}
         # The C++ EventsExecutor keeps up with the full loop's topics under load, where the

@@ -103,9 +103,12 @@ def test_a_node_stopped_while_it_starts_leaves_cleanly(tmp_path, cycle):
 
 def test_ctrl_c_of_bringup_exits_130_and_reports_the_sim_time_the_plant_reached(tmp_path):
     logs = tmp_path / 'logs'
+    # The plant starts once the probe listens too (bringup's listener, the controller, the
+    # probe): the probe hears the plant's run reports from the first one on.
     command = [sys.executable, '-m', 'piezo_sim.bringup', '--duration', '1000',
-               '--log-dir', str(logs), '--bag', str(tmp_path / 'bag')]
-    probe = Probe(record=('command',))
+               '--log-dir', str(logs), '--bag', str(tmp_path / 'bag'),
+               f'--set={params.NODE_PLANT}:end_of_run_subscribers:=3']
+    probe = Probe(record=('command',), run_listener=True)
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, start_new_session=True)
     try:
