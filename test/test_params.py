@@ -210,3 +210,11 @@ def test_a_sensor_fault_can_be_set_kind_first():
                                                     ('sensor.fault_window', [0.1, 0.2])])
     assert pending == {} and (applied['sensor.fault'], applied['sensor.fault_window']) == (
         'stuck', [0.1, 0.2])
+
+
+def test_a_params_file_changed_on_disk_is_read_again(tmp_path):
+    path = tmp_path / 'gains.yaml'
+    path.write_text('disturbance_observer:\n  ros__parameters:\n    observer_gain: 2000.0\n')
+    assert params.load_params(params.NODE_OBSERVER, [path])['observer_gain'] == 2000.0
+    path.write_text('disturbance_observer:\n  ros__parameters:\n    observer_gain: 3000.25\n')
+    assert params.load_params(params.NODE_OBSERVER, [path])['observer_gain'] == 3000.25

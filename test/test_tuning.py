@@ -1,5 +1,7 @@
 """The PI baseline's tuning is reproducible and its result is what config/ ships."""
 
+import math
+
 from piezo_force_control import params
 from piezo_sim.offline.runner import load_system_params, rate_overrides
 from piezo_sim.studies.tuning import antiwindup_gain, loop_margins, tune
@@ -32,3 +34,37 @@ def test_rate_scaling_reproduces_the_defaults_at_10_khz():
         defaults = params.defaults(node)
         for name, value in values.items():
             assert value == pytest.approx(defaults[name], rel=1e-12), (node, name)
+
+
+def _system():
+    from piezo_sim.offline.runner import ideal_sensors, System
+    return System.from_params(load_system_params('nominal', 'pi', files=[ideal_sensors()]))
+
+
+def test_a_run_scored_in_slices_is_the_run_in_one_piece():
+    import numpy as np
+    from piezo_sim.offline.runner import simulate
+    from piezo_sim.studies.tuning import scored_run, TRACE_ARRAYS
+    whole = simulate(_system(), 0.05)
+    trace, iae = scored_run(_system(), 0.05)
+    for name in TRACE_ARRAYS:
+        np.testing.assert_array_equal(getattr(trace, name), getattr(whole, name), name)
+    # The IAE is the sum of the whole run, not of the slices (the search compares sums).
+    assert iae == float(np.sum(np.abs(whole.contact_force - whole.setpoint)) * 1e-4)
+
+
+def test_a_run_that_cannot_beat_the_bound_stops_and_one_that_can_does_not():
+    from piezo_sim.studies.tuning import scored_run
+    _, iae = scored_run(_system(), 0.05)
+    assert scored_run(_system(), 0.05, bound=0.5 * iae) is None
+    kept = scored_run(_system(), 0.05, bound=iae)  # a tie is no win, but it runs to the end
+    assert kept is not None and kept[1] == iae
+
+
+def test_the_bound_changes_no_candidate_that_could_win():
+    from piezo_sim.studies.tuning import evaluate
+    free = evaluate(0.5, 3000.0, 0.05)
+    assert free == evaluate(0.5, 3000.0, 0.05, bound=free.iae)
+    stopped = evaluate(0.5, 3000.0, 0.05, bound=0.5 * free.iae)
+    assert (stopped.iae, stopped.overshoot_pct) == (math.inf, math.inf)
+    assert not stopped.admissible

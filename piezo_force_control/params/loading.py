@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+import copy
+import functools
 import os
 from typing import Any
 
@@ -44,6 +46,21 @@ def _is_wildcard(section: str) -> bool:
     return section in ('/**', '**')
 
 
+def _identity(path: str | os.PathLike) -> tuple[str, int, int]:
+    """Return (real path, mtime ns, size) of a file: a changed file is parsed again."""
+    real = os.path.realpath(path)
+    status = os.stat(real)
+    return real, status.st_mtime_ns, status.st_size
+
+
+@functools.lru_cache(maxsize=256)
+def _parsed(real: str, mtime_ns: int, size: int) -> Any:
+    """Return the YAML tree of a file (cached: a study loads the same files for every run)."""
+    del mtime_ns, size  # the cache key only
+    with open(real, encoding='utf-8') as stream:
+        return yaml.safe_load(stream) or {}
+
+
 def read_params_file(path: str | os.PathLike, node: str) -> list[tuple[str, dict[str, Any]]]:
     """
     Return ``[(section, flat parameters)]`` of the sections of a params file for ``node``.
@@ -51,8 +68,7 @@ def read_params_file(path: str | os.PathLike, node: str) -> list[tuple[str, dict
     Sections ``/**``, ``node``, ``/node`` and ``/<namespace>/node`` apply, in file order,
     later ones winning, as the ROS 2 params-file rules do for a node in any namespace.
     """
-    with open(path, encoding='utf-8') as stream:
-        tree = yaml.safe_load(stream) or {}
+    tree = copy.deepcopy(_parsed(*_identity(path)))
     if not isinstance(tree, Mapping):
         raise ValueError(f'{path}: a params file maps node names to ros__parameters')
     sections = []

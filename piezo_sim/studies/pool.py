@@ -62,19 +62,14 @@ def map_jobs(function: Callable[[J], R], jobs: Sequence[J], workers: int | None 
     does not start last. ``pool``: an executor to use instead of a new one. ``function``
     and the jobs must be picklable (a module-level function, plain data).
     """
-    if pool is None and (workers == 1 or len(jobs) < 2):
-        return [function(job) for job in jobs]
+    if pool is None:
+        if workers == 1 or len(jobs) < 2:
+            return [function(job) for job in jobs]
+        with executor(workers) as own:
+            return map_jobs(function, jobs, workers, cost, own)
     order = sorted(range(len(jobs)), key=lambda i: -cost(jobs[i]) if cost else 0.0)
-    own = pool is None
-    executor: Any = (concurrent.futures.ProcessPoolExecutor(max_workers=workers,
-                                                            mp_context=context())
-                     if own else pool)
-    try:
-        futures = {index: executor.submit(function, jobs[index]) for index in order}
-        return [futures[index].result() for index in range(len(jobs))]
-    finally:
-        if own:
-            executor.shutdown(cancel_futures=True)
+    futures = {index: pool.submit(function, jobs[index]) for index in order}
+    return [futures[index].result() for index in range(len(jobs))]
 
 
 @contextlib.contextmanager

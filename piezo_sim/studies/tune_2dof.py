@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+import functools
 import math
 from typing import Any
 
@@ -41,6 +42,7 @@ from piezo_force_control.evaluation.task_metrics import task_metrics
 from piezo_force_control.resources import config_path
 from piezo_sim.offline.runner import load_system_params, merge_overrides, simulate, System
 from piezo_sim.studies import pool
+from piezo_sim.studies.tuning import best_of_level
 
 STEP_AT = 0.05
 """Time (s) of the tuning step."""
@@ -109,8 +111,14 @@ def rms_20hz(mode: str, horizon: float, controller: dict | None = None,
 
 
 def evaluate(bandwidth: float, prefilter: float, horizon: float,
-             stage: Stage = REPRESENTATIVE) -> Candidate:
-    """Score one pair of bandwidths (Hz) on ``stage``."""
+             stage: Stage = REPRESENTATIVE, bound: float = math.inf) -> Candidate:
+    """
+    Score one pair of bandwidths (Hz) on ``stage``.
+
+    Once the IAE summed over the objects passes ``bound`` (N s, the best IAE of the search so
+    far) the pair cannot win: the other objects and the 20 Hz run are skipped and every
+    figure is inf.
+    """
     gains = _gains(bandwidth, prefilter)
     step = dict(gains, **{'profile.times': [0.0, STEP_AT, STEP_AT],
                           'profile.forces': [STEP[0], STEP[0], STEP[1]]})
@@ -123,12 +131,20 @@ def evaluate(bandwidth: float, prefilter: float, horizon: float,
         error = np.abs(trace.contact_force - trace.setpoint)[after]
         iae += float(np.sum(error) * system.period) if np.all(np.isfinite(error)) else math.inf
         overshoot = max(overshoot, task_metrics(trace, window=(STEP_AT, horizon)).overshoot_N)
+        if iae > bound:
+            return Candidate(bandwidth, prefilter, math.inf, math.inf, math.inf)
     return Candidate(bandwidth, prefilter, iae, overshoot,
                      rms_20hz('proposed_2dof', horizon, gains, stage))
 
 
-def _evaluate_job(job: tuple[float, float, float, Stage]) -> Candidate:
+def _evaluate_job(job: tuple[float, float, float, Stage, float]) -> Candidate:
     return evaluate(*job)  # module level: a pool's worker runs it
+
+
+def _line(level: int, cand: Candidate) -> str:
+    return (f'  level {level}: bandwidth={cand.bandwidth:7.1f} Hz '
+            f'prefilter={cand.prefilter_bandwidth:7.1f} Hz IAE={cand.iae:9.4g} N s '
+            f'overshoot={cand.overshoot_N * 1e3:7.3f} mN rms20={cand.rms_20hz_N * 1e3:8.4f} mN')
 
 
 def tune(horizon: float = 0.15, points: int = 5, refinements: int = 1,
@@ -149,15 +165,9 @@ def tune(horizon: float = 0.15, points: int = 5, refinements: int = 1,
             jobs = [(float(bandwidth), float(prefilter), horizon, stage)
                     for bandwidth in np.geomspace(*ranges[0], points)
                     for prefilter in np.geomspace(*ranges[1], points)]
-            for cand in pool.map_jobs(_evaluate_job, jobs, workers, pool=processes):
-                if verbose:
-                    print(f'  level {level}: bandwidth={cand.bandwidth:7.1f} Hz '
-                          f'prefilter={cand.prefilter_bandwidth:7.1f} Hz '
-                          f'IAE={cand.iae:9.4g} N s '
-                          f'overshoot={cand.overshoot_N * 1e3:7.3f} mN '
-                          f'rms20={cand.rms_20hz_N * 1e3:8.4f} mN')
-                if cand.admissible(limit) and (best is None or cand.iae < best.iae):
-                    best = cand
+            best = best_of_level(_evaluate_job, jobs, best, processes, workers,
+                                 lambda cand: cand.admissible(limit),
+                                 functools.partial(_line, level) if verbose else None)
             if best is None:
                 raise RuntimeError('no admissible proposed_2dof bandwidths in the search range')
             steps = [(high / low) ** (1.0 / (points - 1)) for low, high in ranges]

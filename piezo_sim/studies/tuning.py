@@ -22,18 +22,32 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+import functools
 import math
-from typing import Any
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
 from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
+from piezo_force_control.evaluation.trace import Trace
 from piezo_force_control.resources import config_path
 from piezo_sim.offline.runner import (delay_overrides, ideal_sensors, load_system_params,
                                       merge_overrides, rate_overrides, simulate, System)
 from piezo_sim.studies import pool
+
+
+class Scored(Protocol):
+    """A candidate of a grid search: its integrated absolute force error (N s)."""
+
+    iae: float
+
+
+C = TypeVar('C', bound=Scored)
+
+TRACE_ARRAYS = tuple(f.name for f in fields(Trace) if f.name != 'meta')
+"""The sampled arrays of a :class:`Trace`, in its field order."""
 
 MIN_GAIN_MARGIN = 2.0
 MIN_PHASE_MARGIN_DEG = 45.0
@@ -112,7 +126,7 @@ def loop_margins(kp: float, ki: float, plant_values: Mapping[str, Any]) -> tuple
 
 
 def evaluate(kp: float, ki: float, horizon: float, rate: float = 10000.0,
-             delay: int = 0, files: Sequence[str] = ()) -> Candidate:
+             delay: int = 0, files: Sequence[str] = (), bound: float = math.inf) -> Candidate:
     """
     Score one gain pair on the nominal scenario at ``rate`` (Hz) and ``delay`` (periods).
 
@@ -120,7 +134,8 @@ def evaluate(kp: float, ki: float, horizon: float, rate: float = 10000.0,
     gains do not depend on one noise realisation; the PI law uses only the force anyway.
     ``files`` (params files loaded after those) describe another stage than the
     representative one, e.g. an identified model: plant and controller values; the margins
-    are then those of that stage's in-contact plant.
+    are then those of that stage's in-contact plant. IAE and overshoot are inf when the
+    margins reject the gains or the run's IAE passed ``bound`` (N s; :func:`scored_run`).
     """
     gains = {params.NODE_CONTROLLER: {'pi.proportional_gain': kp, 'pi.integral_gain': ki,
                                       'pi.antiwindup_gain': antiwindup_gain(kp, ki, rate)}}
@@ -129,12 +144,66 @@ def evaluate(kp: float, ki: float, horizon: float, rate: float = 10000.0,
     gm, pm = loop_margins(kp, ki, values[params.NODE_PLANT])
     if gm < MIN_GAIN_MARGIN or pm < MIN_PHASE_MARGIN_DEG:
         return Candidate(kp, ki, gm, pm, math.inf, math.inf)
-    system = System.from_params(values)
-    trace = simulate(system, horizon)
-    error = np.abs(trace.contact_force - trace.setpoint)
-    iae = float(np.sum(error) * system.period)
-    metrics = compute_metrics(trace, window=(0.0, horizon))
-    return Candidate(kp, ki, gm, pm, iae, metrics.overshoot_pct)
+    scored = scored_run(System.from_params(values), horizon, bound)
+    if scored is None:
+        return Candidate(kp, ki, gm, pm, math.inf, math.inf)
+    trace, iae = scored
+    overshoot = compute_metrics(trace, window=(0.0, horizon)).overshoot_pct
+    return Candidate(kp, ki, gm, pm, iae, overshoot)
+
+
+SLICES = 20
+"""A candidate's run is simulated in this many slices (:func:`scored_run`)."""
+
+
+def scored_run(system: System, horizon: float, bound: float = math.inf
+               ) -> tuple[Trace, float] | None:
+    """
+    Simulate ``horizon`` (s); return the trace and its IAE of |F_e - F_d| (N s).
+
+    None once the IAE so far exceeds ``bound``: a search keeps a candidate only if its IAE
+    is below the best one's so far, and the IAE only grows with time, so such a run cannot
+    win. The run goes in :data:`SLICES` slices (``simulate`` continues a run) and the IAE
+    returned is the sum over the whole trace, as if it had run in one piece.
+    """
+    steps = int(round(horizon / system.period))
+    per_slice = max(1, -(-steps // SLICES))
+    parts: list[Trace] = []
+    so_far = 0.0
+    done = 0
+    while done < steps:
+        part = simulate(system, min(per_slice, steps - done) * system.period)
+        parts.append(part)
+        done += part.time.size
+        so_far += float(np.sum(np.abs(part.contact_force - part.setpoint)) * system.period)
+        if so_far > bound * (1.0 + 1e-9):  # the margin covers the slices' rounding
+            return None
+    trace = Trace(*(np.concatenate([getattr(p, name) for p in parts]) for name in TRACE_ARRAYS),
+                  meta=dict(parts[-1].meta))
+    return trace, float(np.sum(np.abs(trace.contact_force - trace.setpoint)) * system.period)
+
+
+def best_of_level(evaluate_job: Callable[[tuple[Any, ...]], C], jobs: Sequence[tuple[Any, ...]],
+                  best: C | None, processes: Any, workers: int | None,
+                  admissible: Callable[[C], bool], line: Callable[[C], str] | None = None
+                  ) -> C | None:
+    """
+    Score one level of a grid search; return the admissible candidate of lowest IAE.
+
+    ``best`` (the best of the levels before, or None) stays unless a candidate of this level
+    has a lower IAE; its IAE is every job's ``bound`` (the last element appended to each
+    job), so that runs that cannot win stop early (:func:`scored_run`). The jobs are scored
+    by ``evaluate_job`` in ``processes`` (:func:`pool.executor`); ``line(candidate)`` is
+    printed for each when given (``--verbose``).
+    """
+    bound = math.inf if best is None else best.iae
+    for cand in pool.map_jobs(evaluate_job, [(*job, bound) for job in jobs], workers,
+                              pool=processes):
+        if line is not None:
+            print(line(cand))
+        if admissible(cand) and (best is None or cand.iae < best.iae):
+            best = cand
+    return best
 
 
 def antiwindup_gain(kp: float, ki: float, rate: float = 10000.0) -> float:
@@ -142,8 +211,15 @@ def antiwindup_gain(kp: float, ki: float, rate: float = 10000.0) -> float:
     return min(0.5 * rate, ki / kp) if kp > 0.0 else 0.5 * rate
 
 
-def _evaluate_job(job: tuple[float, float, float, float, int, tuple[str, ...]]) -> Candidate:
+def _evaluate_job(job: tuple[float, float, float, float, int, tuple[str, ...], float]
+                  ) -> Candidate:
     return evaluate(*job)  # module level: a pool's worker runs it
+
+
+def _line(level: int, cand: Candidate) -> str:
+    return (f'  level {level}: Kp={cand.proportional_gain:9.4g} Ki={cand.integral_gain:9.4g} '
+            f'GM={cand.gain_margin:6.2f} PM={cand.phase_margin_deg:6.1f} IAE={cand.iae:9.4g} '
+            f'OS={cand.overshoot_pct:6.2f}%')
 
 
 def tune(horizon: float = 0.3, points: int = 9, refinements: int = 2,
@@ -164,14 +240,9 @@ def tune(horizon: float = 0.3, points: int = 9, refinements: int = 2,
             jobs = [(float(kp), float(ki), horizon, rate, delay, tuple(files))
                     for kp in np.geomspace(*kp_range, points)
                     for ki in np.geomspace(*ki_range, points)]
-            for cand in pool.map_jobs(_evaluate_job, jobs, workers, pool=processes):
-                if verbose:
-                    print(f'  level {level}: Kp={cand.proportional_gain:9.4g} '
-                          f'Ki={cand.integral_gain:9.4g} GM={cand.gain_margin:6.2f} '
-                          f'PM={cand.phase_margin_deg:6.1f} IAE={cand.iae:9.4g} '
-                          f'OS={cand.overshoot_pct:6.2f}%')
-                if cand.admissible and (best is None or cand.iae < best.iae):
-                    best = cand
+            best = best_of_level(_evaluate_job, jobs, best, processes, workers,
+                                 lambda cand: cand.admissible,
+                                 functools.partial(_line, level) if verbose else None)
             if best is None:
                 raise RuntimeError('no admissible PI gains in the search range')
             # Next level: a grid of one coarse step either side of the best point.

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+import functools
 import math
 from typing import Any
 
@@ -30,11 +31,11 @@ from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.laws.adrc import observer_gains
 from piezo_sim.offline.runner import (delay_overrides, ideal_sensors, load_system_params,
-                                      merge_overrides, rate_overrides, simulate, System)
+                                      merge_overrides, rate_overrides, System)
 from piezo_sim.studies import pool
-from piezo_sim.studies.tuning import (contact_plant_response, margin_frequencies, MIN_GAIN_MARGIN,
-                                      MIN_PHASE_MARGIN_DEG, run_tuner, stability_margins,
-                                      WithinLimits)
+from piezo_sim.studies.tuning import (best_of_level, contact_plant_response, margin_frequencies,
+                                      MIN_GAIN_MARGIN, MIN_PHASE_MARGIN_DEG, run_tuner,
+                                      scored_run, stability_margins, WithinLimits)
 
 RATIOS = (3.0, 5.0, 10.0)
 """Bandwidth ratios omega_o / omega_c searched (the observer several times faster)."""
@@ -97,13 +98,16 @@ def gains_overrides(wc: float, wo: float, b0: float) -> dict[str, dict[str, floa
 
 
 def evaluate(wc: float, wo: float, b0: float, horizon: float, rate: float = 10000.0,
-             delay: int = 0, files: Sequence[str] = ()) -> AdrcCandidate:
+             delay: int = 0, files: Sequence[str] = (), bound: float = math.inf
+             ) -> AdrcCandidate:
     """
     Score one gain set on the nominal scenario at ``rate`` (Hz) and ``delay`` (periods).
 
     On the paper's ideal sensors, like ``tune_pi``: the gains do not depend on one noise
     realisation (the ADRC law uses only the force anyway). ``files``: another stage's params
-    files (plant and controller values), as :func:`piezo_sim.studies.tuning.evaluate`.
+    files (plant and controller values), as :func:`piezo_sim.studies.tuning.evaluate`. IAE
+    and overshoot are inf when the ranges or the margins reject the gains or the run's IAE
+    passed ``bound`` (N s; :func:`piezo_sim.studies.tuning.scored_run`).
     """
     rejected = AdrcCandidate(wc, wo, b0, 0.0, 0.0, math.inf, math.inf)
     try:
@@ -116,16 +120,24 @@ def evaluate(wc: float, wo: float, b0: float, horizon: float, rate: float = 1000
     gm, pm = adrc_margins(wc, wo, b0, values[params.NODE_PLANT])
     if gm < MIN_GAIN_MARGIN or pm < MIN_PHASE_MARGIN_DEG:
         return AdrcCandidate(wc, wo, b0, gm, pm, math.inf, math.inf)
-    system = System.from_params(values)
-    trace = simulate(system, horizon)
-    iae = float(np.sum(np.abs(trace.contact_force - trace.setpoint)) * system.period)
-    metrics = compute_metrics(trace, window=(0.0, horizon))
-    return AdrcCandidate(wc, wo, b0, gm, pm, iae, metrics.overshoot_pct)
+    scored = scored_run(System.from_params(values), horizon, bound)
+    if scored is None:
+        return AdrcCandidate(wc, wo, b0, gm, pm, math.inf, math.inf)
+    trace, iae = scored
+    return AdrcCandidate(wc, wo, b0, gm, pm, iae,
+                         compute_metrics(trace, window=(0.0, horizon)).overshoot_pct)
 
 
-def _evaluate_job(job: tuple[float, float, float, float, float, int, tuple[str, ...]]
+def _evaluate_job(job: tuple[float, float, float, float, float, int, tuple[str, ...], float]
                   ) -> AdrcCandidate:
     return evaluate(*job)  # module level: a pool's worker runs it
+
+
+def _line(level: int, cand: AdrcCandidate) -> str:
+    return (f'  level {level}: wc={cand.controller_bandwidth:9.4g} '
+            f'wo={cand.observer_bandwidth:9.4g} b0={cand.input_gain:9.4g} '
+            f'GM={cand.gain_margin:6.2f} PM={cand.phase_margin_deg:6.1f} '
+            f'IAE={cand.iae:9.4g} OS={cand.overshoot_pct:6.2f}%')
 
 
 def tune(horizon: float = 0.3, points: int = 7, refinements: int = 2, verbose: bool = False,
@@ -148,14 +160,9 @@ def tune(horizon: float = 0.3, points: int = 7, refinements: int = 2, verbose: b
                     for ratio in ratios
                     for wc in np.geomspace(*wc_range, points)
                     for b0 in np.geomspace(*b0_range, points)]
-            for cand in pool.map_jobs(_evaluate_job, jobs, workers, pool=processes):
-                if verbose:
-                    print(f'  level {level}: wc={cand.controller_bandwidth:9.4g} '
-                          f'wo={cand.observer_bandwidth:9.4g} b0={cand.input_gain:9.4g} '
-                          f'GM={cand.gain_margin:6.2f} PM={cand.phase_margin_deg:6.1f} '
-                          f'IAE={cand.iae:9.4g} OS={cand.overshoot_pct:6.2f}%')
-                if cand.admissible and (best is None or cand.iae < best.iae):
-                    best = cand
+            best = best_of_level(_evaluate_job, jobs, best, processes, workers,
+                                 lambda cand: cand.admissible,
+                                 functools.partial(_line, level) if verbose else None)
             if best is None:
                 raise RuntimeError('no admissible ADRC gains in the search range')
             # Next level: one coarse step either side of the best point, at the best ratio.
