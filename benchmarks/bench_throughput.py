@@ -44,6 +44,7 @@ import numpy as np  # noqa: E402
 from piezo_force_control import params  # noqa: E402
 from piezo_sim.bringup import cli as bringup  # noqa: E402
 from piezo_sim.bringup import launch_plan, processes  # noqa: E402
+from piezo_sim.offline.runner import ideal_sensors  # noqa: E402
 import psutil  # noqa: E402
 
 PERIOD_NS = 100_000
@@ -217,13 +218,17 @@ def bag_complete(bag: Path, steps: int) -> str:
     Check with the ``mcap`` reader and its ROS 2 decoder that every step is in the bag.
 
     Per topic stamped per step (``force``, ``joint_states``, ``command``, ``estimate_terms``,
-    ``sim/*``): the decoded header stamps are exactly t_k, k = 0 .. steps - 1, each once.
-    Return ``yes`` or what is missing.
+    ``sim/*``, without the two that a bag noted ``ground_truth: measured`` leaves out): the
+    decoded header stamps are exactly t_k, k = 0 .. steps - 1, each once. Return ``yes`` or
+    what is missing.
     """
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+    from piezo_force_control.evaluation.bag import custom_data
     per_step = {'/force', '/joint_states', '/command', '/estimate_terms', '/sim/disturbance',
                 '/sim/contact_force', '/sim/joint_states'}
+    if custom_data(bag).get('ground_truth') == 'measured':  # exact sensors: no repeats
+        per_step -= {'/sim/contact_force', '/sim/joint_states'}
     expected = np.arange(steps, dtype=np.int64) * PERIOD_NS
     stamps: dict[str, list[int]] = {}
     (path,) = bag.glob('*.mcap')
@@ -261,7 +266,8 @@ def measure(layout: str, compose: bool, recorded: bool, steps: int,
         bag = Path(folder, 'bag')
         with CpuSampler() as sampler:
             result = bringup.run('nominal', 'proposed', steps * PERIOD_NS * 1e-9,
-                                 log_dir=folder, bag=str(bag) if recorded else None,
+                                 [ideal_sensors()], log_dir=folder,
+                                 bag=str(bag) if recorded else None,
                                  compose=compose, overrides=overrides)
         if not result.ok:
             raise RuntimeError(f'{layout} recorded={recorded}: run failed: {result.error}')

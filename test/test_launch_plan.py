@@ -48,6 +48,22 @@ def test_a_recorded_run_starts_the_recorder_first_and_the_plant_waits_for_it():
     assert 'mode' not in nodes[params.NODE_CONTROLLER].parameters
 
 
+@pytest.mark.parametrize('scenario, files, overrides, expected', [
+    ('nominal', ['sensors/ideal.yaml'], None, True),  # the paper's sensors: exact
+    ('nominal', [], None, None),  # the default realistic sensors: noise, filter, resolution
+    ('sensor_stuck', ['sensors/ideal.yaml'], None, None),  # exact sensors, but a fault
+    ('nominal', ['sensors/ideal.yaml'], {params.NODE_PLANT: {'sensor.force_bias': 1e-3}}, None),
+    ('nominal', ['sensors/ideal.yaml'],
+     {params.NODE_RECORDER: {'truth_from_measured': False}}, False),  # the user's word wins
+])
+def test_the_recorder_takes_the_truth_from_the_measured_topics_only_with_exact_sensors(
+        scenario, files, overrides, expected):
+    processes = launch_plan.plan(scenario, 'pi', 0.3, bag='/tmp/x', overrides=overrides,
+                                 extra_files=[str(config_path(f)) for f in files])
+    recorder = by_name(processes)[params.NODE_RECORDER].parameters
+    assert recorder.get('truth_from_measured') is expected
+
+
 def test_real_time_loads_realtime_yaml_after_the_scenario_and_takes_its_law():
     processes = launch_plan.plan(SCENARIO, None, 1.0, realtime=True, bag='/tmp/x')
     realtime = str(config_path('realtime.yaml'))

@@ -5,7 +5,7 @@ import os
 
 import numpy as np
 from piezo_force_control import params
-from piezo_force_control.evaluation.bag import read_trace
+from piezo_force_control.evaluation.bag import bag_topics, custom_data, read_trace
 from piezo_sim.bringup import cli as bringup
 from piezo_sim.offline.runner import ideal_sensors, run_scenario
 import pytest
@@ -36,6 +36,13 @@ def test_lockstep_trace_equals_the_offline_runner(tmp_path, compose):
     duration = 0.15  # 1500 steps: through contact and the first transient
     ros = _recorded(tmp_path, 'deviation_20_proposed', 'deviation_20', 'proposed', duration,
                     compose)
+    # Exact sensors: the bag holds force and joint_states once, and they are the truth
+    # (compared with the offline runner's true contact force and state below).
+    bag = tmp_path / 'deviation_20_proposed'
+    assert custom_data(bag)['ground_truth'] == 'measured'
+    recorded = set(bag_topics(bag))
+    assert '/sim/disturbance' in recorded and '/force' in recorded
+    assert not recorded & {'/sim/contact_force', '/sim/joint_states'}
     offline = run_scenario('deviation_20', 'proposed', duration, IDEAL)
     assert len(ros) == len(offline) == 1500
     # Bag time is the stamp (integer ns), offline time the plant's float sample time.

@@ -9,7 +9,9 @@ typestore, so this works on a machine without ROS.
   stamp of its step (``piezo_force_control.loop.protocol``), so each signal is matched to its
   sample by stamp, in lockstep and in real time alike. Position and velocity are the
   simulator's ground truth (``sim/joint_states``) where the bag has it, else what the
-  stage measured (``joint_states``), as the offline runner's trace holds them. A step the
+  stage measured (``joint_states``), as the offline runner's trace holds them. A bag noted
+  ``ground_truth: measured`` (exact sensors: ``bag_recorder``'s ``truth_from_measured``)
+  has the true contact force and state in ``force`` and ``joint_states``. A step the
   plant sent twice (same stamp) is kept once; a sample without a message of a topic gives
   NaN there. Times count from the run's first sample: a sim-time bag's stamps already do
   (sim time starts with the run), a wall-clock bag's (real time, a stage: stamps are system
@@ -213,6 +215,11 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     stamps = np.asarray(sorted(forces), dtype=np.int64)
     force = np.asarray([forces[stamp][0] for stamp in stamps.tolist()])
     aligned: dict[str, np.ndarray] = {}
+    if custom.get('ground_truth') == 'measured':  # exact sensors: the bag left the repeats out
+        for quantity, measured in topics.MEASURED_TRUTH.items():
+            true_name = topic_name(_truth(quantity, measured), namespace)
+            if not by_stamp[true_name]:
+                by_stamp[true_name] = by_stamp[topic_name(measured, namespace)]
     truth = by_stamp[topic_name(TRUE_JOINT_STATES, namespace)]
     for signal, topic, position in _SIGNALS:
         if topic is topics.JOINT_STATES and truth:

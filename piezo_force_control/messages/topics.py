@@ -103,6 +103,15 @@ def ground_truth_name(quantity: str) -> str:
     return GROUND_TRUTH_PREFIX + quantity
 
 
+MEASURED_TRUTH = {'contact_force': FORCE, 'joint_states': JOINT_STATES}
+"""
+Ground-truth quantities whose measured topic is the truth itself when the sensors are exact.
+
+A recorder told so (``bag_recorder``'s ``truth_from_measured``) leaves out their ``sim/*``
+topics and notes ``ground_truth: measured`` in the bag; the evaluation then reads each from
+its measured topic.
+"""
+
 _OWN_RECORDED = (FORCE, JOINT_STATES, COMMAND, ESTIMATE_TERMS, FORCE_SETPOINT)
 _REGISTERED: list[Topic] = []
 

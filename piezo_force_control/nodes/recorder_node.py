@@ -92,7 +92,8 @@ from piezo_force_control.nodes.process.spin import accept_stop_signals, ignore_s
 from piezo_force_control.nodes.qos import qos as topic_qos
 from piezo_force_control.recording import qos as bag_qos
 from piezo_force_control.recording.executor import RecorderExecutor, taker
-from piezo_force_control.recording.selection import message_class, RecordedTopic, select
+from piezo_force_control.recording.selection import (message_class, RecordedTopic, select,
+                                                     topic_spec)
 from piezo_force_control.recording.stamping import OWN, Progress, References
 from piezo_force_control.recording.storage import BagStorage, STORAGES
 from piezo_force_control.recording.writer import BagWriterThread
@@ -143,6 +144,11 @@ class BagRecorder(Node):
         entries = list(values['topics'] or [])
         if not entries:
             raise ValueError('topics = [] : give at least one topic to record')
+        if values['truth_from_measured']:  # exact sensors: that truth repeats force, joint_states
+            repeated = {self.resolve_topic_name(topics.ground_truth_name(quantity))
+                        for quantity in topics.MEASURED_TRUTH}
+            entries = [entry for entry in entries
+                       if self.resolve_topic_name(topic_spec(entry)[0]) not in repeated]
         self.depth = values['qos_depth']
         self.bag_path = Path(bag_path)
         if self.bag_path.exists():
@@ -157,6 +163,8 @@ class BagRecorder(Node):
             if values[key]:
                 self.bag.set_custom_data(key, values[key])
         self.bag.set_custom_data('recorder.stamp', self.stamp_rule)
+        if values['truth_from_measured']:
+            self.bag.set_custom_data('ground_truth', 'measured')
         # The clock of the stamps: evaluate counts a system-clock run from its first sample.
         sim_time = self.get_parameter('use_sim_time').value
         self.bag.set_custom_data('clock', 'sim' if sim_time else 'system')

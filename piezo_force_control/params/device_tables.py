@@ -142,6 +142,11 @@ def recorder_specs() -> tuple[ParamSpec, ...]:
            read_only=True),
         _p('controller', '', '', 'Controller name written into the bag metadata (custom_data)',
            read_only=True),
+        _p('truth_from_measured', False, '', "The plant's sensors are exact (bringup sets it "
+           'from the params files): sim/contact_force and sim/joint_states would repeat force '
+           'and joint_states, so they are not recorded, and the custom metadata says '
+           'ground_truth: measured (evaluate reads the truth from force and joint_states)',
+           read_only=True),
         _p('wait_for_controller', False, '', 'Report ready (recorded_time) only once '
            "force_controller's mode and setpoint are in the bag metadata (at most 10 s), so "
            'that a short lockstep run cannot end before', read_only=True),

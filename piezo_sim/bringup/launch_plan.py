@@ -92,6 +92,18 @@ def resolved_mode(files: Sequence[str], parameters: Mapping[str, Any] | None = N
                                   None if mode is None else {'mode': mode})['mode'])
 
 
+def truth_is_measured(files: Sequence[str], parameters: Mapping[str, Any]) -> bool:
+    """
+    Return True when ``plant_sim``'s sensors (params files, then ``parameters``) are exact.
+
+    Its measured force and state are then the truth itself, and the recorder need not take
+    them twice (``bag_recorder``'s ``truth_from_measured``).
+    """
+    from piezo_sim.plant.config import config_from_params
+    return config_from_params(params.load_params(params.NODE_PLANT, files,
+                                                 parameters)).measures_truth
+
+
 def stage_bag_topics() -> list[str]:
     """Return what the recorder records on a stage: the system's topics and diagnostics."""
     own = [t.name for t in topics.recorded()  # no simulator ground truth, no /clock
@@ -203,6 +215,8 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
     for node, values in (overrides or {}).items():
         if node in nodes:  # not of this run (e.g. stage_bridge's options in a simulation)
             nodes[node].update(values)
+    if record and not on_stage and truth_is_measured(files, nodes[params.NODE_PLANT]):
+        nodes[params.NODE_RECORDER].setdefault('truth_from_measured', True)
     if record and not excite:  # the recorder notes the law the params files give
         nodes[params.NODE_RECORDER].setdefault(
             'controller', resolved_mode(files, nodes[params.NODE_CONTROLLER]))

@@ -183,6 +183,11 @@ class PlantConfig:
                             self.velocity_measured)
 
     @property
+    def measures_truth(self) -> bool:
+        """Return True when the measured x, x' and F are the true ones: exact sensors, no fault."""
+        return self.sensors.exact and self.sensor_fault is None
+
+    @property
     def true_model(self) -> ActuatorModel:
         """Return the simulated stage's real m, c, k."""
         return self.model.scaled(*self.deviation)

@@ -54,6 +54,14 @@ class SensorConfig:
     delay: int = 0
     velocity_measured: bool = True
 
+    @property
+    def exact(self) -> bool:
+        """Return True when a reading is the true x, x' and F_e, bit for bit (ideal sensors)."""
+        return (self.force_noise == 0.0 and self.force_bias == 0.0
+                and self.force_bandwidth == 0.0 and self.position_noise == 0.0
+                and self.position_resolution == 0.0 and self.delay == 0
+                and bool(self.velocity_measured))
+
     def __post_init__(self) -> None:
         for name, unit in (('force_noise', 'N'), ('force_bandwidth', 'Hz'),
                            ('position_noise', 'm'), ('position_resolution', 'm')):
