@@ -82,12 +82,6 @@ class _Socket(PISocket):
         sock.close()
 
 
-def _answers_in(received: str) -> int:
-    """Return how many whole GCS answers ``received`` holds."""
-    return sum(1 for i, char in enumerate(received)
-               if char == '\n' and (i == 0 or received[i - 1] != ' '))
-
-
 def _split_answers(received: str) -> list[str]:
     """Return the whole answers in ``received``, each without its final line feed."""
     answers, start = [], 0
@@ -99,7 +93,12 @@ def _split_answers(received: str) -> list[str]:
 
 
 def _keyed_value(answer: str, key: str) -> float:
-    """Return the number of a one-line answer ``key=value`` (``POS? 1``: ``1=12.5``)."""
+    """
+    Return the number of a one-line answer ``key=value`` (``POS? 1``: ``1=12.5``).
+
+    pipython's ``getdict_oneitem`` would take the value whatever the key; this refuses an
+    answer about another axis or channel.
+    """
     name, sign, value = answer.strip().partition('=')
     if not sign or name.strip() != key:
         raise ValueError(f'answer {answer!r} is not {key}=<value>')
@@ -229,15 +228,18 @@ class PiGcsDriver(StageDriver):
         try:
             sock.send(lines)
             deadline = time.monotonic() + timeout
-            while _answers_in(received) < answers:
+            while True:
                 received += sock.read()  # waits up to reply_timeout; '' when nothing came
-                if _answers_in(received) < answers and time.monotonic() >= deadline:
+                whole = _split_answers(received)
+                if len(whole) >= answers:
+                    break
+                if time.monotonic() >= deadline:
                     raise ConnectionLost(f'PI GCS controller at {self.where}: {what}: no '
                                          f'answer within reply_timeout {timeout:g} s')
         except OSError as error:  # a closed socket
             raise ConnectionLost(f'PI GCS controller at {self.where}: {what}: '
                                  f'{error}') from None
-        return _split_answers(received)[:answers]
+        return whole[:answers]
 
     def read_sample(self) -> Sample:
         """Return position (``POS?``, m) and force (``TAV?`` calibrated, N): one exchange."""
