@@ -196,9 +196,9 @@ def test_flush_mcap_makes_messages_readable_before_close(tmp_path):
     bag.close()
 
 
-def _wrench_bag(path, compression, steps=4000):
+def _wrench_bag(path, compression, steps=4000, level=3):
     """Write ``steps`` force samples of a slow oscillation (a run's worth), flushed twice."""
-    bag = BagStorage(path, 'mcap', compression)
+    bag = BagStorage(path, 'mcap', compression, level)
     bag.open()
     connection = bag.add_connection('/force', topics.FORCE.type, [qos.for_topic(topics.FORCE)])
     sent = []
@@ -232,6 +232,20 @@ def test_zstd_chunks_make_a_smaller_bag(tmp_path):
     _, compressed = _wrench_bag(tmp_path / 'zstd', 'zstd')
     _, plain = _wrench_bag(tmp_path / 'none', 'none')
     assert compressed.stat().st_size < 0.5 * plain.stat().st_size
+
+
+def test_a_higher_zstd_level_makes_a_smaller_bag_that_every_reader_reads(tmp_path):
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    sent, fast = _wrench_bag(tmp_path / 'fast', 'zstd', level=1)
+    _, small = _wrench_bag(tmp_path / 'small', 'zstd', level=19)
+    assert small.stat().st_size < fast.stat().st_size
+    with open(small, 'rb') as stream:
+        assert [m.data for _, _, m in make_reader(stream).iter_messages()] == sent
+    with AnyReader([tmp_path / 'small']) as reader:
+        assert [raw for _, _, raw in reader.messages()] == sent
+    with pytest.raises(ValueError, match='compression_level'):
+        BagStorage(tmp_path / 'other', 'mcap', 'zstd', 20)
 
 
 def test_a_sqlite3_bag_is_not_compressed_and_a_bad_compression_is_refused(tmp_path):

@@ -154,7 +154,8 @@ class BagRecorder(Node):
         if self.bag_path.exists():
             raise ValueError(f'bag_path = {bag_path!r} exists already; choose a new folder')
         self.recorded, self._reference = select(entries, self.resolve_topic_name, message_class)
-        self.bag = BagStorage(self.bag_path, storage, values['compression'])
+        self.bag = BagStorage(self.bag_path, storage, values['compression'],
+                              values['compression_level'])
         for topic in self.recorded:
             if not self.bag.knows(topic.type):
                 raise ValueError(f'topic {topic.name}: type {topic.type} is not in the ROS 2 '

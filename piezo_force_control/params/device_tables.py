@@ -120,6 +120,9 @@ def recorder_specs() -> tuple[ParamSpec, ...]:
         _p('compression', 'zstd', '', 'MCAP chunk compression (zstd, as rosbag2\'s zstd_fast '
            'preset; none: uncompressed); sqlite3 bags are not compressed',
            choices=('zstd', 'none'), read_only=True),
+        _p('compression_level', 6, '', 'zstd level of the MCAP chunks: 1 (fastest) to 19 '
+           '(smallest); the compressing runs in the writer thread, off the loop',
+           low=1, high=19, read_only=True),
         _p('topics', [t.name for t in topics.recorded()], '', 'Topics to record: names of '
            "piezo_force_control.messages.topics (relative ones resolved in the node's "
            "namespace) or 'name:package/msg/Type'", read_only=True),

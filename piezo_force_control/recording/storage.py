@@ -2,15 +2,18 @@
 The rosbag2 bag as the recorder uses it: one adapter around the ``rosbags`` ``Writer``.
 
 Open, add a connection (message definition and rihs01 hash from a typestore, offered QoS),
-write, flush, set custom metadata, close. Everything but :meth:`BagStorage.flush` is public
-rosbags API. rosbags has no public flush: its writer keeps the current MCAP chunk in memory
-until close (sqlite3: one transaction until close), so a killed recorder would lose the whole
-run. :meth:`BagStorage.flush` therefore uses rosbags' storage writers' internals, named here
-and nowhere else; ``test/test_recording.py`` (``test_flush_*``) fails if they change.
+write, flush, set custom metadata, close. Everything but :meth:`BagStorage.flush` and the
+chunks' zstd level is public rosbags API. rosbags has no public flush: its writer keeps the
+current MCAP chunk in memory until close (sqlite3: one transaction until close), so a killed
+recorder would lose the whole run. :meth:`BagStorage.flush` therefore uses rosbags' storage
+writers' internals, named here and nowhere else; ``test/test_recording.py`` (``test_flush_*``)
+fails if they change. Nor does rosbags take a zstd level: :meth:`BagStorage.open` sets its MCAP
+writer's ``compressor`` (``test_a_higher_zstd_level_*`` fails if that changes).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 from typing import Any
@@ -20,11 +23,19 @@ from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import get_typestore, Stores
 
+try:  # the zstd that rosbags compresses with
+    from compression import zstd  # Python 3.14
+except ImportError:  # pragma: no cover - before 3.14
+    from backports import zstd
+
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 """Storage plugins by the name of parameter ``storage``."""
 
 COMPRESSIONS = ('zstd', 'none')
 """Values of parameter ``compression``: MCAP chunks compressed with zstd, or stored as they are."""
+
+LEVELS = (1, 19)
+"""The zstd levels parameter ``compression_level`` takes: fastest .. smallest."""
 
 
 class BagStorage:
@@ -42,6 +53,8 @@ class BagStorage:
         chunk compression, as rosbag2's ``zstd_fast`` storage preset does; the bag's metadata
         then names no rosbag2 compression, and every MCAP reader decompresses the chunks).
         sqlite3 bags are never compressed.
+    level : int
+        zstd level of the chunks, in :data:`LEVELS` (rosbags' own is 3).
 
     Notes
     -----
@@ -52,7 +65,7 @@ class BagStorage:
     """
 
     def __init__(self, path: str | os.PathLike, storage: str = 'mcap',
-                 compression: str = 'zstd') -> None:
+                 compression: str = 'zstd', level: int = 3) -> None:
         if storage not in STORAGES:
             raise ValueError(f'storage = {storage!r} must be one of {", ".join(STORAGES)}')
         if compression not in COMPRESSIONS:
@@ -62,6 +75,10 @@ class BagStorage:
         self.storage = storage
         self.compression = compression if storage == 'mcap' else 'none'
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        if not (isinstance(level, int) and LEVELS[0] <= level <= LEVELS[1]):
+            raise ValueError(f'compression_level = {level!r} must be an integer in '
+                             f'{LEVELS[0]}..{LEVELS[1]}')
+        self.level = level
         self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
         if self.compression == 'zstd':
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
@@ -74,6 +91,9 @@ class BagStorage:
     def open(self) -> None:
         """Create the bag folder and its storage file."""
         self._writer.open()
+        storage = self._writer.storage
+        if self.compression == 'zstd' and isinstance(storage, McapWriter):
+            storage.compressor = functools.partial(zstd.compress, level=self.level)
 
     def add_connection(self, topic: str, msgtype: str, offered: list[Any]) -> Any:
         """
