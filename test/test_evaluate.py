@@ -367,6 +367,22 @@ def test_comparison_figure_per_shared_scenario(tmp_path, capsys):
     assert printed.count('| disturbance_20hz |') == 3
 
 
+def test_bags_read_and_drawn_in_a_process_pool_give_what_one_process_gives(tmp_path):
+    import functools
+    from piezo_sim.studies import pool
+    bags = [str(bagio.write_trace(_scenario_trace('nominal', mode, duration=0.1),
+                                  tmp_path / 'bags' / f'run_{mode}'))
+            for mode in ('proposed', 'pi', 'adrc')]
+    bags.append(str(tmp_path / 'missing'))  # an error comes back from a worker too
+    here = cli.evaluate(bags, str(tmp_path / 'here'))
+    pooled = cli.evaluate(bags, str(tmp_path / 'pooled'),
+                          mapper=functools.partial(pool.map_jobs, workers=2))
+    assert pooled['records'] == here['records'] and len(here['records']) == 3
+    assert [p.name for p in pooled['figures']] == [p.name for p in here['figures']]
+    assert 'compare_nominal.png' in [p.name for p in pooled['figures']]
+    assert len(pooled['errors']) == len(here['errors']) == 1
+
+
 def test_salvage_recovers_complete_chunks(tmp_path):
     trace = _scenario_trace('nominal', 'proposed', duration=0.3)
     bag = bagio.write_trace(trace, tmp_path / 'run')

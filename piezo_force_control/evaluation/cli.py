@@ -16,7 +16,7 @@ metadata.yaml) is salvaged into ``DIR/salvaged/`` first. ROS-free.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 import json
 from pathlib import Path
 import re
@@ -50,10 +50,39 @@ def _open(path: Path, out: Path, args: argparse.Namespace) -> tuple[Trace, Path]
     return trace, source
 
 
+Mapper = Callable[[Callable[[Any], Any], Sequence[Any]], list[Any]]
+"""``mapper(function, jobs)`` returns ``[function(job) for job in jobs]``, perhaps side by side."""
+
+
+def _serial(function: Callable[[Any], Any], jobs: Sequence[Any]) -> list[Any]:
+    return [function(job) for job in jobs]
+
+
+def _read_job(job: tuple[Path, Path, argparse.Namespace, str | None]
+              ) -> tuple[Trace, dict[str, Any], Path | None] | str:
+    """Read one bag, its record and (with a stem) its figure; or the reason it failed."""
+    path, out_dir, args, stem = job
+    try:
+        trace, _ = _open(path, out_dir, args)
+    except (OSError, ValueError) as error:
+        return f'{path}: {error}'
+    figure = None if stem is None else figures.plot_run(trace, out_dir / f'{stem}.png')
+    return trace, table.record(trace, bag=str(path)), figure
+
+
+def _comparison_job(job: tuple[list[Trace], Path, str]) -> Path:
+    members, path, scenario = job
+    return figures.plot_comparison(members, path, scenario)
+
+
 def evaluate(bags: Sequence[str], out: str, setpoint: float | None = None,
-             namespace: str = '', axis: str = 'z', draw: bool = True) -> dict[str, Any]:
+             namespace: str = '', axis: str = 'z', draw: bool = True,
+             mapper: Mapper | None = None) -> dict[str, Any]:
     """
     Evaluate bags; write metrics.json and figures into ``out``; return what was done.
+
+    ``mapper`` reads the bags and draws the figures (:data:`Mapper`; default: one after
+    the other here), e.g. a process pool's map: the result is the same.
 
     Returns
     -------
@@ -66,31 +95,37 @@ def evaluate(bags: Sequence[str], out: str, setpoint: float | None = None,
     args = argparse.Namespace(setpoint=setpoint, namespace=namespace, axis=axis)
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    records: list[dict[str, Any]] = []
-    traces: list[Trace] = []
-    written: list[Path] = []
-    errors: list[str] = []
+    mapper = mapper or _serial
+    jobs = []
     used: set[str] = set()
     for name in bags:
         path = Path(name)
-        try:
-            trace, _ = _open(path, out_dir, args)
-        except (OSError, ValueError) as error:
-            errors.append(f'{path}: {error}')
-            continue
-        records.append(table.record(trace, bag=str(path)))
-        traces.append(trace)
+        stem = None
         if draw:
             stem = _slug(path.stem if path.is_file() else path.name)
             while stem in used:
                 stem += '_'
             used.add(stem)
-            written.append(figures.plot_run(trace, out_dir / f'{stem}.png'))
+        jobs.append((path, out_dir, args, stem))
+    records: list[dict[str, Any]] = []
+    traces: list[Trace] = []
+    written: list[Path] = []
+    errors: list[str] = []
+    for done in mapper(_read_job, jobs):
+        if isinstance(done, str):
+            errors.append(done)
+            continue
+        trace, record, figure = done
+        records.append(record)
+        traces.append(trace)
+        if figure is not None:
+            written.append(figure)
     if draw:
         groups: dict[str, list[Trace]] = {}
         for trace in traces:
             if trace.meta.get('scenario'):
                 groups.setdefault(trace.meta['scenario'], []).append(trace)
+        comparisons = []
         for scenario, members in groups.items():
             # The paper's comparison is proposed vs PI (and the ADRC baseline); impedance-only
             # control, when wrecked by a disturbance, would set the scale: a figure of its own.
@@ -98,11 +133,12 @@ def evaluate(bags: Sequence[str], out: str, setpoint: float | None = None,
                      if t.meta.get('controller') in ('proposed', 'pi', 'adrc')]
             chosen = paper if len(paper) >= 2 else members
             if len(chosen) > 1:
-                written.append(figures.plot_comparison(
-                    chosen, out_dir / f'compare_{_slug(scenario)}.png', scenario))
+                comparisons.append((chosen, out_dir / f'compare_{_slug(scenario)}.png',
+                                    scenario))
             if len(members) > len(chosen):
-                written.append(figures.plot_comparison(
-                    members, out_dir / f'compare_{_slug(scenario)}_all.png', scenario))
+                comparisons.append((members, out_dir / f'compare_{_slug(scenario)}_all.png',
+                                    scenario))
+        written += mapper(_comparison_job, comparisons)
     metrics_path = out_dir / 'metrics.json'
     metrics_path.write_text(json.dumps(records, indent=2) + '\n', encoding='utf-8')
     durations = {round(metrics.duration(trace), 6) for trace in traces}

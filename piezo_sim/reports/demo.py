@@ -50,7 +50,7 @@ from piezo_sim.bringup.launch_plan import resolved_mode
 from piezo_sim.bringup.run_result import Result
 from piezo_sim.offline.paper_scenarios import PAPER_MODES, run_all
 from piezo_sim.offline.runner import ideal_sensors, SCENARIOS
-from piezo_sim.studies import rate_sweep, sensitivity
+from piezo_sim.studies import pool, rate_sweep, sensitivity
 from piezo_sim.studies.robustness import report as robustness_report
 
 CONTROLLERS = (*PAPER_MODES, 'adrc')
@@ -373,7 +373,9 @@ def main(argv: list[str] | None = None) -> int:
                                     args.lanes)
 
     _say('[3/8] evaluate the bags')
-    evaluated = evaluate(bags, str(out / 'figures'))
+    with pool.executor(None) as processes:  # the bags read and drawn side by side
+        evaluated = evaluate(bags, str(out / 'figures'), mapper=functools.partial(
+            pool.map_jobs, workers=None, pool=processes))
     for error in evaluated['errors']:
         _say(f'      {error}')
     ros = evaluated['records']
