@@ -225,10 +225,11 @@ def bag_complete(bag: Path, steps: int) -> str:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     from piezo_force_control.evaluation.bag import custom_data
+    from piezo_force_control.messages import topics
     per_step = {'/force', '/joint_states', '/command', '/estimate_terms', '/sim/disturbance',
                 '/sim/contact_force', '/sim/joint_states'}
     if custom_data(bag).get('ground_truth') == 'measured':  # exact sensors: no repeats
-        per_step -= {'/sim/contact_force', '/sim/joint_states'}
+        per_step -= {'/' + name for name in topics.repeated_truth()}
     expected = np.arange(steps, dtype=np.int64) * PERIOD_NS
     stamps: dict[str, list[int]] = {}
     (path,) = bag.glob('*.mcap')

@@ -44,10 +44,11 @@ def _system():
 def test_a_run_scored_in_slices_is_the_run_in_one_piece():
     import numpy as np
     from piezo_sim.offline.runner import simulate
-    from piezo_sim.studies.tuning import scored_run, TRACE_ARRAYS
+    from piezo_force_control.evaluation.trace import SIGNALS
+    from piezo_sim.studies.tuning import scored_run
     whole = simulate(_system(), 0.05)
     trace, iae = scored_run(_system(), 0.05)
-    for name in TRACE_ARRAYS:
+    for name in ('time', *SIGNALS):
         np.testing.assert_array_equal(getattr(trace, name), getattr(whole, name), name)
     # The IAE is the sum of the whole run, not of the slices (the search compares sums).
     assert iae == float(np.sum(np.abs(whole.contact_force - whole.setpoint)) * 1e-4)
@@ -64,6 +65,7 @@ def test_a_run_that_cannot_beat_the_bound_stops_and_one_that_can_does_not():
 def test_the_bound_changes_no_candidate_that_could_win():
     from piezo_sim.studies.tuning import evaluate
     free = evaluate(0.5, 3000.0, 0.05)
+    assert math.isfinite(free.iae)  # the margins pass it: it ran
     assert free == evaluate(0.5, 3000.0, 0.05, bound=free.iae)
     stopped = evaluate(0.5, 3000.0, 0.05, bound=0.5 * free.iae)
     assert (stopped.iae, stopped.overshoot_pct) == (math.inf, math.inf)

@@ -163,7 +163,9 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     Trace
         Sampled at the ``force`` header stamps, in s from the run's first sample (module
         docstring). A missing ground-truth topic (``sim/disturbance``,
-        ``sim/contact_force``) or any other missing topic gives NaN. ``meta``: ``source``
+        ``sim/contact_force``; but in a bag noted ``ground_truth: measured`` the true contact
+        force and state are ``force`` and ``joint_states``) or any other missing topic gives
+        NaN. ``meta``: ``source``
         (the path); ``clock`` (``sim`` or ``system``: the bag's ``clock`` note, else
         :data:`SYSTEM_TIME_FROM` decides) and ``time_origin_s`` (the first sample's stamp,
         s, subtracted from a system-clock bag's times, 0 for sim time); ``scenario``;
@@ -216,8 +218,9 @@ def read_trace(bag_path: str | os.PathLike, setpoint: float | None = None,
     force = np.asarray([forces[stamp][0] for stamp in stamps.tolist()])
     aligned: dict[str, np.ndarray] = {}
     if custom.get('ground_truth') == 'measured':  # exact sensors: the bag left the repeats out
-        for quantity, measured in topics.MEASURED_TRUTH.items():
-            true_name = topic_name(_truth(quantity, measured), namespace)
+        known = _stamped_topics()
+        for name, measured in topics.repeated_truth().items():
+            true_name = topic_name(known[name], namespace)
             if not by_stamp[true_name]:
                 by_stamp[true_name] = by_stamp[topic_name(measured, namespace)]
     truth = by_stamp[topic_name(TRUE_JOINT_STATES, namespace)]

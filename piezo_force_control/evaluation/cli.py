@@ -5,7 +5,8 @@
 
 For every bag: the run is read (:func:`piezo_force_control.evaluation.bag.read_trace`: times
 from the run's first sample, the law that ran), its metrics computed (of the true contact
-force where the bag recorded it, else of the measured force); ``DIR/metrics.json`` gets one
+force where the bag has it, ``force`` itself in a bag noted ``ground_truth: measured``, else
+of the measured force); ``DIR/metrics.json`` gets one
 record per bag (the keys of :func:`piezo_force_control.evaluation.table.record`, among them
 ``force_source`` and ``controller_source``, plus ``bag``), ``DIR/<bag>.png`` the run's
 figure, and ``DIR/compare_<scenario>.png`` the runs of each scenario that two or more bags

@@ -101,7 +101,8 @@ def force_source(trace: Trace) -> str:
     Return which force the metrics judge: ``ground_truth`` or ``measured``.
 
     ``ground_truth`` (the true contact force, ``Trace.contact_force``) when the trace has any
-    value of it (a simulation; a bag that recorded ``sim/contact_force``), else ``measured``
+    value of it (a simulation; a bag that recorded ``sim/contact_force``, or one noted
+    ``ground_truth: measured``: exact sensors), else ``measured``
     (``Trace.force``: a stage has no ground truth).
     """
     return 'ground_truth' if np.any(np.isfinite(trace.contact_force)) else 'measured'
@@ -118,7 +119,7 @@ def compute_metrics(trace: Trace, window: tuple[float, float] | None = None,
     Return the :class:`Metrics` of a run.
 
     The force is that of :func:`force_source`: the true contact force where the trace has
-    it (simulation, or a bag that recorded it), the measured force otherwise; samples
+    it (simulation, or a bag that has it: :mod:`.bag`), the measured force otherwise; samples
     without a value of it (NaN: no message of that topic recorded for the sample) are left
     out of every figure, as are those without a disturbance pair from the disturbance
     error. The settling band is ``band * |F_d|`` around the final setpoint. The window

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -66,3 +67,9 @@ class Trace:
     def __len__(self) -> int:
         """Return the number of samples."""
         return len(self.time)
+
+    @classmethod
+    def concatenate(cls, parts: Sequence[Trace]) -> Trace:
+        """Return one trace of ``parts`` (a run continued piece by piece), the last's ``meta``."""
+        return cls(*(np.concatenate([getattr(p, name) for p in parts])
+                     for name in ('time', *SIGNALS)), meta=dict(parts[-1].meta))

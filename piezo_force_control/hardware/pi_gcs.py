@@ -214,7 +214,7 @@ class PiGcsDriver(StageDriver):
     # -- the loop ------------------------------------------------------------------------
     def _exchange(self, what: str, lines: str, answers: int) -> list[str]:
         """
-        Send ``lines`` in one write; return the ``answers`` answers that follow, in order.
+        Send ``lines`` in one write; return the ``answers`` (>= 1) answers that follow, in order.
 
         An answer ends with a line feed that no space precedes (GCS: the lines of a
         multi-line answer but the last end with a space). No answer within ``reply_timeout``,

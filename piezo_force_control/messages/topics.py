@@ -112,6 +112,12 @@ topics and notes ``ground_truth: measured`` in the bag; the evaluation then read
 its measured topic.
 """
 
+
+def repeated_truth() -> dict[str, Topic]:
+    """Return ``{ground-truth topic name: its measured topic}`` of :data:`MEASURED_TRUTH`."""
+    return {ground_truth_name(quantity): measured for quantity, measured in MEASURED_TRUTH.items()}
+
+
 _OWN_RECORDED = (FORCE, JOINT_STATES, COMMAND, ESTIMATE_TERMS, FORCE_SETPOINT)
 _REGISTERED: list[Topic] = []
 

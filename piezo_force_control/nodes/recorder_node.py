@@ -1,8 +1,9 @@
 """
 ROS 2 node ``bag_recorder``: lossless rosbag2 recording of the lockstep control loop.
 
-Writes the system's topics (default: every topic of :mod:`piezo_force_control.messages.topics`)
-into a rosbag2 bag with ``rosbags`` (MCAP by default, sqlite3 selectable), with message definitions
+Writes the system's topics (default: every topic of :mod:`piezo_force_control.messages.topics`;
+with ``truth_from_measured`` not the ground truth that repeats the measured topics) into a
+rosbag2 bag with ``rosbags`` (MCAP by default, sqlite3 selectable), with message definitions
 and rihs01 hashes of the ROS 2 Jazzy typestore and the publishers' offered QoS, so that
 ``ros2 bag info`` / ``ros2 bag play`` on Jazzy and Foxglove open it. Messages are taken as
 serialized CDR (``raw=True``) and written as they are; only the 8-byte stamp at the start of
@@ -142,13 +143,16 @@ class BagRecorder(Node):
         if self.stamp_rule not in STAMPS:
             raise ValueError(f'stamp = {self.stamp_rule!r} must be one of {", ".join(STAMPS)}')
         entries = list(values['topics'] or [])
-        if not entries:
-            raise ValueError('topics = [] : give at least one topic to record')
+        left_out = []
         if values['truth_from_measured']:  # exact sensors: that truth repeats force, joint_states
-            repeated = {self.resolve_topic_name(topics.ground_truth_name(quantity))
-                        for quantity in topics.MEASURED_TRUTH}
-            entries = [entry for entry in entries
-                       if self.resolve_topic_name(topic_spec(entry)[0]) not in repeated]
+            repeated = {self.resolve_topic_name(name) for name in topics.repeated_truth()}
+            left_out = [entry for entry in entries
+                        if self.resolve_topic_name(topic_spec(entry)[0]) in repeated]
+            entries = [entry for entry in entries if entry not in left_out]
+        if not entries:
+            raise ValueError('topics = [] : give at least one topic to record'
+                             + (f' (truth_from_measured left out {", ".join(left_out)})'
+                                if left_out else ''))
         self.depth = values['qos_depth']
         self.bag_path = Path(bag_path)
         if self.bag_path.exists():
@@ -213,7 +217,9 @@ class BagRecorder(Node):
         self.get_logger().info(
             f'recording {len(self.recorded)} topics into {self.bag_path} ({storage}; stamps: '
             f'{self.stamp_rule}, reference {reference}): '
-            + ', '.join(t.name for t in self.recorded))
+            + ', '.join(t.name for t in self.recorded)
+            + (f'; left out (truth_from_measured: exact sensors): {", ".join(left_out)}'
+               if left_out else ''))
 
     def _subscription_qos(self, topic: RecordedTopic) -> QoSProfile:
         base = (topic_qos(topic.system) if topic.system is not None

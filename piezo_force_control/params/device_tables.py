@@ -4,6 +4,11 @@ from __future__ import annotations
 
 from piezo_force_control.params.spec import p as _p, ParamSpec
 
+ZSTD_LEVELS = (1, 19)
+"""zstd levels of ``bag_recorder``'s ``compression_level``: fastest .. smallest."""
+ZSTD_LEVEL = 6
+"""Its default: on the loop's bags higher levels gain little for much more CPU."""
+
 
 BRIDGE: tuple[ParamSpec, ...] = (
     # stage_bridge (piezo_force_control/hardware/, nodes/bridge_node.py): a real or emulated
@@ -117,12 +122,14 @@ def recorder_specs() -> tuple[ParamSpec, ...]:
         _p('bag_path', '', '', 'Output bag folder (required; must not exist yet)', read_only=True),
         _p('storage', 'mcap', '', 'rosbag2 storage plugin', choices=('mcap', 'sqlite3'),
            read_only=True),
-        _p('compression', 'zstd', '', 'MCAP chunk compression (zstd, as rosbag2\'s zstd_fast '
-           'preset; none: uncompressed); sqlite3 bags are not compressed',
+        _p('compression', 'zstd', '', 'MCAP chunk compression (zstd: the MCAP chunk compression '
+           "rosbag2's zstd presets write, at compression_level; none: uncompressed); sqlite3 "
+           'bags are not compressed',
            choices=('zstd', 'none'), read_only=True),
-        _p('compression_level', 6, '', 'zstd level of the MCAP chunks: 1 (fastest) to 19 '
-           '(smallest); the compressing runs in the writer thread, off the loop',
-           low=1, high=19, read_only=True),
+        _p('compression_level', ZSTD_LEVEL, '', 'zstd level of the MCAP chunks: '
+           f'{ZSTD_LEVELS[0]} (fastest) to {ZSTD_LEVELS[1]} (smallest); the compressing runs '
+           "in the recorder's writer thread", low=ZSTD_LEVELS[0], high=ZSTD_LEVELS[1],
+           read_only=True),
         _p('topics', [t.name for t in topics.recorded()], '', 'Topics to record: names of '
            "piezo_force_control.messages.topics (relative ones resolved in the node's "
            "namespace) or 'name:package/msg/Type'", read_only=True),

@@ -46,17 +46,17 @@ def _is_wildcard(section: str) -> bool:
     return section in ('/**', '**')
 
 
-def _identity(path: str | os.PathLike) -> tuple[str, int, int]:
-    """Return (real path, mtime ns, size) of a file: a changed file is parsed again."""
+def _identity(path: str | os.PathLike) -> tuple[str, int, int, int, int]:
+    """Return a file's real path, inode, size, mtime and ctime (ns): a change reads it again."""
     real = os.path.realpath(path)
     status = os.stat(real)
-    return real, status.st_mtime_ns, status.st_size
+    return real, status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns
 
 
 @functools.lru_cache(maxsize=256)
-def _parsed(real: str, mtime_ns: int, size: int) -> Any:
+def _parsed(real: str, *stat: int) -> Any:
     """Return the YAML tree of a file (cached: a study loads the same files for every run)."""
-    del mtime_ns, size  # the cache key only
+    del stat  # the cache key only
     with open(real, encoding='utf-8') as stream:
         return yaml.safe_load(stream) or {}
 

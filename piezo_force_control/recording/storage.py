@@ -16,16 +16,18 @@ from __future__ import annotations
 import functools
 import os
 from pathlib import Path
+import sys
 from typing import Any
 
+from piezo_force_control.params.device_tables import ZSTD_LEVEL, ZSTD_LEVELS
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import get_typestore, Stores
 
-try:  # the zstd that rosbags compresses with
-    from compression import zstd  # Python 3.14
-except ImportError:  # pragma: no cover - before 3.14
+if sys.version_info >= (3, 14):  # the zstd that rosbags compresses with, chosen as it does
+    from compression import zstd  # pragma: no cover - Jazzy runs 3.12
+else:
     from backports import zstd
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -33,9 +35,6 @@ STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
 COMPRESSIONS = ('zstd', 'none')
 """Values of parameter ``compression``: MCAP chunks compressed with zstd, or stored as they are."""
-
-LEVELS = (1, 19)
-"""The zstd levels parameter ``compression_level`` takes: fastest .. smallest."""
 
 
 class BagStorage:
@@ -50,11 +49,11 @@ class BagStorage:
         A key of :data:`STORAGES`.
     compression : str
         One of :data:`COMPRESSIONS`: ``zstd`` compresses each MCAP chunk (the MCAP file's own
-        chunk compression, as rosbag2's ``zstd_fast`` storage preset does; the bag's metadata
+        chunk compression, as rosbag2's zstd storage presets write it; the bag's metadata
         then names no rosbag2 compression, and every MCAP reader decompresses the chunks).
         sqlite3 bags are never compressed.
     level : int
-        zstd level of the chunks, in :data:`LEVELS` (rosbags' own is 3).
+        zstd level of the chunks, in ``ZSTD_LEVELS`` (rosbags' own is 3).
 
     Notes
     -----
@@ -65,7 +64,7 @@ class BagStorage:
     """
 
     def __init__(self, path: str | os.PathLike, storage: str = 'mcap',
-                 compression: str = 'zstd', level: int = 3) -> None:
+                 compression: str = 'zstd', level: int = ZSTD_LEVEL) -> None:
         if storage not in STORAGES:
             raise ValueError(f'storage = {storage!r} must be one of {", ".join(STORAGES)}')
         if compression not in COMPRESSIONS:
@@ -75,9 +74,9 @@ class BagStorage:
         self.storage = storage
         self.compression = compression if storage == 'mcap' else 'none'
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        if not (isinstance(level, int) and LEVELS[0] <= level <= LEVELS[1]):
+        if not (isinstance(level, int) and ZSTD_LEVELS[0] <= level <= ZSTD_LEVELS[1]):
             raise ValueError(f'compression_level = {level!r} must be an integer in '
-                             f'{LEVELS[0]}..{LEVELS[1]}')
+                             f'{ZSTD_LEVELS[0]}..{ZSTD_LEVELS[1]}')
         self.level = level
         self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
         if self.compression == 'zstd':

@@ -115,8 +115,8 @@ def evaluate(bandwidth: float, prefilter: float, horizon: float,
     """
     Score one pair of bandwidths (Hz) on ``stage``.
 
-    Once the IAE summed over the objects passes ``bound`` (N s, the best IAE of the search so
-    far) the pair cannot win: the other objects and the 20 Hz run are skipped and every
+    Once the IAE summed over the objects passes ``bound`` (N s, the best IAE of the levels
+    before this one) the pair cannot win: the other objects and the 20 Hz run are skipped and every
     figure is inf.
     """
     gains = _gains(bandwidth, prefilter)

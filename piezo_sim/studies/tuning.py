@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 import functools
 import math
 from typing import Any, Protocol, TypeVar
@@ -41,13 +41,15 @@ from piezo_sim.studies import pool
 class Scored(Protocol):
     """A candidate of a grid search: its integrated absolute force error (N s)."""
 
-    iae: float
+    @property
+    def iae(self) -> float:
+        """Return the IAE of |F_e - F_d| (N s)."""
 
 
 C = TypeVar('C', bound=Scored)
 
-TRACE_ARRAYS = tuple(f.name for f in fields(Trace) if f.name != 'meta')
-"""The sampled arrays of a :class:`Trace`, in its field order."""
+SLICES = 20
+"""A candidate's run is simulated in this many slices (:func:`scored_run`)."""
 
 MIN_GAIN_MARGIN = 2.0
 MIN_PHASE_MARGIN_DEG = 45.0
@@ -152,10 +154,6 @@ def evaluate(kp: float, ki: float, horizon: float, rate: float = 10000.0,
     return Candidate(kp, ki, gm, pm, iae, overshoot)
 
 
-SLICES = 20
-"""A candidate's run is simulated in this many slices (:func:`scored_run`)."""
-
-
 def scored_run(system: System, horizon: float, bound: float = math.inf
                ) -> tuple[Trace, float] | None:
     """
@@ -178,8 +176,7 @@ def scored_run(system: System, horizon: float, bound: float = math.inf
         so_far += float(np.sum(np.abs(part.contact_force - part.setpoint)) * system.period)
         if so_far > bound * (1.0 + 1e-9):  # the margin covers the slices' rounding
             return None
-    trace = Trace(*(np.concatenate([getattr(p, name) for p in parts]) for name in TRACE_ARRAYS),
-                  meta=dict(parts[-1].meta))
+    trace = Trace.concatenate(parts)
     return trace, float(np.sum(np.abs(trace.contact_force - trace.setpoint)) * system.period)
 
 
