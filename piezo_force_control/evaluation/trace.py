@@ -71,5 +71,6 @@ class Trace:
     @classmethod
     def concatenate(cls, parts: Sequence[Trace]) -> Trace:
         """Return one trace of ``parts`` (a run continued piece by piece), the last's ``meta``."""
-        return cls(*(np.concatenate([getattr(p, name) for p in parts])
-                     for name in ('time', *SIGNALS)), meta=dict(parts[-1].meta))
+        arrays = {name: np.concatenate([getattr(p, name) for p in parts])
+                  for name in ('time', *SIGNALS)}
+        return cls(**arrays, meta=dict(parts[-1].meta))

@@ -74,7 +74,7 @@ class BagStorage:
         self.storage = storage
         self.compression = compression if storage == 'mcap' else 'none'
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        if not (isinstance(level, int) and ZSTD_LEVELS[0] <= level <= ZSTD_LEVELS[1]):
+        if level not in range(ZSTD_LEVELS[0], ZSTD_LEVELS[1] + 1):
             raise ValueError(f'compression_level = {level!r} must be an integer in '
                              f'{ZSTD_LEVELS[0]}..{ZSTD_LEVELS[1]}')
         self.level = level
