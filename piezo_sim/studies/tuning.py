@@ -149,9 +149,9 @@ def evaluate(kp: float, ki: float, horizon: float, rate: float = 10000.0,
     scored = scored_run(System.from_params(values), horizon, bound)
     if scored is None:
         return Candidate(kp, ki, gm, pm, math.inf, math.inf)
-    trace, iae = scored
+    trace, error = scored
     overshoot = compute_metrics(trace, window=(0.0, horizon)).overshoot_pct
-    return Candidate(kp, ki, gm, pm, iae, overshoot)
+    return Candidate(kp, ki, gm, pm, error, overshoot)
 
 
 def scored_run(system: System, horizon: float, bound: float = math.inf
@@ -173,11 +173,16 @@ def scored_run(system: System, horizon: float, bound: float = math.inf
         part = simulate(system, min(per_slice, steps - done) * system.period)
         parts.append(part)
         done += part.time.size
-        so_far += float(np.sum(np.abs(part.contact_force - part.setpoint)) * system.period)
+        so_far += iae(part, system.period)
         if so_far > bound * (1.0 + 1e-9):  # the margin covers the slices' rounding
             return None
     trace = Trace.concatenate(parts)
-    return trace, float(np.sum(np.abs(trace.contact_force - trace.setpoint)) * system.period)
+    return trace, iae(trace, system.period)
+
+
+def iae(trace: Trace, period: float) -> float:
+    """Return the integrated absolute force error sum |F_e - F_d| dt (N s) of ``trace``."""
+    return float(np.sum(np.abs(trace.contact_force - trace.setpoint)) * period)
 
 
 def best_of_level(evaluate_job: Callable[[tuple[Any, ...]], C], jobs: Sequence[tuple[Any, ...]],
