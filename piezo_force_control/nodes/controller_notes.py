@@ -6,12 +6,17 @@ What the bag's metadata says of the controller that ran, read from the controlle
 ``force_setpoint`` and its setpoint profile (``profile``, JSON), so that ``evaluate`` names
 the law that ran and needs no ``--setpoint``. Parameter changes during the run are not
 recorded.
+
+A request without an answer after ``RESEND_S`` is sent again: a service's first response can
+be lost while its writer has not yet matched the client's reader (rclpy logs "failed to send
+response"), and on a loaded machine that window is long.
 """
 
 from __future__ import annotations
 
 import json
-from typing import Any
+import time
+from typing import Any, Callable
 
 from piezo_force_control import params
 from piezo_force_control.loop.profiles import PARAMETERS as PROFILE
@@ -19,6 +24,9 @@ from piezo_force_control.recording.storage import BagStorage
 from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
+
+RESEND_S = 1.0
+"""Wall time (s) after which an unanswered request is sent again."""
 
 
 class ControllerNotes:
@@ -38,18 +46,33 @@ class ControllerNotes:
         self._node = node
         self._bag = bag
         self._client = AsyncParameterClient(node, params.NODE_CONTROLLER)
-        self._asked = False
+        self._request: tuple[list[str], Callable[[Any], None]] | None = None
+        """What is asked and waits for its answer (names, callback), None if nothing."""
+        self._sent = 0.0
         self._sine: dict[str, float] = {}
         self.noted = False
         """The controller's answers are in (or could not be read)."""
 
     def ask(self) -> None:
-        """Ask the controller, once, when its parameter services are ready."""
-        if self._asked or not self._client.services_are_ready():
+        """Ask the controller once its services are ready; ask again if no answer came."""
+        if self.noted or not self._client.services_are_ready():
             return
-        self._asked = True
-        future = self._client.get_parameters(['mode', 'force_setpoint', *PROFILE[2:]])
-        future.add_done_callback(self._on_parameters)
+        if self._request is None:
+            self._send((['mode', 'force_setpoint', *PROFILE[2:]], self._on_parameters))
+        elif time.monotonic() - self._sent > RESEND_S:
+            self._send(self._request)
+
+    def _send(self, request: tuple[list[str], Callable[[Any], None]]) -> None:
+        self._request = request
+        self._sent = time.monotonic()
+        names, done = request
+
+        def answered(future: Any) -> None:
+            if self._request is request:  # the first answer to this request, sent or re-sent
+                self._request = None
+                done(future)
+
+        self._client.get_parameters(names).add_done_callback(answered)
 
     def _on_parameters(self, future: Any) -> None:
         self.noted = True
@@ -68,7 +91,7 @@ class ControllerNotes:
         # (older versions did) makes GetParameters answer nothing for the whole request.
         self._sine = {name: value.double_value for name, value in zip(PROFILE[2:], sine)}
         self.noted = False  # noted once the profile is read too
-        self._client.get_parameters(list(PROFILE[:2])).add_done_callback(self._on_profile)
+        self._send((list(PROFILE[:2]), self._on_profile))
 
     def _on_profile(self, future: Any) -> None:
         self.noted = True
