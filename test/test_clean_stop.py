@@ -22,6 +22,7 @@ import sys
 import time
 
 from piezo_force_control import params
+from piezo_force_control.evaluation.bag import read_trace
 from piezo_force_control.supervision.safety import SafetyConfig
 from piezo_force_control.supervision.watchdog import watchdog_tick
 from piezo_sim.bringup import launch_plan
@@ -101,13 +102,16 @@ def test_a_node_stopped_while_it_starts_leaves_cleanly(tmp_path, cycle):
     assert problems(tmp_path) == {}
 
 
-def test_ctrl_c_of_bringup_exits_130_and_reports_the_sim_time_the_plant_reached(tmp_path):
+@pytest.mark.parametrize('layout', [(), ('--compose',)], ids=['separate', 'composed'])
+def test_ctrl_c_of_bringup_exits_130_and_reports_the_sim_time_the_plant_reached(tmp_path,
+                                                                                layout):
     logs = tmp_path / 'logs'
     # The plant starts once the probe listens too (bringup's listener, the controller, the
-    # probe): the probe hears the plant's run reports from the first one on.
+    # probe): the probe hears the plant's run reports from the first one on. Composed, the
+    # observer and the recorder run in the controller's process, which closes the bag.
     command = [sys.executable, '-m', 'piezo_sim.bringup', '--duration', '1000',
                '--log-dir', str(logs), '--bag', str(tmp_path / 'bag'),
-               f'--set={params.NODE_PLANT}:end_of_run_subscribers:=3']
+               f'--set={params.NODE_PLANT}:end_of_run_subscribers:=3', *layout]
     probe = Probe(record=('command',), run_listener=True)
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, start_new_session=True)
@@ -137,11 +141,16 @@ def test_ctrl_c_of_bringup_exits_130_and_reports_the_sim_time_the_plant_reached(
     assert f'stopped by SIGINT after {reached:.4f} s of sim time' in summary
     assert 'ERROR' not in summary
     codes = ast.literal_eval(summary.split('exit codes ', 1)[1])
-    assert codes == {name: 0 for name in (params.NODE_RECORDER, params.NODE_OBSERVER,
-                                          params.NODE_CONTROLLER, params.NODE_PLANT)}
+    processes = ((params.NODE_CONTROLLER, params.NODE_PLANT) if layout else
+                 (params.NODE_RECORDER, params.NODE_OBSERVER, params.NODE_CONTROLLER,
+                  params.NODE_PLANT))
+    assert codes == {name: 0 for name in processes}
     assert not PROBLEMS.search(out), out
     assert problems(logs) == {}
     assert (tmp_path / 'bag' / 'metadata.yaml').is_file()  # the bag survives the stop
+    # ... with every step the plant reached up to its stop (the recorder took them)
+    trace = read_trace(tmp_path / 'bag')
+    assert len(trace) >= 100 and trace.time[-1] >= seen - 1e-9
 
 
 def test_the_silence_after_the_stage_ended_the_run_is_no_fault(tmp_path):

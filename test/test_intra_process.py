@@ -115,3 +115,29 @@ def test_without_an_executor_the_delivery_is_immediate():
     bus.connect()
     publisher.publish(b'z')
     assert got == [b'z'] and node.subscriptions == []
+
+
+def test_a_reader_with_info_gets_the_arrival_or_the_publication_time():
+    import time
+    bus = IntraProcess()
+    node, recorder = FakeNode('controller'), FakeNode('recorder')
+    got = []
+    command = bus.publisher(node, None, 'command', None)
+    bus.subscribe(node, None, 'force', lambda data: command.publish(b'u' + data), None)
+    for topic in ('force', 'command'):
+        bus.subscribe(recorder, None, topic,
+                      lambda data, info, topic=topic: got.append((topic, data, info)), None,
+                      info=True)
+    bus.connect()
+    assert bus.carries('/force') and bus.carries('/command') and not bus.carries('/clock')
+    assert bus.is_local('/command') and not bus.is_local('/force')
+    assert bus.subscription('/force') is bus.subscriptions[0]
+    assert bus.subscription('/command') is None
+    (_topic, deliver, _raw), = node.subscriptions
+    before = time.time_ns()
+    deliver(b'1')
+    after = time.time_ns()
+    assert [(topic, data) for topic, data, _ in got] == [('force', b'1'), ('command', b'u1')]
+    arrival, published = (info['source_timestamp'] for _, _, info in got)
+    assert before <= arrival <= published <= after
+    assert [info['publication_sequence_number'] for _, _, info in got] == [0, 0]

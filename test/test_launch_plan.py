@@ -48,6 +48,21 @@ def test_a_recorded_run_starts_the_recorder_first_and_the_plant_waits_for_it():
     assert 'mode' not in nodes[params.NODE_CONTROLLER].parameters
 
 
+@pytest.mark.parametrize('bag, realtime, together, readers', [
+    (None, False, (params.NODE_CONTROLLER, params.NODE_OBSERVER), 1),
+    ('/tmp/x', False, (params.NODE_CONTROLLER, params.NODE_OBSERVER, params.NODE_RECORDER), 1),
+    ('/tmp/x', True, (params.NODE_CONTROLLER, params.NODE_OBSERVER), 2),  # its own process
+])
+def test_composed_the_stage_waits_for_one_reader_per_process(bag, realtime, together, readers):
+    # Lockstep composes the recorder with the loop's nodes, real time keeps it apart: the
+    # plant waits for one subscription of each sensor topic per process that reads it.
+    assert launch_plan.composed_nodes(True, bag is not None, realtime) == together
+    processes = launch_plan.plan(SCENARIO, None, 0.3, bag=bag, realtime=realtime, compose=True)
+    assert by_name(processes)[params.NODE_PLANT].parameters['startup_subscribers'] == readers
+    assert launch_plan.composed_nodes(False, True, False) == ()
+    assert launch_plan.composed_nodes(True, True, False, excite=True) == ()
+
+
 @pytest.mark.parametrize('scenario, files, overrides, expected', [
     ('nominal', ['sensors/ideal.yaml'], None, True),  # the paper's sensors: exact
     ('nominal', [], None, None),  # the default realistic sensors: noise, filter, resolution

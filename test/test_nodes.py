@@ -43,6 +43,11 @@ def test_lockstep_trace_equals_the_offline_runner(tmp_path, compose):
     recorded = set(bag_topics(bag))
     assert '/sim/disturbance' in recorded and '/force' in recorded
     assert not recorded & {'/sim/contact_force', '/sim/joint_states'}
+    # Composed, the recorder runs in the loop's process (lockstep): its log is that one's.
+    logs = {path.stem: path.read_text() for path in (tmp_path / 'logs' /
+                                                     'deviation_20_proposed').glob('*.log')}
+    recorder_log = logs['force_controller' if compose else 'bag_recorder']
+    assert 'closed' in recorder_log and ('bag_recorder' in logs) is not compose
     offline = run_scenario('deviation_20', 'proposed', duration, IDEAL)
     assert len(ros) == len(offline) == 1500
     # Bag time is the stamp (integer ns), offline time the plant's float sample time.

@@ -19,6 +19,16 @@ Throughput
     source), 22 us of CPU per message; at 1,000 steps/s it uses 35-40 % of a core, of which
     about 20 % is Fast DDS receiving (a recorder that never takes costs that much).
 
+Composed (``bringup --compose`` in lockstep: ``piezo_force_control.nodes.process.composed``)
+    Built after the controller and the observer in their process, the recorder takes the
+    topics they publish or read (``force``, ``joint_states``, ``command``,
+    ``estimate_terms``) from them by a direct call
+    (:mod:`piezo_force_control.nodes.process.intra_process`), and the rest from the
+    middleware in the process's executor. That executor (rclpy's ``EventsExecutor``) passes
+    no message info, so a message's publication time below is its arrival in the process
+    (a local message's: its publication), and no sequence gaps are counted (the bag then has
+    no ``recorder.sequence_gaps``); the bag's completeness is checked by stamps.
+
 Timestamps (parameter ``stamp``)
     ``step`` (default): the sim time of the lockstep step a message belongs to, found from
     DDS publication (source) timestamps, which order the messages of all publishers on one
@@ -78,6 +88,7 @@ Stop and crash
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import functools
 from pathlib import Path
 import signal
 import sys
@@ -89,6 +100,7 @@ from piezo_force_control.messages import topics
 from piezo_force_control.messages.cdr import stamp as stamp_of
 from piezo_force_control.nodes.controller_notes import ControllerNotes
 from piezo_force_control.nodes.parameters import ParameterBinding
+from piezo_force_control.nodes.process.intra_process import IntraProcess
 from piezo_force_control.nodes.process.spin import accept_stop_signals, ignore_stop_signals
 from piezo_force_control.nodes.qos import qos as topic_qos
 from piezo_force_control.recording import qos as bag_qos
@@ -104,6 +116,7 @@ from rclpy.executors import ExternalShutdownException
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 from std_msgs.msg import Float64
 
 NODE_NAME = 'bag_recorder'
@@ -128,8 +141,14 @@ class BagRecorder(Node):
     one table, ``piezo_force_control.params.NODE_RECORDER`` (docs/parameters.md).
     """
 
-    def __init__(self, **kwargs: Any) -> None:
+    stops_last = True
+    """In a process of several nodes it is destroyed last: it records what they send then."""
+
+    def __init__(self, intra_process: IntraProcess | None = None, **kwargs: Any) -> None:
+        # intra_process: composed with the nodes that publish or read the per-step topics,
+        # it takes those from them by a direct call (nodes.process.intra_process).
         super().__init__(NODE_NAME, **kwargs)
+        self._bus = intra_process
         self.parameters = ParameterBinding(self, params.NODE_RECORDER)  # the one table
         values = self.parameters.values
         self.batch_delay = values['batch_delay']
@@ -197,14 +216,29 @@ class BagRecorder(Node):
         self._progress_msg = Float64()
         self._progress_pub = self.create_publisher(Float64, RECORDED_TIME, RECORDED_TIME_QOS)
 
-        # rclpy passes (message, info) to a callback of two parameters; its annotation names
-        # the one-parameter form only.
-        self.recording_subscriptions = [self.create_subscription(
-            topic.msg_class, topic.name,
-            cast(Callable[[Any], None],
-                 lambda data, info, index=index: self._on_message(index, data, info)),
-            self._subscription_qos(topic), raw=True) for index, topic in enumerate(self.recorded)]
-        self._takers = [taker(s) for s in self.recording_subscriptions]
+        self.recording_subscriptions: list[Subscription] = []
+        """The middleware subscriptions of the recorded topics the bus does not carry."""
+        self._takers: list[tuple[int, Callable[[], tuple[bytes, dict] | None]]] = []
+        self._in_process: list[int] = []  # the indices of the topics the bus carries
+        bus = self._bus
+        for index, topic in enumerate(self.recorded):
+            if bus is not None and (bus.carries(topic.name) or bus.is_local(topic.name)):
+                # The nodes built before this one publish or read it: from them, at once.
+                bus.subscribe(self, topic.msg_class, topic.name,
+                              functools.partial(self._on_in_process, index),
+                              self._subscription_qos(topic), info=True)
+                self._in_process.append(index)
+                continue
+            # rclpy passes (message, info) to a callback of two parameters; its annotation
+            # names the one-parameter form only. Composed, the process's EventsExecutor
+            # cannot pass the info: the arrival time stands for the publication time.
+            callback = (functools.partial(self._on_arrival, index) if bus is not None else
+                        lambda data, info, index=index: self._on_message(index, data, info))
+            subscription = self.create_subscription(
+                topic.msg_class, topic.name, cast(Callable[[Any], None], callback),
+                self._subscription_qos(topic), raw=True)
+            self.recording_subscriptions.append(subscription)
+            self._takers.append((index, taker(subscription)))
         self.controller_notes = ControllerNotes(self, self.bag)  # what ran, into the metadata
         self.writer.start()
         if not self.writer.opened.wait(10.0) or self.writer.error is not None:
@@ -263,12 +297,13 @@ class BagRecorder(Node):
         """
         Take every queued message of the subscriptions (at most ``limit``); return the count.
 
-        ``indices`` limits it to those subscriptions (the ones a wait set found ready).
+        ``indices`` limits it to those of :attr:`recording_subscriptions` (the ones a wait set
+        found ready).
         """
         takers, take_one = self._takers, self._take
         taken = 0
-        for index in range(len(takers)) if indices is None else indices:
-            take = takers[index]
+        for position in range(len(takers)) if indices is None else indices:
+            index, take = takers[position]
             while taken < limit:
                 result = take()
                 if result is None:
@@ -280,6 +315,16 @@ class BagRecorder(Node):
     def _on_message(self, index: int, data: bytes, info: dict) -> None:
         self._take(index, data, info)
         self.pump()
+
+    def _on_arrival(self, index: int, data: bytes) -> None:
+        self._on_in_process(index, data, {'source_timestamp': time.time_ns(),
+                                          'publication_sequence_number': 0})
+
+    def _on_in_process(self, index: int, data: bytes, info: dict) -> None:
+        self._take(index, data, info)
+        due = self.progress.due()
+        if due is not None:
+            self._publish_progress(*due)
 
     def pump(self, indices: Sequence[int] | None = None) -> int:
         """Take queued messages, publish progress when due; return how many were taken."""
@@ -304,7 +349,15 @@ class BagRecorder(Node):
     def unmatched(self) -> list[str]:
         """Return 'topic matched/graph' for topics with publishers not yet matched."""
         out = []
-        for topic, subscription in zip(self.recorded, self.recording_subscriptions):
+        bus = self._bus
+        subscriptions = dict(zip((index for index, _ in self._takers),
+                                 self.recording_subscriptions))
+        for index, topic in enumerate(self.recorded):
+            subscription = subscriptions.get(index)
+            if subscription is None and bus is not None:  # a local publisher needs no match
+                subscription = bus.subscription(topic.name)
+            if subscription is None:
+                continue
             matched, graph = subscription.get_publisher_count(), self.count_publishers(topic.name)
             if matched < graph:
                 out.append(f'{topic.name} {matched}/{graph}')
@@ -352,7 +405,8 @@ class BagRecorder(Node):
             self.get_logger().debug(f'final drain stopped: {error!r}')
         writer = self.writer
         lost = sum(self.lost)
-        self.bag.set_custom_data('recorder.sequence_gaps', str(lost))
+        if self._bus is None:  # composed, no sequence numbers are seen
+            self.bag.set_custom_data('recorder.sequence_gaps', str(lost))
         writer.stop()
         writer.join()
         if writer.error is not None:
@@ -366,6 +420,13 @@ class BagRecorder(Node):
                    + (f'; {lost} messages missing (publication sequence gaps: lower the '
                       "plant's recorder_window)" if lost else ''))
         (logger.warning if lost else logger.info)(message)
+
+    def destroy_node(self) -> None:
+        """Close the bag (:meth:`close`), then destroy the node."""
+        try:
+            self.close()
+        finally:
+            super().destroy_node()
 
 
 def _no_keyboard_interrupt(signum: int, frame: Any) -> None:

@@ -8,7 +8,9 @@ starts the processes of :func:`piezo_sim.bringup.launch_plan.plan`, the list the
 params files of a scenario (:mod:`piezo_sim.bringup.processes`). The plant ends the run: it
 leaves when ``end_time`` is reached (exit code 0; with a recorder once the recorder has every
 sample) or when the nodes do not connect within ``startup_timeout`` (exit code 3); then
-``bringup`` stops every other node with SIGINT, the recorder last.
+``bringup`` stops every other node with SIGINT, the recorder last. With ``--compose`` the
+observer and the controller (in lockstep with ``--bag`` the recorder too) run in one process
+(:func:`piezo_sim.bringup.launch_plan.composed_nodes`), which destroys the recorder last.
 
 Exit code: 0 when the run reached its end, every node stopped cleanly and no fault latched;
 1 otherwise; 130 (SIGINT, Ctrl-C) or 143 (SIGTERM) when it was stopped before its end and
@@ -138,10 +140,11 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     env = None if domain_id is None else dict(os.environ, ROS_DOMAIN_ID=str(int(domain_id)))
     try:
         commands = {p.name: process_command(p) for p in processes}
-        if compose:  # the controller first: it reads each sample first (composed)
-            commands[params.NODE_CONTROLLER] = composed_command(
-                {n: commands[n] for n in (params.NODE_CONTROLLER, params.NODE_OBSERVER)})
-            del commands[params.NODE_OBSERVER]
+        together = launch_plan.composed_nodes(compose, bag is not None, realtime)
+        if together:  # one process, named after its first node, the controller
+            commands[together[0]] = composed_command({n: commands[n] for n in together})
+            for name in together[1:]:
+                del commands[name]
         for node, command in commands.items():
             out = None
             if log_dir is not None:
@@ -236,7 +239,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='real time: the loop\'s nodes freeze the garbage collector after '
                         'start-up (gc_freeze)')
     parser.add_argument('--compose', action='store_true',
-                        help='run disturbance_observer in force_controller\'s process')
+                        help='run disturbance_observer in force_controller\'s process (in '
+                        'lockstep with --bag bag_recorder too)')
     parser.add_argument('--emulator-arg', action='append', default=[], metavar='ARG',
                         help='--stage emulator: one stage_emulator argument, e.g. '
                         '--emulator-arg=--fault=error@1:10 (repeatable)')

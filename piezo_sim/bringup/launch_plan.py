@@ -111,6 +111,23 @@ def stage_bag_topics() -> list[str]:
     return own + ['/diagnostics:diagnostic_msgs/msg/DiagnosticArray']
 
 
+def composed_nodes(compose: bool, record: bool, real_time: bool, excite: bool = False
+                   ) -> tuple[str, ...]:
+    """
+    Return the nodes that ``compose`` runs in one process, in the order they are built.
+
+    The controller first (it reads each sample first), then the observer; in lockstep with a
+    bag the recorder too, built after them so that it takes their messages and the samples
+    from them by a direct call (:mod:`piezo_force_control.nodes.process.intra_process`). In
+    real time the recorder keeps its own process: its writer thread would hold the GIL the
+    controller needs within a period. An excitation composes nothing (no controller).
+    """
+    if not compose or excite:
+        return ()
+    lockstep_bag = (params.NODE_RECORDER,) if record and not real_time else ()
+    return (params.NODE_CONTROLLER, params.NODE_OBSERVER) + lockstep_bag
+
+
 def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0.0, *,
          stage: str = 'sim', realtime: bool = False, bag: str | None = None,
          extra_files: Sequence[str] = (), startup_timeout: float = 0.0,
@@ -151,10 +168,11 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
     emulator_args : sequence of str
         Extra ``stage_emulator`` arguments.
     compose : bool
-        The observer and the controller run in one process that takes each sample once for
-        both (``piezo_force_control.nodes.process.composed``): ``plant_sim`` or
-        ``stage_bridge`` waits for one subscriber of each sensor topic fewer. The plan still
-        lists both nodes.
+        The observer and the controller (in lockstep with a bag the recorder too:
+        :func:`composed_nodes`) run in one process that takes each sample once for all
+        (``piezo_force_control.nodes.process.composed``): ``plant_sim`` or ``stage_bridge``
+        waits for one subscriber of each sensor topic for that process. The plan still
+        lists every node.
     monitor : bool
         ``bringup``'s own node listens (:class:`piezo_sim.bringup.monitor.RunMonitor`):
         ``plant_sim`` starts the run once it is there too (``end_of_run_subscribers``), so
@@ -173,6 +191,9 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
     files = tuple(params_files(scenario, [
         *([str(config_path('realtime.yaml'))] if real_time else []), *extra_files]))
     record = bag is not None
+    together = composed_nodes(compose, record, real_time, excite)
+    # The subscribers of each sensor topic the stage waits for: one per process that reads it.
+    readers = (1 if excite or together else 2) + (record and params.NODE_RECORDER not in together)
     nodes: dict[str, dict[str, Any]] = {}
     if record:
         nodes[params.NODE_RECORDER] = {'bag_path': bag, 'scenario': scenario,
@@ -185,7 +206,7 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
         nodes[params.NODE_OBSERVER] = {}
         nodes[params.NODE_CONTROLLER] = {} if mode is None else {'mode': mode}
     if on_stage:
-        bridge = {'driver': 'pi_gcs', 'startup_subscribers': (1 if compose else 2) + record,
+        bridge = {'driver': 'pi_gcs', 'startup_subscribers': readers,
                   'wait_for_recorder': bool(record), 'duration': float(duration)}
         if stage == 'emulator':
             bridge['host'] = '127.0.0.1'
@@ -197,7 +218,7 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
     else:
         plant = {'end_time': float(duration), 'exit_at_end': True,
                  'startup_timeout': float(startup_timeout),
-                 'startup_subscribers': (1 if excite or compose else 2) + record}
+                 'startup_subscribers': readers}
         if monitor:  # bringup's monitor, and the controller's watchdog
             plant['end_of_run_subscribers'] = 1 + (not excite)
         if record:

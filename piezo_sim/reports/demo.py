@@ -56,9 +56,9 @@ from piezo_sim.studies.robustness import report as robustness_report
 CONTROLLERS = (*PAPER_MODES, 'adrc')
 """Controllers the main job runs through the nodes by default: the paper's three and ADRC."""
 COMPOSE = True
-"""The main job's lockstep runs compose the observer and the controller in one process
-(``bringup --compose``: two nodes whose messages to each other go in process; everything is
-still published, so the bags are the same), the layout ``benchmarks/bench_throughput.py``
+"""The main job's lockstep runs compose the observer, the controller and the recorder in one
+process (``bringup --compose``: nodes whose messages to each other go in process; everything
+is still published, so the bags are the same), the layout ``benchmarks/bench_throughput.py``
 measures faster."""
 LANES = 2
 """Lockstep runs of the main job at a time (one per core of the 2-core target machine)."""
@@ -136,8 +136,8 @@ def _node_runs(out: Path, scenarios: Sequence[str], controllers: Sequence[str],
 
 def _layout(compose: bool) -> str:
     """Return how the nodes of a lockstep run are laid out in processes, for the report."""
-    return ('the observer and the controller composed in one process, `bringup --compose`'
-            if compose else 'each its own process')
+    return ('the observer, the controller and the recorder composed in one process, '
+            '`bringup --compose`' if compose else 'each its own process')
 
 
 def write_report(out: Path, offline: list[dict], ros: list[dict], figures: list[Path],

@@ -9,11 +9,13 @@ nodes keep their names, parameters, services and topics (everything is still pub
 bag records the same), but share one process, one executor (:func:`.spin.make_executor`)
 and one real-time setup (:func:`.realtime_setup.start_realtime`: the highest
 ``realtime_priority`` of the nodes). Their per-step messages go in process
-(:mod:`.intra_process`): the samples are taken once for both nodes, and the command and the
-estimate terms reach the other node by a direct call (and the middleware for every other
-reader). The node named first reads a sample first: ``bringup --compose`` names the
-controller first, so that the command leaves before the observer's work. Exit codes as
-:func:`.spin.spin_node`.
+(:mod:`.intra_process`): the samples are taken once for all the nodes, and the command and
+the estimate terms reach the other nodes by a direct call (and the middleware for every
+other reader). The nodes are built in the order named, and the first reads a sample first:
+``bringup --compose`` names the controller first, so that the command leaves before the
+observer's work, and in lockstep with a bag ``bag_recorder`` last, so that it takes the
+per-step topics from the nodes before it (``piezo_sim.bringup.launch_plan.composed_nodes``);
+it is also destroyed last. Exit codes as :func:`.spin.spin_node`.
 """
 
 from __future__ import annotations
@@ -29,8 +31,10 @@ def _node_classes() -> dict[str, Callable[..., Node]]:
     from piezo_force_control import params
     from piezo_force_control.nodes.controller_node import ForceControllerNode
     from piezo_force_control.nodes.observer_node import DisturbanceObserverNode
+    from piezo_force_control.nodes.recorder_node import BagRecorder
     return {params.NODE_OBSERVER: DisturbanceObserverNode,
-            params.NODE_CONTROLLER: ForceControllerNode}
+            params.NODE_CONTROLLER: ForceControllerNode,
+            params.NODE_RECORDER: BagRecorder}
 
 
 def split_arguments(argv: list[str]) -> list[tuple[str, list[str]]]:

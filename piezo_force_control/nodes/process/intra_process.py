@@ -17,6 +17,14 @@ nodes take as serialized CDR (``raw``):
   that asked for it, with its QoS), whose messages go to every node that reads it, in the
   order the nodes subscribed.
 
+A reader may ask for a message info like rclpy's (``subscribe(..., info=True)``: called
+``callback(data, info)``), as ``bag_recorder`` does. Its ``source_timestamp`` (system time,
+ns) is taken when a local message is published, and when an outside one reaches the process:
+rclpy's ``EventsExecutor`` (Jazzy) fails on subscriptions that ask for the middleware's info
+("null argument to internal routine"), so an outside message's publication time is not
+known here; it is earlier by the transit. ``publication_sequence_number`` is 0: no gap is
+seen (a direct call loses nothing; a reliable middleware subscription does not either).
+
 Deliveries are queued and run one after the other, never inside another callback: a
 message published by a callback reaches the readers after that callback returns (in the same
 executor callback), so no node's step is re-entered while it runs. A message published
@@ -30,6 +38,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 import functools
+import time
 from typing import Any
 
 from rclpy.node import Node
@@ -43,7 +52,8 @@ class _Reader:
     node: Node
     msg_type: Any
     qos: QoSProfile
-    callback: Callable[[bytes], None]
+    callback: Callable[..., None]
+    info: bool  # called callback(data, info)
 
 
 class IntraPublisher:
@@ -70,9 +80,10 @@ class IntraProcess:
     def __init__(self) -> None:
         self._readers: dict[str, list[_Reader]] = {}
         self._published: set[str] = set()
-        self._queue: deque[tuple[Callable[[bytes], None], bytes]] = deque()
+        self._queue: deque[tuple[_Reader, bytes, dict | None]] = deque()
         self._delivering = False
         self._executor: Any = None
+        self._subscription_of: dict[str, Subscription] = {}
         self.subscriptions: list[Subscription] = []
         """The middleware subscriptions :meth:`connect` made, one per outside topic."""
 
@@ -83,11 +94,27 @@ class IntraProcess:
         self._published.add(name)
         return IntraPublisher(self, node.create_publisher(msg_type, topic, qos), name)
 
-    def subscribe(self, node: Node, msg_type: Any, topic: str,
-                  callback: Callable[[bytes], None], qos: QoSProfile) -> None:
-        """Have ``callback(data)`` called with each message (CDR bytes) of ``topic``."""
+    def subscribe(self, node: Node, msg_type: Any, topic: str, callback: Callable[..., None],
+                  qos: QoSProfile, info: bool = False) -> None:
+        """
+        Have ``callback(data)`` called with each message (CDR bytes) of ``topic``.
+
+        ``info``: ``callback(data, info)`` with the message info (module docstring).
+        """
         name = node.resolve_topic_name(topic)
-        self._readers.setdefault(name, []).append(_Reader(node, msg_type, qos, callback))
+        self._readers.setdefault(name, []).append(_Reader(node, msg_type, qos, callback, info))
+
+    def carries(self, topic: str) -> bool:
+        """Return whether ``topic`` (resolved name) has local readers: the bus delivers it."""
+        return topic in self._readers
+
+    def is_local(self, topic: str) -> bool:
+        """Return whether a node of the process publishes ``topic`` (resolved name)."""
+        return topic in self._published
+
+    def subscription(self, topic: str) -> Subscription | None:
+        """Return the middleware subscription :meth:`connect` made for ``topic``, or None."""
+        return self._subscription_of.get(topic)
 
     def connect(self, executor: Any = None) -> None:
         """
@@ -101,9 +128,11 @@ class IntraProcess:
             if name in self._published:
                 continue
             first = readers[0]
-            self.subscriptions.append(first.node.create_subscription(
+            subscription = first.node.create_subscription(
                 first.msg_type, name, functools.partial(self._deliver_outside, name),
-                first.qos, raw=True))
+                first.qos, raw=True)
+            self.subscriptions.append(subscription)
+            self._subscription_of[name] = subscription
 
     def deliver_local(self, topic: str, data: bytes) -> None:
         """
@@ -124,8 +153,11 @@ class IntraProcess:
 
     def _queue_for(self, topic: str, data: bytes) -> bool:
         readers = self._readers.get(topic, ())
+        info = None
         for reader in readers:
-            self._queue.append((reader.callback, data))
+            if reader.info and info is None:
+                info = {'source_timestamp': time.time_ns(), 'publication_sequence_number': 0}
+            self._queue.append((reader, data, info))
         return bool(readers)
 
     def _run(self) -> None:
@@ -135,8 +167,11 @@ class IntraProcess:
         try:
             queue = self._queue
             while queue:
-                callback, data = queue.popleft()
-                callback(data)
+                reader, data, info = queue.popleft()
+                if reader.info:
+                    reader.callback(data, info)
+                else:
+                    reader.callback(data)
         finally:
             self._delivering = False
 

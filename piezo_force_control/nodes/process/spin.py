@@ -102,6 +102,7 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
     is in place (:func:`accept_stop_signals`). A ``ValueError`` from bad parameters at
     start-up is logged and gives exit code 2.
     A node may end the process itself: it sets ``exit_code`` and calls :func:`stop_spin`.
+    A node whose ``destroy_node`` raises ``RuntimeError`` gives exit code 1.
     Once the nodes are built, their ``realtime_options`` are applied (:func:`start_realtime`).
     ``factory`` may be a list of factories: the nodes share the process and its one executor
     (``composed``); ``built(executor)`` runs once they all are, before the spin (``composed``
@@ -141,10 +142,16 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
             import time
             names = ', '.join(n.get_name() for n in nodes) or '?'
             print(f'[cpu] {names}: {time.process_time():.2f} s', file=sys.stderr)
-        for node in reversed(nodes):
+        # In reverse order of building, a node that ``stops_last`` (bag_recorder) after the
+        # others, so that it records what they send while they stop.
+        for node in sorted(reversed(nodes), key=lambda n: bool(getattr(n, 'stops_last', False))):
             if executor is not None:
                 executor.remove_node(node)
-            node.destroy_node()
+            try:
+                node.destroy_node()
+            except RuntimeError as error:  # e.g. a bag writer that failed: the bag is closed
+                print(f'[FATAL] [{node.get_name()}]: {error}', file=sys.stderr)
+                code = code or 1
         if executor is not None:
             executor.shutdown()
         rclpy.try_shutdown()
