@@ -151,6 +151,9 @@ class Progress:
 
     def due(self) -> tuple[float, int | None] | None:
         """Return :meth:`current` if it is ``every`` reference steps past the last published."""
+        if self.reference is not None and \
+                len(self.references) <= self._published_index + self.every:
+            return None  # current() is at most the newest reference: not due yet
         progress = self.current()
         if progress is not None and progress[1] is not None \
                 and progress[1] >= self._published_index + self.every:

@@ -126,9 +126,13 @@ def spin_node(factory: Callable[[], Node] | Iterable[Callable[[], Node]],
         for node in nodes:
             executor.add_node(node)
         start_realtime(nodes)
-        # spin_once with a timeout, not spin(): the flag is looked at between two calls.
-        while rclpy.ok() and not _STOP.requested:
+        # spin_once with a timeout, not spin(): the flag is looked at between two calls (the
+        # context, whose check takes a lock, every 64: one callback per call in lockstep).
+        context = rclpy.get_default_context()
+        calls = 0
+        while not _STOP.requested and (calls % 64 or context.ok()):
             executor.spin_once(timeout_sec=0.1)
+            calls += 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as error:
