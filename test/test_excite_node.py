@@ -16,14 +16,20 @@ SHORT = {'excite.sine_duration': 0.1, 'excite.sine_frequency': 20.0,
          'excite.step_duration': 0.05, 'excite.chirp_duration': 0.05}
 
 
-def test_excite_run_through_the_nodes_equals_the_offline_run(tmp_path):
+@pytest.mark.parametrize('compose', [False, True], ids=['separate', 'composed'])
+def test_excite_run_through_the_nodes_equals_the_offline_run(tmp_path, compose):
+    # composed: the recorder in excite's process takes the samples and commands from it.
     duration = 0.25  # 2500 steps: every segment, then the rest
     bag = tmp_path / 'free'
     assignments = [f'{name}:={value!r}' for name, value in SHORT.items()]
     result = bringup.run('nominal', None, duration, bag=str(bag),
                          log_dir=str(tmp_path / 'logs'), startup_timeout=60, run_timeout=180,
-                         excite=True, overrides={params.NODE_EXCITE: assignments})
+                         excite=True, overrides={params.NODE_EXCITE: assignments},
+                         compose=compose)
     assert result.ok, result
+    assert set(result.returncodes) == ({params.NODE_EXCITE, params.NODE_PLANT} if compose else
+                                       {params.NODE_EXCITE, params.NODE_PLANT,
+                                        params.NODE_RECORDER})
     ros = read_trace(bag, setpoint=0.0)
     plant = params.load_params(params.NODE_PLANT, params_files('nominal'),
                                {'environment.contact_position': 1.0})

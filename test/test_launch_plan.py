@@ -60,7 +60,17 @@ def test_composed_the_stage_waits_for_one_reader_per_process(bag, realtime, toge
     processes = launch_plan.plan(SCENARIO, None, 0.3, bag=bag, realtime=realtime, compose=True)
     assert by_name(processes)[params.NODE_PLANT].parameters['startup_subscribers'] == readers
     assert launch_plan.composed_nodes(False, True, False) == ()
-    assert launch_plan.composed_nodes(True, True, False, excite=True) == ()
+
+
+def test_an_excitation_composes_excite_and_the_recorder_in_lockstep():
+    assert launch_plan.composed_nodes(True, True, False, excite=True) == (
+        params.NODE_EXCITE, params.NODE_RECORDER)
+    assert launch_plan.composed_nodes(True, False, False, excite=True) == ()  # nothing to join
+    for compose, readers in ((False, 2), (True, 1)):
+        nodes = by_name(launch_plan.plan('nominal', None, 1.0, excite=True, bag='/tmp/x',
+                                         compose=compose))
+        assert nodes[params.NODE_PLANT].parameters['startup_subscribers'] == readers
+        assert nodes[params.NODE_EXCITE].parameters['excite.command_subscribers'] == readers
 
 
 @pytest.mark.parametrize('scenario, files, overrides, expected', [

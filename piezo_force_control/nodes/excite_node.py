@@ -12,10 +12,14 @@ unchanged. The signal and its force-limit latch are
 
 from __future__ import annotations
 
+from typing import Any
+
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from piezo_force_control import params
 from piezo_force_control.messages import cdr, topics
 from piezo_force_control.nodes.parameters import ParameterBinding
+from piezo_force_control.nodes.process.intra_process import (IntraProcess, raw_publisher,
+                                                             raw_subscription)
 from piezo_force_control.nodes.process.spin import spin_node
 from piezo_force_control.nodes.qos import qos
 from piezo_force_control.stage_id.excitation import ExciteAnswer, ExciteLoop
@@ -27,28 +31,31 @@ from std_msgs.msg import Float64
 class ExciteNode(Node):
     """Thin adapter: stamped samples to :class:`ExciteLoop`, its voltages back as commands."""
 
-    def __init__(self) -> None:
-        super().__init__(params.NODE_EXCITE)
+    def __init__(self, intra_process: IntraProcess | None = None, **options: Any) -> None:
+        # intra_process: composed with bag_recorder, which takes the samples and the commands
+        # from this node by a direct call (nodes.process.intra_process).
+        super().__init__(params.NODE_EXCITE, **options)
         self.parameters = ParameterBinding(self, params.NODE_EXCITE)
         values = self.parameters.values
         self.loop = ExciteLoop(values)
         self.axis = cdr.AXES[values['axis']]
         self._reported = ''
         self._ready = False
-        self._command = self.create_publisher(Vector3Stamped, topics.COMMAND.name,
-                                              qos(topics.COMMAND))
+        self._command = raw_publisher(self, intra_process, Vector3Stamped, topics.COMMAND.name,
+                                      qos(topics.COMMAND))
         self._voltage = self.create_publisher(Float64, topics.VOLTAGE_COMMAND.name,
                                               qos(topics.VOLTAGE_COMMAND))
-        self.create_subscription(WrenchStamped, topics.FORCE.name, self._on_force,
-                                 qos(topics.FORCE), raw=True)
-        self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state,
-                                 qos(topics.JOINT_STATES), raw=True)
+        raw_subscription(self, intra_process, WrenchStamped, topics.FORCE.name, self._on_force,
+                         qos(topics.FORCE))
+        raw_subscription(self, intra_process, JointState, topics.JOINT_STATES.name,
+                         self._on_state, qos(topics.JOINT_STATES))
         self.get_logger().info(f'excitation of {self.loop.excitation.duration:g} s, then '
                                f'{self.loop.excitation.voltage_min:g} V')
 
     def _connected(self) -> bool:
         # Until every reader of `command` (plant, recorder) is matched, a sample is dropped:
-        # the plant sends it again (resend_timeout) and the recording misses no command.
+        # the plant sends it again (resend_timeout) and the recording misses no command. A
+        # reader in this process (composed) needs no match.
         if self._ready:
             return True
         need = self.parameters.values['excite.command_subscribers']

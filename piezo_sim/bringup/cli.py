@@ -9,7 +9,8 @@ params files of a scenario (:mod:`piezo_sim.bringup.processes`). The plant ends 
 leaves when ``end_time`` is reached (exit code 0; with a recorder once the recorder has every
 sample) or when the nodes do not connect within ``startup_timeout`` (exit code 3); then
 ``bringup`` stops every other node with SIGINT, the recorder last. With ``--compose`` the
-observer and the controller (in lockstep with ``--bag`` the recorder too) run in one process
+observer and the controller (in lockstep with ``--bag`` the recorder too; with ``--excite``
+``excite`` and the recorder) run in one process
 (:func:`piezo_sim.bringup.launch_plan.composed_nodes`), which destroys the recorder last.
 
 Exit code: 0 when the run reached its end, every node stopped cleanly and no fault latched;
@@ -105,10 +106,11 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
         ``pi_gcs``: the controller's address; ``emulator``: extra ``stage_emulator``
         arguments.
     compose : bool
-        Run ``disturbance_observer`` in ``force_controller``'s process
-        (:data:`piezo_sim.bringup.processes.COMPOSED_MODULE`: two nodes, one executor, their
-        per-step messages in process; its output goes to the controller's log); ignored
-        with ``excite``.
+        Run ``disturbance_observer`` in ``force_controller``'s process, in lockstep with a bag
+        ``bag_recorder`` too; with ``excite`` (lockstep, a bag) ``bag_recorder`` in
+        ``excite``'s (:func:`piezo_sim.bringup.launch_plan.composed_nodes`;
+        :data:`piezo_sim.bringup.processes.COMPOSED_MODULE`: one executor, the per-step
+        messages in process; the output goes to the first node's log).
     domain_id : int, optional
         ROS domain of the run's nodes (default: the environment's ``ROS_DOMAIN_ID``), so that
         runs in parallel do not see each other; simulator only.
@@ -123,7 +125,6 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
                          startup_timeout, run_timeout, progress, overrides, expect_fault,
                          host, port, emulator_args, compose)
     typed = typed_overrides(overrides or {})
-    compose = compose and not excite  # an excitation runs no observer and no controller
     processes = launch_plan.plan(scenario, mode, duration, realtime=realtime, bag=bag,
                                  extra_files=extra_files, startup_timeout=startup_timeout,
                                  excite=excite, contact=contact, compose=compose,
@@ -140,8 +141,8 @@ def run(scenario: str = 'nominal', mode: str | None = 'proposed', duration: floa
     env = None if domain_id is None else dict(os.environ, ROS_DOMAIN_ID=str(int(domain_id)))
     try:
         commands = {p.name: process_command(p) for p in processes}
-        together = launch_plan.composed_nodes(compose, bag is not None, realtime)
-        if together:  # one process, named after its first node, the controller
+        together = launch_plan.composed_nodes(compose, bag is not None, realtime, excite)
+        if together:  # one process, named after its first node (controller or excite)
             commands[together[0]] = composed_command({n: commands[n] for n in together})
             for name in together[1:]:
                 del commands[name]
@@ -240,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
                         'start-up (gc_freeze)')
     parser.add_argument('--compose', action='store_true',
                         help='run disturbance_observer in force_controller\'s process (in '
-                        'lockstep with --bag bag_recorder too)')
+                        'lockstep with --bag bag_recorder too; with --excite --bag: '
+                        'bag_recorder in excite\'s)')
     parser.add_argument('--emulator-arg', action='append', default=[], metavar='ARG',
                         help='--stage emulator: one stage_emulator argument, e.g. '
                         '--emulator-arg=--fault=error@1:10 (repeatable)')

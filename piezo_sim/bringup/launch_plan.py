@@ -120,11 +120,14 @@ def composed_nodes(compose: bool, record: bool, real_time: bool, excite: bool = 
     bag the recorder too, built after them so that it takes their messages and the samples
     from them by a direct call (:mod:`piezo_force_control.nodes.process.intra_process`). In
     real time the recorder keeps its own process: its writer thread would hold the GIL the
-    controller needs within a period. An excitation composes nothing (no controller).
+    controller needs within a period. An excitation (no observer, no controller) composes
+    ``excite`` with the recorder, in lockstep with a bag only.
     """
-    if not compose or excite:
-        return ()
     lockstep_bag = (params.NODE_RECORDER,) if record and not real_time else ()
+    if not compose or (excite and not lockstep_bag):
+        return ()
+    if excite:
+        return (params.NODE_EXCITE,) + lockstep_bag
     return (params.NODE_CONTROLLER, params.NODE_OBSERVER) + lockstep_bag
 
 
@@ -200,8 +203,9 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
                                        'wait_for_controller': True}
         if on_stage:
             nodes[params.NODE_RECORDER]['topics'] = stage_bag_topics()
-    if excite:  # one subscriber of each sensor topic besides the recorder
-        nodes[params.NODE_EXCITE] = {'excite.command_subscribers': 1 + record}
+    if excite:  # the plant reads command, and the recorder in its own process
+        nodes[params.NODE_EXCITE] = {
+            'excite.command_subscribers': 1 + (record and params.NODE_RECORDER not in together)}
     else:
         nodes[params.NODE_OBSERVER] = {}
         nodes[params.NODE_CONTROLLER] = {} if mode is None else {'mode': mode}

@@ -47,7 +47,8 @@ def record_excitations(folder: Path, say: Callable[[str], None] = print,
     the simulated stage (``extra_files``: params files of another stage than the
     representative one), bags in ``folder/bags/{free,contact}``, logs in ``folder/logs/``,
     ``lanes`` runs at a time (:mod:`piezo_sim.bringup.lanes`: lockstep, so the bags are the
-    same). ``extra``: more ``excite`` assignments (``name:=value``) of the run ``free`` or
+    same), each with the recorder in ``excite``'s process (``bringup --excite --compose``).
+    ``extra``: more ``excite`` assignments (``name:=value``) of the run ``free`` or
     ``contact``. The error is empty when both runs went; else it names the run that failed
     and why.
     """
@@ -59,6 +60,7 @@ def record_excitations(folder: Path, say: Callable[[str], None] = print,
         result = bringup.run('nominal', None, duration, extra_files=extra_files,
                              bag=str(folder / 'bags' / name),
                              log_dir=str(folder / 'logs' / name), excite=True, contact=contact,
+                             compose=True,
                              overrides={params.NODE_EXCITE: [*assignments,
                                                              *(extra or {}).get(name, ())]},
                              domain_id=domain)

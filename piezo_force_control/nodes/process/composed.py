@@ -15,7 +15,8 @@ other reader). The nodes are built in the order named, and the first reads a sam
 ``bringup --compose`` names the controller first, so that the command leaves before the
 observer's work, and in lockstep with a bag ``bag_recorder`` last, so that it takes the
 per-step topics from the nodes before it (``piezo_sim.bringup.launch_plan.composed_nodes``);
-it is also destroyed last. Exit codes as :func:`.spin.spin_node`.
+it is also destroyed last. ``excite`` composes with ``bag_recorder`` the same way. Exit
+codes as :func:`.spin.spin_node`.
 """
 
 from __future__ import annotations
@@ -30,10 +31,12 @@ from rclpy.node import Node
 def _node_classes() -> dict[str, Callable[..., Node]]:
     from piezo_force_control import params
     from piezo_force_control.nodes.controller_node import ForceControllerNode
+    from piezo_force_control.nodes.excite_node import ExciteNode
     from piezo_force_control.nodes.observer_node import DisturbanceObserverNode
     from piezo_force_control.nodes.recorder_node import BagRecorder
     return {params.NODE_OBSERVER: DisturbanceObserverNode,
             params.NODE_CONTROLLER: ForceControllerNode,
+            params.NODE_EXCITE: ExciteNode,
             params.NODE_RECORDER: BagRecorder}
 
 
