@@ -2,6 +2,8 @@
 
 import threading
 import time
+import traceback
+import warnings
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
@@ -106,6 +108,7 @@ class Probe:
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = False
+        self.errors = []  # what the executor raised in the spin thread (monotonic s: text)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -139,25 +142,39 @@ class Probe:
         self.diagnostics.extend((now, status) for status in msg.status)
 
     def _spin(self):
+        # An exception out of the executor (a callback's, or the executor's own) would end
+        # this thread without a word, and the test would wait for messages that no longer
+        # come: it is kept, named in every failed wait and warned of at close, and the
+        # probe spins on.
         while not self._stop and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.01)
+            try:
+                self.executor.spin_once(timeout_sec=0.01)
+            except Exception:  # noqa: B902 (any: the thread must live)
+                if self._stop or not self.context.ok():
+                    break
+                self.errors.append(f'{time.monotonic():.3f}: {traceback.format_exc()}')
+                if len(self.errors) > 100:
+                    break
 
     def close(self):
         """Stop the executor thread and shut the probe's context down."""
         self._stop = True
         self._thread.join()
+        if self.errors:
+            warnings.warn(f'the probe\'s executor raised {len(self.errors)} time(s); the first: '
+                          f'{self.errors[0]}')
         self.executor.shutdown()
         self.node.destroy_node()
         self.context.try_shutdown()
 
     # -- waiting -------------------------------------------------------------------------
 
-    @staticmethod
-    def wait(predicate, timeout, what):
-        """Wait until ``predicate()``; fail naming ``what`` after ``timeout`` s."""
+    def wait(self, predicate, timeout, what):
+        """Wait until ``predicate()``; after ``timeout`` s fail naming ``what``, spin errors."""
         deadline = time.monotonic() + timeout
         while not predicate():
-            assert time.monotonic() < deadline, f'timed out waiting for {what}'
+            assert time.monotonic() < deadline, f'timed out waiting for {what}' + (
+                f'; the probe\'s executor raised: {self.errors}' if self.errors else '')
             time.sleep(0.0002)
 
     def wait_stamped(self, name, stamp_ns, timeout, count=1):

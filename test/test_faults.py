@@ -824,7 +824,12 @@ def test_real_overshoot_and_a_killed_controller_in_the_full_loop(tmp_path):
                     f'{sorted(set(resends))}); commands of t - dt: '
                     f'{len(rig.answers("command", before))}, estimate_terms of t - dt the rig '
                     f'saw: {len(terms)}')
-            raise
+            # Else say where each side stopped: the samples the probe took after the kill, the
+            # newest stamp, and the plant's last words.
+            raise AssertionError(
+                f'{len(force) - killed_at} samples after the kill, the newest stamped '
+                f'{stamps[-1]} ns; the probe\'s executor errors: {rig.errors}; plant log tail: '
+                f'{plant_log.read_text()[-1500:]}') from None
         after = np.array(force[killed_at:])
         assert after.max() < limit and after[-1] == pytest.approx(F_D, rel=1e-3)
         # The plant never advanced without a command: every step of the grid, none skipped,

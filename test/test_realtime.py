@@ -201,14 +201,14 @@ def test_a_plant_started_with_fifo_and_gc_freeze_runs_its_real_time_loop(tmp_pat
         answered = 0
         while answered < SAMPLES:
             stamps = probe.stamps['joint_states'][answered:]
-            Probe.wait(lambda: len(probe.stamps['joint_states']) > answered or
+            probe.wait(lambda: len(probe.stamps['joint_states']) > answered or
                        plant.poll() is not None, TIMEOUT, 'a joint_states sample')
             assert plant.poll() is None, log_path.read_text()
             for stamp in stamps:
                 probe.publish('command', (-20.0, 0.0, 0.0), stamp)
                 answered += 1
         # force and joint_states of a sample are two messages: the last force may follow.
-        Probe.wait(lambda: len(probe.stamps['force']) >= SAMPLES, TIMEOUT, 'the force samples')
+        probe.wait(lambda: len(probe.stamps['force']) >= SAMPLES, TIMEOUT, 'the force samples')
     finally:
         probe.close()
         plant.terminate()
