@@ -25,9 +25,11 @@ from piezo_sim.bringup.lanes import run_in_lanes
 from piezo_sim.bringup.run_result import Result
 from piezo_sim.offline.runner import run_scenario
 
-SHORT = {'excite.sine_duration': 2.0, 'excite.sine_frequency': 1.5,
-         'excite.step_duration': 0.1, 'excite.chirp_duration': 0.5}
-"""Excitation of the main job (2.6 s instead of 4.25 s: about 30 s per run through the nodes)."""
+SHORT = {'excite.sine_duration': 1.0, 'excite.sine_frequency': 2.0,
+         'excite.step_duration': 0.1, 'excite.chirp_duration': 0.3}
+"""Excitation of the main job and of ``commission``: 1.45 s instead of the default 4.25 s (two
+sine periods for the hysteresis, a 0.3 s chirp for the dynamics; docs/identification.md
+compares it with longer ones)."""
 
 
 def excitation_duration() -> float:
