@@ -219,7 +219,6 @@ class BagRecorder(Node):
         self.recording_subscriptions: list[Subscription] = []
         """The middleware subscriptions of the recorded topics the bus does not carry."""
         self._takers: list[tuple[int, Callable[[], tuple[bytes, dict] | None]]] = []
-        self._in_process: list[int] = []  # the indices of the topics the bus carries
         bus = self._bus
         for index, topic in enumerate(self.recorded):
             if bus is not None and (bus.carries(topic.name) or bus.is_local(topic.name)):
@@ -227,7 +226,6 @@ class BagRecorder(Node):
                 bus.subscribe(self, topic.msg_class, topic.name,
                               functools.partial(self._on_in_process, index),
                               self._subscription_qos(topic), info=True)
-                self._in_process.append(index)
                 continue
             # rclpy passes (message, info) to a callback of two parameters; its annotation
             # names the one-parameter form only. Composed, the process's EventsExecutor

@@ -22,8 +22,8 @@ A reader may ask for a message info like rclpy's (``subscribe(..., info=True)``:
 ns) is taken when a local message is published, and when an outside one reaches the process:
 rclpy's ``EventsExecutor`` (Jazzy) fails on subscriptions that ask for the middleware's info
 ("null argument to internal routine"), so an outside message's publication time is not
-known here; it is earlier by the transit. ``publication_sequence_number`` is 0: no gap is
-seen (a direct call loses nothing; a reliable middleware subscription does not either).
+known here; it is earlier by the transit. ``publication_sequence_number`` is 0: no gap can
+be seen here (a direct call loses nothing; what the middleware lost shows in the bag's stamps).
 
 Deliveries are queued and run one after the other, never inside another callback: a
 message published by a callback reaches the readers after that callback returns (in the same
