@@ -71,6 +71,11 @@ def test_an_excitation_composes_excite_and_the_recorder_in_lockstep():
                                          compose=compose))
         assert nodes[params.NODE_PLANT].parameters['startup_subscribers'] == readers
         assert nodes[params.NODE_EXCITE].parameters['excite.command_subscribers'] == readers
+        # No controller to wait for: the recorder is ready once its subscriptions match (it
+        # waited for its 10 s cap).
+        assert nodes[params.NODE_RECORDER].parameters['wait_for_controller'] is False
+    recorded = by_name(launch_plan.plan('nominal', None, 1.0, bag='/tmp/x'))
+    assert recorded[params.NODE_RECORDER].parameters['wait_for_controller'] is True
 
 
 @pytest.mark.parametrize('scenario, files, overrides, expected', [

@@ -199,8 +199,9 @@ def plan(scenario: str = 'nominal', mode: str | None = None, duration: float = 0
     readers = (1 if excite or together else 2) + (record and params.NODE_RECORDER not in together)
     nodes: dict[str, dict[str, Any]] = {}
     if record:
+        # Ready once the controller's setpoint is noted; an excitation has no controller.
         nodes[params.NODE_RECORDER] = {'bag_path': bag, 'scenario': scenario,
-                                       'wait_for_controller': True}
+                                       'wait_for_controller': not excite}
         if on_stage:
             nodes[params.NODE_RECORDER]['topics'] = stage_bag_topics()
     if excite:  # the plant reads command, and the recorder in its own process
