@@ -14,8 +14,8 @@ the estimate terms reach the other nodes by a direct call (and the middleware fo
 other reader). The nodes are built in the order named, and the first reads a sample first:
 ``bringup --compose`` names the controller first, so that the command leaves before the
 observer's work, and in lockstep with a bag ``bag_recorder`` last, so that it takes the
-per-step topics from the nodes before it (``piezo_sim.bringup.launch_plan.composed_nodes``);
-it is also destroyed last. ``excite`` composes with ``bag_recorder`` the same way. Exit
+per-step topics from the nodes before it (bringup's ``composed_nodes`` says which); it is
+also destroyed last. ``excite`` composes with ``bag_recorder`` the same way. Exit
 codes as :func:`.spin.spin_node`.
 """
 
