@@ -24,7 +24,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/launch', _files('launch/*.launch.py')),
-        ('share/' + package_name + '/config', _files('config/*.yaml')),
+        ('share/' + package_name + '/config', _files('config/*.yaml') + _files('config/*.xml')),
         ('share/' + package_name + '/config/scenarios', _files('config/scenarios/*.yaml')),
         ('share/' + package_name + '/config/viewers', _files('config/viewers/*')),
         ('share/' + package_name + '/config/sensors', _files('config/sensors/*.yaml')),

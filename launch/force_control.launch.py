@@ -19,11 +19,12 @@ where ``bringup`` reads both (docs/commands.md).
 
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, ExecuteProcess, OpaqueFunction,
-                            RegisterEventHandler, Shutdown)
+                            RegisterEventHandler, SetEnvironmentVariable, Shutdown)
 from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.substitutions import ExecutableInPackage
+from piezo_force_control import fastdds_profile
 from piezo_force_control.laws.registry import MODES
 from piezo_sim.bringup import launch_plan
 
@@ -81,8 +82,10 @@ def _processes(context):
 
 def generate_launch_description():
     """Return the launch description: the arguments and the processes of the run."""
+    profile = fastdds_profile.environment()[fastdds_profile.ENV]  # yours, or the package's
     return LaunchDescription([
         *(DeclareLaunchArgument(name, default_value=default, description=description)
           for name, default, description in ARGUMENTS),
+        SetEnvironmentVariable(fastdds_profile.ENV, profile),
         OpaqueFunction(function=_processes),
     ])

@@ -7,6 +7,9 @@ Runs before any test module is imported, hence before any ``import rclpy``:
 * ``ROS_DOMAIN_ID``: unless already set, ``1 + pid % 101`` (range 1..101), one per session,
   so that parallel test runs on one machine never see each other's nodes.
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: discovery stays on the local host.
+* ``FASTRTPS_DEFAULT_PROFILES_FILE``: the package's Fast DDS profile unless already set, as
+  ``bringup`` and the launch file give it (piezo_force_control.fastdds_profile):
+  a test's own node finds the node processes it started, and they find it, within 0.25 s.
 * The repository root goes first on ``sys.path`` (and ``PYTHONPATH``, for subprocesses), so
   tests test the source tree, not the copy that scripts/env.sh installed into .venv.
 """
@@ -33,12 +36,17 @@ os.environ['PYTHONPATH'] = os.pathsep.join(
     [REPO_ROOT] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep)
                    if p and p != REPO_ROOT])
 
+from piezo_force_control import fastdds_profile  # noqa: E402 (the path first)
+
+fastdds_profile.use_here()
+
 
 def pytest_report_header(config):
     """Show the ROS isolation settings in pytest's header."""
-    return 'ROS_DOMAIN_ID={0} ROS_AUTOMATIC_DISCOVERY_RANGE={1} ROS_LOG_DIR={2}'.format(
+    return ('ROS_DOMAIN_ID={0} ROS_AUTOMATIC_DISCOVERY_RANGE={1} ROS_LOG_DIR={2} '
+            '{3}={4}').format(
         os.environ['ROS_DOMAIN_ID'], os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'],
-        os.environ['ROS_LOG_DIR'])
+        os.environ['ROS_LOG_DIR'], fastdds_profile.ENV, os.environ[fastdds_profile.ENV])
 
 
 def pytest_unconfigure(config):

@@ -45,6 +45,7 @@ import sys
 import tempfile
 import time
 
+from piezo_force_control import fastdds_profile
 from piezo_force_control import params
 from piezo_force_control.laws.chain import MODES
 from piezo_force_control.resources import config_path
@@ -247,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='--stage emulator: one stage_emulator argument, e.g. '
                         '--emulator-arg=--fault=error@1:10 (repeatable)')
     args = parser.parse_args(argv)
+    fastdds_profile.use_here()
     if args.stage != 'sim' and args.excite:
         parser.error(f'--excite runs on the simulator only, not with --stage {args.stage}')
     if args.stage != 'pi_gcs' and (args.host or args.port):

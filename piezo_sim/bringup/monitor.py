@@ -9,7 +9,10 @@ has started the node processes: ``rclpy`` starts threads, and a process with thr
 fork (the nodes start through ``preexec_fn``). The plant starts the run once the monitor's
 ``end_of_run`` subscription is there (``end_of_run_subscribers``, which ``bringup`` sets); the
 monitor subscribes to ``/diagnostics`` before that, so it hears the plant's first report of
-the run and its last. A fault latched before the monitor heard the
+the run and its last. Its participant starts before the nodes' do; the package's Fast DDS
+profile (:mod:`piezo_force_control.fastdds_profile`), which it takes for
+``bringup``'s process unless another is named, has it announce itself every 0.25 s, so that
+they find it at once. A fault latched before the monitor heard the
 controller is still seen: the controller reports its count of latched faults every
 :data:`~piezo_force_control.nodes.diagnostics.DIAGNOSTICS_PERIOD`, and at the end of a run
 ``bringup`` waits for one report sent after it (:meth:`RunMonitor.settle`). rclpy's signal
@@ -24,6 +27,7 @@ import time
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
+from piezo_force_control import fastdds_profile
 from piezo_force_control.messages import topics
 from piezo_force_control.nodes.diagnostics import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC
 from piezo_force_control.nodes.qos import qos
@@ -61,6 +65,7 @@ class RunMonitor:
         self._received = 0
         self._closing = False
         self.context = Context()
+        fastdds_profile.use_here()  # the nodes find this participant at once (the profile)
         rclpy.init(args=[], context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         try:

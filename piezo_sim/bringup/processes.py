@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 import ctypes
-import os
 import signal
 import subprocess
 import sys
@@ -22,6 +21,7 @@ import threading
 import time
 from typing import Any
 
+from piezo_force_control import fastdds_profile
 from piezo_force_control import params
 from piezo_sim.bringup import launch_plan
 import yaml
@@ -58,12 +58,13 @@ def start_node(command: Sequence[str], out=None, env: dict[str, str] | None = No
 
     SIGINT and SIGTERM are blocked in the child until the node handles them
     (:func:`piezo_force_control.nodes.process.spin.accept_stop_signals`), so one sent while the
-    node still starts is taken then, not lost. ``out``: a file for stdout and stderr.
+    node still starts is taken then, not lost. ``out``: a file for stdout and stderr. ``env``
+    (default ``os.environ``) gets the package's Fast DDS profile unless it names one
+    (:func:`piezo_force_control.fastdds_profile.environment`).
     """
     return subprocess.Popen(list(command), stdout=out,
                             stderr=subprocess.STDOUT if out is not None else None,
-                            env=os.environ.copy() if env is None else env,
-                            preexec_fn=_node_child)
+                            env=fastdds_profile.environment(env), preexec_fn=_node_child)
 
 
 def node_command(node: str, files: Sequence[str], extra: Sequence[str] = ()) -> list[str]:

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from piezo_force_control import fastdds_profile
 from piezo_force_control.evaluation import metrics, table
 from piezo_force_control.evaluation.bag import read_trace
 from piezo_force_control.evaluation.cli import evaluate
@@ -353,6 +354,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--no-emulator', action='store_true',
                         help='skip the run through the device emulator')
     args = parser.parse_args(argv)
+    fastdds_profile.use_here()  # before the runs' threads: every bringup's monitor has it
     scenarios = tuple(args.scenario or SCENARIOS)
     controllers = tuple(args.controller or CONTROLLERS)
     out = Path(args.out).resolve()
