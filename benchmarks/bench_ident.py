@@ -25,15 +25,14 @@ import doc_blocks
 
 from piezo_force_control import params
 from piezo_force_control.evaluation.bag import write_trace
-from piezo_force_control.evaluation.metrics import compute_metrics
 from piezo_force_control.model import ActuatorModel
 from piezo_force_control.stage_id.cli import main as identify
 from piezo_force_control.stage_id.excitation import Excitation
 from piezo_force_control.stage_id.recording import load
 from piezo_force_control.stage_id.stage import identify_stage, write
 from piezo_sim.bringup.excite_run import excite_values, simulate_excitation
-from piezo_sim.offline.runner import params_files, run_scenario
-from piezo_sim.reports.ident_report import SHORT
+from piezo_sim.offline.runner import params_files
+from piezo_sim.reports.ident_report import check, PARAMETERS, SHORT
 
 LENGTHS = {
     'default': {},
@@ -50,8 +49,6 @@ HEADERS = {'excitation_lengths': ('| ' + ' | '.join(COLUMNS) + ' |',)}
 
 def lengths() -> str:
     """Identify the main job's stage from each of :data:`LENGTHS`; return a Markdown table."""
-    ref = compute_metrics(run_scenario('disturbance_20hz', 'proposed')).rms_force_error_N
-    true = ActuatorModel.from_params(params.load_params(params.NODE_PLANT))
     rows = [HEADERS['excitation_lengths'][0], '| ' + ' | '.join('---' for _ in COLUMNS) + ' |']
     folder = Path(tempfile.mkdtemp(prefix='bench-ident-'))
     try:
@@ -66,14 +63,12 @@ def lengths() -> str:
             result = identify_stage([load(bag) for bag in bags])
             stage = folder / f'{len(rows)}.yaml'
             write(result, stage)
-            ident = compute_metrics(run_scenario('disturbance_20hz', 'proposed',
-                                                 files=[stage])).rms_force_error_N
-            errors = ' | '.join(f'{(getattr(result, n) / getattr(true, n) - 1) * 100:+.3f}'
-                                for n in ('mass', 'damping', 'stiffness'))
+            found = check(result, stage)
+            errors = ' | '.join(f'{found.errors_percent[n]:+.3f}' for n in PARAMETERS)
             fit = result.hysteresis
             rows.append(f'| {label} | {Excitation.from_params(excite).duration + 0.05:.2f} | '
                         f'{errors} | {fit.model.n_operators}, '
-                        f'{fit.report.rms_error_m * 1e9:.1f} | {ident / ref:.3f}x |')
+                        f'{fit.report.rms_error_m * 1e9:.1f} | {found.ratio:.3f}x |')
             print(rows[-1], flush=True)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
@@ -107,16 +102,14 @@ def main() -> None:
         print(f'identify (2 bags of 4.25 s at 10 kHz): {wall:.1f} s wall, exit {code} '
               '(target < 30 s)')
         true = ActuatorModel.from_params(contact)
-        found = ActuatorModel.from_params(params.load_params(params.NODE_CONTROLLER, [out]))
-        for name in ('mass', 'damping', 'stiffness'):
-            a, b = getattr(found, name), getattr(true, name)
-            print(f'model.{name}: identified {a:.6g}, true {b:.6g} ({(a / b - 1) * 100:+.3f} %)')
-        ref = compute_metrics(run_scenario('disturbance_20hz', 'proposed'))
-        ident = compute_metrics(run_scenario('disturbance_20hz', 'proposed', files=[out]))
-        ratio = ident.rms_force_error_N / ref.rms_force_error_N
-        print(f'20 Hz, proposed: RMS force error {ident.rms_force_error_N * 1e6:.2f} uN with '
-              f'the identified file, {ref.rms_force_error_N * 1e6:.2f} uN with the true '
-              f'parameters: {ratio:.2f}x (target <= 1.5x)')
+        identified = ActuatorModel.from_params(params.load_params(params.NODE_CONTROLLER, [out]))
+        found = check(identified, out)
+        for name in PARAMETERS:
+            print(f'model.{name}: identified {getattr(identified, name):.6g}, true '
+                  f'{getattr(true, name):.6g} ({found.errors_percent[name]:+.3f} %)')
+        print(f'20 Hz, proposed: RMS force error {found.rms_identified_N * 1e6:.2f} uN with '
+              f'the identified file, {found.rms_true_N * 1e6:.2f} uN with the true '
+              f'parameters: {found.ratio:.2f}x (target <= 1.5x)')
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 

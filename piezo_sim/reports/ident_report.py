@@ -10,8 +10,10 @@ parameters.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 import functools
 from pathlib import Path
+from typing import Protocol
 
 from piezo_force_control import params
 from piezo_force_control.evaluation.metrics import compute_metrics
@@ -30,6 +32,53 @@ SHORT = {'excite.sine_duration': 1.0, 'excite.sine_frequency': 2.0,
 """Excitation of the main job and of ``commission``: 1.45 s instead of the default 4.25 s (two
 sine periods for the hysteresis, a 0.3 s chirp for the dynamics; docs/identification.md
 compares it with longer ones)."""
+
+
+PARAMETERS = ('mass', 'damping', 'stiffness')
+"""The identified parameters compared with the plant's (kg, N s/m, N/m)."""
+
+
+class _Parameters(Protocol):
+    mass: float
+    damping: float
+    stiffness: float
+
+
+@dataclass(frozen=True)
+class Check:
+    """An identified stage against the simulated plant's true parameters."""
+
+    errors_percent: dict[str, float]
+    """``(identified / true - 1) * 100`` of each of :data:`PARAMETERS`."""
+    rms_identified_N: float
+    """RMS force error (N) of the 20 Hz scenario, proposed law, offline, identified file."""
+    rms_true_N: float
+    """The same with the true parameters (the package's own files)."""
+
+    @property
+    def ratio(self) -> float:
+        """``rms_identified_N / rms_true_N`` (target <= 1.5)."""
+        return self.rms_identified_N / self.rms_true_N
+
+
+@functools.lru_cache(maxsize=1)
+def _rms_true() -> float:
+    return compute_metrics(run_scenario('disturbance_20hz', 'proposed')).rms_force_error_N
+
+
+def check(identified: _Parameters, stage_file: Path) -> Check:
+    """
+    Compare ``identified`` (``stage_file``, written by ``identify``) with ``plant_sim``'s truth.
+
+    The true parameters are ``plant_sim``'s defaults; the 20 Hz scenario runs offline with
+    ``stage_file`` and without it.
+    """
+    true = ActuatorModel.from_params(params.load_params(params.NODE_PLANT))
+    errors = {name: (getattr(identified, name) / getattr(true, name) - 1) * 100
+              for name in PARAMETERS}
+    rms = compute_metrics(run_scenario('disturbance_20hz', 'proposed',
+                                       files=[stage_file])).rms_force_error_N
+    return Check(errors, rms, _rms_true())
 
 
 def excitation_duration() -> float:
@@ -90,12 +139,9 @@ def section(out: Path, say: Callable[[str], None] = print) -> tuple[list[str], b
     write(result, folder / 'stage.yaml')
     figures = write_figures(result, folder)
     true = ActuatorModel.from_params(params.load_params(params.NODE_PLANT))
-    ident = compute_metrics(run_scenario('disturbance_20hz', 'proposed',
-                                         files=[folder / 'stage.yaml'])).rms_force_error_N
-    ref = compute_metrics(run_scenario('disturbance_20hz', 'proposed')).rms_force_error_N
+    found = check(result, folder / 'stage.yaml')
     rows = [f'| {name} | {getattr(result, name):.6g} | {getattr(true, name):.6g} | '
-            f'{(getattr(result, name) / getattr(true, name) - 1) * 100:+.3f} |'
-            for name in ('mass', 'damping', 'stiffness')]
+            f'{found.errors_percent[name]:+.3f} |' for name in PARAMETERS]
     lines = ['## Identification (the simulated stage from its own bags)', '',
              f'`bringup --excite` (free space) and `bringup --excite --contact`, {duration:g} s '
              'of excitation each through the nodes (`identification/bags/`), then `identify` '
@@ -103,7 +149,8 @@ def section(out: Path, say: Callable[[str], None] = print) -> tuple[list[str], b
              '| parameter | identified | true (plant_sim) | error (%) |', '| --- | --- | --- '
              '| --- |', *rows, '',
              f'20 Hz scenario, proposed controller (offline): RMS force error '
-             f'{ident * 1e6:.2f} uN with the identified file, {ref * 1e6:.2f} uN with the true '
-             f'parameters: {ident / ref:.2f}x (target <= 1.5x).', '']
+             f'{found.rms_identified_N * 1e6:.2f} uN with the identified file, '
+             f'{found.rms_true_N * 1e6:.2f} uN with the true parameters: {found.ratio:.2f}x '
+             '(target <= 1.5x).', '']
     lines += [f'![{p.stem}]({p.relative_to(out).as_posix()})' for p in figures] + ['']
     return lines, True
