@@ -6,7 +6,8 @@
 # - creates (or reuses) the virtual environment <repo>/.venv (override: PFC_VENV=/path);
 #   the Python that creates it is $PYTHON, else python3 (3.11 or 3.12; Jazzy uses 3.12);
 # - installs requirements.txt into it only when that file (or the Python) changed: a
-#   sha256 stamp is kept in .venv/.requirements.sha256;
+#   sha256 stamp is kept in .venv/.requirements.sha256; with uv (the version pinned there),
+#   falling back to pip when uv cannot be installed or fails;
 # - installs this package NON-editable (`pip install --no-deps --force-reinstall .`), every
 #   time, so the console scripts (.venv/bin/demo, ...) and the data_files (.venv/share/...)
 #   are those of the current source tree; setuptools' build/ and *.egg-info go to a
@@ -82,6 +83,22 @@ _pfc_env_setup() {
     return 0
 }
 
+# requirements.txt with uv (the version its `uv==` line pins, installed by pip into the venv):
+# the same pinned packages, byte-compiled as pip does, in a third of pip's time. Returns
+# non-zero (and the caller falls back to pip) when uv cannot be had or cannot install them.
+_pfc_env_install_with_uv() {
+    local venv="$1" req="$2" pin
+    pin="$(grep -E '^uv==' "$req" | head -n 1)"
+    [ -n "$pin" ] || return 1
+    _pfc_env_log "installing requirements.txt into $venv with $pin (from scratch: about 30 s)"
+    "$venv/bin/python" -m pip install -q "$pin" || return 1
+    UV_PYTHON_DOWNLOADS=never "$venv/bin/uv" pip install -q --python "$venv/bin/python" \
+        --compile-bytecode -r "$req" || {
+        _pfc_env_log "uv pip install failed: falling back to pip"
+        return 1
+    }
+}
+
 _pfc_env_setup_locked() {
     local root="$1" venv="$2" req="$3" py="$4" stamp_file="$5"
     local want have tmp pyver
@@ -112,11 +129,13 @@ _pfc_env_setup_locked() {
     want="$( { cat "$req"; printf '%s\n' "$pyver"; } | sha256sum | cut -d' ' -f1)" || return 1
     have="$(cat "$stamp_file" 2>/dev/null || true)"
     if [ "$want" != "$have" ]; then
-        _pfc_env_log "installing requirements.txt into $venv (from scratch: about 1 min)"
         rm -f "$stamp_file"
-        if ! "$venv/bin/python" -m pip install -q -r "$req"; then
-            _pfc_env_log "pip install -r requirements.txt failed"
-            return 1
+        if ! _pfc_env_install_with_uv "$venv" "$req"; then
+            _pfc_env_log "installing requirements.txt into $venv with pip (about 1 min)"
+            if ! "$venv/bin/python" -m pip install -q -r "$req"; then
+                _pfc_env_log "pip install -r requirements.txt failed"
+                return 1
+            fi
         fi
         printf '%s\n' "$want" >"$stamp_file" || return 1
     fi
@@ -153,7 +172,7 @@ print(" ".join(sorted(e.name for e in distribution("piezo_force_control").entry_
 _pfc_env_setup || {
     _pfc_env_rc=$?
     _pfc_env_log "setup failed"
-    unset -f _pfc_env_setup _pfc_env_setup_locked _pfc_env_log
+    unset -f _pfc_env_setup _pfc_env_setup_locked _pfc_env_install_with_uv _pfc_env_log
     return "$_pfc_env_rc" 2>/dev/null || exit "$_pfc_env_rc"
 }
-unset -f _pfc_env_setup _pfc_env_setup_locked _pfc_env_log
+unset -f _pfc_env_setup _pfc_env_setup_locked _pfc_env_install_with_uv _pfc_env_log
