@@ -14,6 +14,7 @@ asserted after a fixed sleep: the tests wait for the command stamped with a step
 diagnostic or a service answer; timeouts only bound a failure.
 """
 
+import collections
 import contextlib
 import math
 from pathlib import Path
@@ -763,9 +764,17 @@ def test_real_overshoot_and_a_killed_controller_in_the_full_loop(tmp_path):
     force = rig.data['force']  # nominal scenario: no sensor noise, no bias
     stamps = rig.stamps['force']
 
-    def voltage_of(stamp):
-        """Return the voltages the controller sent for the step ``stamp``."""
-        return [value[0] for value in rig.answers('command', stamp)]
+    def voltages():
+        """
+        Return ``{stamp: [voltages the controller sent for that step]}`` received so far.
+
+        One pass over a copy: the loop runs on while the test checks (the rig keeps the flow
+        open), so a search of the growing record per stamp would take quadratic time.
+        """
+        sent = collections.defaultdict(list)
+        for stamp, value in rig.records('command'):
+            sent[stamp].append(value[0])
+        return sent
 
     try:
         # The rig sees every message: it hears the controller before the plant starts (which
@@ -785,8 +794,9 @@ def test_real_overshoot_and_a_killed_controller_in_the_full_loop(tmp_path):
         rise = max(np.diff(force[:trip + 1]))  # the largest force increase in one period
         assert max(force[:300]) <= limit + rise, (max(force[:300]), limit, rise)
         assert force[trip + 1] < force[trip]  # the retract acts within one period
+        sent = voltages()
         for k in range(trip, 299):  # the plant's sample k+1 follows the command of step k
-            assert voltage_of(k * period_ns) == [SAFE], k
+            assert sent[k * period_ns] == [SAFE], k
         print(f'[observed] overshoot: first sample above the limit {force[trip]:.5f} N, max '
               f'{max(force[:300]):.5f} N <= limit + one-period rise {limit + rise:.5f} N; next '
               f'sample {force[trip + 1]:.5f} N')
@@ -837,12 +847,13 @@ def test_real_overshoot_and_a_killed_controller_in_the_full_loop(tmp_path):
         seen = list(stamps)
         unique = sorted(set(seen))
         assert unique == [k * period_ns for k in range(len(unique))], 'a step was skipped'
-        resent = [s for s in unique if seen.count(s) > 1]
+        times = collections.Counter(seen)
+        resent = [s for s in unique if times[s] > 1]
         assert resent and seen == sorted(seen), resent
         # Each step answered once, or again for a re-sent step with the same voltage.
-        for stamp, value in rig.records('command'):
-            assert VMIN <= value[0] <= VMAX and math.isfinite(value[0])
-            assert len(set(voltage_of(stamp))) == 1, stamp
+        for stamp, values in voltages().items():
+            assert all(VMIN <= v <= VMAX and math.isfinite(v) for v in values), stamp
+            assert len(set(values)) == 1, stamp
         print(f'[observed] controller killed: the plant re-sent step(s) {resent} ns; after '
               f'the restart max force {after.max():.5f} N, final {after[-1]:.5f} N')
         errors = [s for s in rig.statuses(SAFETY, 0.0) if s.level == bytes([2])]
