@@ -101,12 +101,11 @@ def main() -> None:
         wall = time.perf_counter() - start
         print(f'identify (2 bags of 4.25 s at 10 kHz): {wall:.1f} s wall, exit {code} '
               '(target < 30 s)')
-        true = ActuatorModel.from_params(contact)
         identified = ActuatorModel.from_params(params.load_params(params.NODE_CONTROLLER, [out]))
         found = check(identified, out)
         for name in PARAMETERS:
             print(f'model.{name}: identified {getattr(identified, name):.6g}, true '
-                  f'{getattr(true, name):.6g} ({found.errors_percent[name]:+.3f} %)')
+                  f'{found.true[name]:.6g} ({found.errors_percent[name]:+.3f} %)')
         print(f'20 Hz, proposed: RMS force error {found.rms_identified_N * 1e6:.2f} uN with '
               f'the identified file, {found.rms_true_N * 1e6:.2f} uN with the true '
               f'parameters: {found.ratio:.2f}x (target <= 1.5x)')

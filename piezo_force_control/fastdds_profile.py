@@ -47,13 +47,12 @@ def environment(env: Mapping[str, str] | None = None) -> dict[str, str]:
     return env
 
 
-def use_here() -> bool:
+def use_here() -> None:
     """
-    Set :data:`ENV` in this process's environment unless set; True if it names :func:`path`.
+    Set :data:`ENV` in this process's environment to :func:`path` unless it is set.
 
     It acts only before the process's first ROS context (its first participant): call it
     before ``rclpy.init``, and before starting threads that may create one.
     """
     if not os.environ.get(ENV):
         os.environ[ENV] = str(path())
-    return os.environ[ENV] == str(path())

@@ -48,6 +48,8 @@ class _Parameters(Protocol):
 class Check:
     """An identified stage against the simulated plant's true parameters."""
 
+    true: dict[str, float]
+    """``plant_sim``'s value of each of :data:`PARAMETERS` (its defaults)."""
     errors_percent: dict[str, float]
     """``(identified / true - 1) * 100`` of each of :data:`PARAMETERS`."""
     rms_identified_N: float
@@ -73,12 +75,12 @@ def check(identified: _Parameters, stage_file: Path) -> Check:
     The true parameters are ``plant_sim``'s defaults; the 20 Hz scenario runs offline with
     ``stage_file`` and without it.
     """
-    true = ActuatorModel.from_params(params.load_params(params.NODE_PLANT))
-    errors = {name: (getattr(identified, name) / getattr(true, name) - 1) * 100
-              for name in PARAMETERS}
+    plant = ActuatorModel.from_params(params.load_params(params.NODE_PLANT))
+    true = {name: getattr(plant, name) for name in PARAMETERS}
+    errors = {name: (getattr(identified, name) / true[name] - 1) * 100 for name in PARAMETERS}
     rms = compute_metrics(run_scenario('disturbance_20hz', 'proposed',
                                        files=[stage_file])).rms_force_error_N
-    return Check(errors, rms, _rms_true())
+    return Check(true, errors, rms, _rms_true())
 
 
 def excitation_duration() -> float:
@@ -138,9 +140,8 @@ def section(out: Path, say: Callable[[str], None] = print) -> tuple[list[str], b
     result = identify_stage([load(bag) for bag in bags])
     write(result, folder / 'stage.yaml')
     figures = write_figures(result, folder)
-    true = ActuatorModel.from_params(params.load_params(params.NODE_PLANT))
     found = check(result, folder / 'stage.yaml')
-    rows = [f'| {name} | {getattr(result, name):.6g} | {getattr(true, name):.6g} | '
+    rows = [f'| {name} | {getattr(result, name):.6g} | {found.true[name]:.6g} | '
             f'{found.errors_percent[name]:+.3f} |' for name in PARAMETERS]
     lines = ['## Identification (the simulated stage from its own bags)', '',
              f'`bringup --excite` (free space) and `bringup --excite --contact`, {duration:g} s '
